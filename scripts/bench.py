@@ -1,0 +1,154 @@
+#!/usr/bin/env python3
+"""Benchmarks of the project, written as JSON (DESIGN §8).
+
+Output: ``{"machine": {...}, "results": [{"name", "median_s", "p99_s", "n", "baseline",
+"ratio", ...}]}`` where ``baseline`` names another result of the same run and ``ratio`` is
+median / baseline median. Each benchmark is a function registered in ``BENCHMARKS``; later
+issues add theirs there.
+
+Benchmarks:
+  recorder_msgs_per_s   lossless throughput of the recorder node: a second process publishes
+                        30-joint JointState messages at increasing rates for 3 s each;
+                        the highest rate at which the bag holds every message is reported
+                        (median_s = seconds per message at that rate).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import project_env  # noqa: E402
+
+RECORDER_RATES_HZ = (500, 1000, 2000, 4000, 8000)
+RECORDER_DURATION_S = 3.0
+
+
+def _load_publisher(rate: float, duration: float) -> None:
+    """Child mode: publish JointState at ``rate`` for ``duration`` once a reader matched."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+    rclpy.init()
+    node = rclpy.create_node('bench_load_publisher')
+    pub = node.create_publisher(JointState, '/bench/joints', 1000)
+    deadline = time.monotonic() + 30
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    msg = JointState(name=[f'joint_{i:02d}' for i in range(30)], position=[0.1] * 30,
+                     velocity=[0.0] * 30, effort=[0.0] * 30)
+    n = int(rate * duration)
+    start = time.monotonic()
+    for k in range(n):
+        msg.position[0] = float(k)
+        pub.publish(msg)
+        wait = start + (k + 1) / rate - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+    elapsed = time.monotonic() - start
+    from rclpy.serialization import serialize_message
+    size = len(serialize_message(msg))
+    print(f'published {n} in {elapsed:.3f} s, cdr bytes {size}', flush=True)
+    time.sleep(1.0)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def bench_recorder(results: list[dict]) -> None:
+    """Highest lossless recorder rate (see module docstring)."""
+    from hrp2_bringup.graph import Graph, NodeSpec
+    from mcap.reader import make_reader
+    best = None
+    for rate in RECORDER_RATES_HZ:
+        with tempfile.TemporaryDirectory() as tmp:
+            graph = Graph(Path(tmp) / 'logs', use_sim_time=False)
+            try:
+                bag = Path(tmp) / 'bag'
+                rec = graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
+                                           parameters={'output_dir': str(bag)}))
+                pub = graph.start(NodeSpec('bench', 'load_publisher', command=(
+                    sys.executable, __file__, '--_load-publisher', str(rate),
+                    str(RECORDER_DURATION_S))), wait=False)
+                pub.popen.wait(timeout=120)
+                words = pub.stderr_tail().split()
+                published, elapsed, size = int(words[-7]), float(words[-5]), int(words[-1])
+                graph.stop_process(rec)
+            finally:
+                graph.stop()
+            with open(bag / 'bag_0.mcap', 'rb') as f:
+                summary = make_reader(f).get_summary()
+            channel = next(c.id for c in summary.channels.values() if c.topic == '/bench/joints')
+            recorded = summary.statistics.channel_message_counts.get(channel, 0)
+            achieved = published / elapsed
+            print(f'  recorder at {rate:5d} Hz: achieved {achieved:7.0f} msg/s, '
+                  f'recorded {recorded}/{published}', flush=True)
+            if recorded != published:
+                break
+            best = {'rate': achieved, 'bytes_per_s': achieved * size, 'n': published}
+    if best is None:
+        results.append({'name': 'recorder_msgs_per_s', 'median_s': None, 'p99_s': None,
+                        'n': 0, 'baseline': None, 'ratio': None,
+                        'note': f'lost messages already at {RECORDER_RATES_HZ[0]} Hz'})
+        return
+    results.append({'name': 'recorder_msgs_per_s', 'median_s': 1.0 / best['rate'],
+                    'p99_s': None, 'n': best['n'], 'baseline': None, 'ratio': None,
+                    'msgs_per_s': best['rate'], 'mb_per_s': best['bytes_per_s'] / 1e6,
+                    'note': 'highest tested publish rate with zero loss; '
+                            f'rates tried {list(RECORDER_RATES_HZ)} Hz; mb_per_s counts the CDR '
+                            'payload bytes (the file itself is zstd-compressed)'})
+
+
+BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
+    'recorder_msgs_per_s': bench_recorder,
+}
+
+
+def machine_info() -> dict:
+    """Facts about this machine for the report."""
+    return {'platform': platform.platform(), 'python': platform.python_version(),
+            'cpus': os.cpu_count(), 'processor': platform.processor() or platform.machine()}
+
+
+def main() -> None:
+    """CLI entry point."""
+    if len(sys.argv) >= 4 and sys.argv[1] == '--_load-publisher':
+        _load_publisher(float(sys.argv[2]), float(sys.argv[3]))
+        return
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--out', default='bench.json', help='JSON file to write [bench.json]')
+    parser.add_argument('--only', default='',
+                        help=f'comma-separated subset of: {", ".join(BENCHMARKS)}')
+    args = parser.parse_args()
+    only = [n for n in args.only.split(',') if n]
+    unknown = [n for n in only if n not in BENCHMARKS]
+    if unknown:
+        parser.error(f'unknown benchmark(s) {unknown}; valid: {", ".join(BENCHMARKS)}')
+    project_env.ensure()
+    results: list[dict] = []
+    for name, fn in BENCHMARKS.items():
+        if only and name not in only:
+            continue
+        print(f'[bench] {name}', flush=True)
+        fn(results)
+    by_name = {r['name']: r for r in results}
+    for r in results:
+        base = by_name.get(r.get('baseline') or '')
+        if base and base.get('median_s') and r.get('median_s'):
+            r['ratio'] = r['median_s'] / base['median_s']
+    out = Path(args.out)
+    out.write_text(json.dumps({'machine': machine_info(), 'results': results}, indent=2))
+    print(json.dumps(results, indent=2))
+    print(f'wrote {out}')
+
+
+if __name__ == '__main__':
+    main()

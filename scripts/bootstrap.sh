@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Bootstrap from nothing: .venv with the pinned requirements, the repair of the ROS wheels'
+# CMake include paths inside .venv, then `colcon build`. Each step is skipped when done.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+REPO="$(pwd)"
+PY="${PYTHON:-python3.11}"
+STAMP=.venv/.requirements.stamp
+
+log() { printf '[bootstrap %(%H:%M:%S)T] %s\n' -1 "$*"; }
+
+if ! command -v "$PY" >/dev/null 2>&1; then
+  echo "error: $PY not found; the ROS 2 Jazzy PyPI wheels need CPython 3.11 (set PYTHON=...)" >&2
+  exit 1
+fi
+
+if [ ! -x .venv/bin/python3 ]; then
+  log "creating .venv with $PY"
+  "$PY" -m venv .venv
+fi
+if [ ! -f "$STAMP" ] || [ requirements.txt -nt "$STAMP" ]; then
+  log "installing pinned requirements (first time: about 2 minutes)"
+  .venv/bin/python3 -m pip install --quiet --disable-pip-version-check -r requirements.txt
+  touch "$STAMP"
+else
+  log "requirements already installed"
+fi
+
+# Known wheel bug (DESIGN §1): exported CMake targets name include directories of the
+# wheel build machine. Point them at this venv's interpreter and numpy. Only .venv changes.
+PY_INC="$(.venv/bin/python3 -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
+NP_INC="$(.venv/bin/python3 -c 'import numpy; print(numpy.get_include())')"
+mapfile -t bad < <(grep -rl '/opt/python/cp311-cp311/' .venv/share --include='*.cmake' || true)
+if [ "${#bad[@]}" -gt 0 ]; then
+  log "repairing include paths in ${#bad[@]} CMake files under .venv/share"
+  sed -i \
+    -e "s#/opt/python/cp311-cp311/include/python3.11#${PY_INC}#g" \
+    -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#${NP_INC}#g" \
+    "${bad[@]}"
+fi
+
+eval "$(python3 scripts/project_env.py --shell)"
+log "colcon build"
+start=$(date +%s)
+colcon --log-base build/log build --merge-install --base-paths src \
+  --build-base build --install-base install \
+  --event-handlers console_direct- console_cohesion- summary+ status- \
+  --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$REPO/.venv/bin/python3" \
+  -DCMAKE_BUILD_TYPE=Release
+log "colcon build done in $(( $(date +%s) - start )) s"

@@ -1,0 +1,1 @@
+"""Feasibility of stepping over a box obstacle (Guan et al. 2005): optimisation, database, service."""

@@ -1,0 +1,1 @@
+"""Graph orchestration library, configuration and the MCAP recorder node."""

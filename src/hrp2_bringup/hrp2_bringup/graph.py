@@ -1,0 +1,308 @@
+"""Launch-free orchestration: start node executables as processes, wait for them, stop them.
+
+A :class:`Graph` owns one ROS domain (a ``ROS_DOMAIN_ID`` leased through a lock file, so
+two graphs on one machine or parallel tests never cross-talk; discovery is limited to
+localhost), starts the very files ``ros2 run <pkg> <exe>`` starts (found on
+AMENT_PREFIX_PATH under ``lib/<pkg>/<exe>``) with a parameter file, waits until each node's
+services/topics are visible, and stops everything in reverse order: SIGINT, then SIGTERM,
+then SIGKILL after grace periods. Children get ``PR_SET_PDEATHSIG`` so that they die with
+the orchestrating process even when it is killed with SIGKILL.
+"""
+
+from __future__ import annotations
+
+import atexit
+import ctypes
+import dataclasses
+import fcntl
+import os
+import random
+import signal
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import yaml
+
+DOMAIN_RANGE = range(1, 101)  # Fast DDS ports stay valid for domain ids 0..101 (ROS docs)
+LOCK_DIR = Path(tempfile.gettempdir()) / 'hrp2_ros_domains'
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+class NodeStartError(RuntimeError):
+    """A node process exited or did not become ready in time."""
+
+
+class ExecutableNotFound(FileNotFoundError):
+    """No ``lib/<pkg>/<exe>`` on AMENT_PREFIX_PATH."""
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeSpec:
+    """What to start and how to know it is up.
+
+    Attributes:
+        package: ROS package name.
+        executable: executable name, as for ``ros2 run``.
+        name: label for logs and errors (default: the executable).
+        parameters: ROS parameters, written to a parameter file.
+        wait_for_services: service names that must be visible before it counts as up.
+        wait_for_topics: topic names that must be visible before it counts as up.
+        use_sim_time: override of the graph's default.
+        ready_timeout_s: how long to wait for it to come up [s].
+        command: run this argv instead of the package executable (test peers, tools).
+    """
+
+    package: str
+    executable: str
+    name: str = ''
+    parameters: dict[str, Any] = dataclasses.field(default_factory=dict)
+    wait_for_services: tuple[str, ...] = ()
+    wait_for_topics: tuple[str, ...] = ()
+    use_sim_time: bool | None = None
+    ready_timeout_s: float = 60.0
+    command: tuple[str, ...] = ()
+
+    @property
+    def label(self) -> str:
+        """Name used in logs."""
+        return self.name or self.executable
+
+
+def find_executable(package: str, executable: str) -> Path:
+    """Locate ``<prefix>/lib/<package>/<executable>`` on AMENT_PREFIX_PATH.
+
+    Raises:
+        ExecutableNotFound: listing the executables the package does have.
+    """
+    prefixes = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    for prefix in prefixes:
+        path = prefix / 'lib' / package / executable
+        if path.is_file() and os.access(path, os.X_OK):
+            return path
+    available = sorted({p.name for prefix in prefixes
+                        for p in (prefix / 'lib' / package).glob('*') if p.is_file()})
+    raise ExecutableNotFound(
+        f'no executable {executable!r} in package {package!r} on AMENT_PREFIX_PATH; '
+        f'available: {available or "none (is the workspace built and env.sh sourced?)"}')
+
+
+class DomainLease:
+    """Exclusive use of one ROS_DOMAIN_ID on this machine, held by an flock."""
+
+    def __init__(self, domain_id: int | None = None) -> None:
+        LOCK_DIR.mkdir(parents=True, exist_ok=True)
+        candidates = [domain_id] if domain_id is not None else random.sample(
+            list(DOMAIN_RANGE), len(DOMAIN_RANGE))
+        for candidate in candidates:
+            handle = open(LOCK_DIR / f'{candidate}.lock', 'w')
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                handle.close()
+                continue
+            self.domain_id, self._handle = candidate, handle
+            return
+        raise RuntimeError(f'no free ROS domain id in {candidates[:5]}... ({LOCK_DIR})')
+
+    def release(self) -> None:
+        """Give the domain back."""
+        if self._handle is not None:
+            self._handle.close()
+            self._handle = None
+
+
+def _die_with_parent() -> None:
+    libc = ctypes.CDLL('libc.so.6', use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+@dataclasses.dataclass
+class ManagedProcess:
+    """A started node process."""
+
+    spec: NodeSpec
+    popen: subprocess.Popen
+    log_path: Path
+
+    def stderr_tail(self, lines: int = 30) -> str:
+        """Last lines of the process's combined output."""
+        try:
+            text = self.log_path.read_text(errors='replace')
+        except OSError:
+            return ''
+        return '\n'.join(text.splitlines()[-lines:])
+
+    @property
+    def alive(self) -> bool:
+        """True while the process runs."""
+        return self.popen.poll() is None
+
+
+class Graph:
+    """A set of node processes on a private ROS domain.
+
+    Args:
+        log_dir: where each node's output and parameter file go.
+        use_sim_time: default ``use_sim_time`` of started nodes.
+        domain_id: force a domain id (default: lease a free one).
+    """
+
+    def __init__(self, log_dir: str | Path, use_sim_time: bool = True,
+                 domain_id: int | None = None) -> None:
+        import rclpy  # imported here so that the module loads without a ROS environment
+        self._rclpy = rclpy
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.use_sim_time = use_sim_time
+        self._lease = DomainLease(domain_id)
+        self.domain_id = self._lease.domain_id
+        self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id),
+                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=self.domain_id,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(f'orchestrator_{os.getpid()}', context=self.context)
+        from rclpy.executors import SingleThreadedExecutor
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.processes: list[ManagedProcess] = []
+        self._stopped = False
+        atexit.register(self.stop)
+
+    # -- start -------------------------------------------------------------------------
+    def start(self, spec: NodeSpec, wait: bool = True) -> ManagedProcess:
+        """Start a node process and (by default) wait until it is up.
+
+        Raises:
+            ExecutableNotFound: the package has no such executable.
+            NodeStartError: it exited or did not come up within ``spec.ready_timeout_s``.
+        """
+        argv = list(spec.command) or [str(find_executable(spec.package, spec.executable))]
+        params = dict(spec.parameters)
+        sim_time = self.use_sim_time if spec.use_sim_time is None else spec.use_sim_time
+        params.setdefault('use_sim_time', sim_time)
+        params_file = self.log_dir / f'{spec.label}.params.yaml'
+        params_file.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))
+        log_path = self.log_dir / f'{spec.label}.log'
+        with open(log_path, 'wb') as log:
+            popen = subprocess.Popen(
+                [*argv, '--ros-args', '--params-file', str(params_file)],
+                env=self.env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                start_new_session=True, preexec_fn=_die_with_parent)
+        proc = ManagedProcess(spec, popen, log_path)
+        self.processes.append(proc)
+        if wait:
+            self.wait_ready(proc)
+        return proc
+
+    def wait_ready(self, proc: ManagedProcess) -> None:
+        """Block until the process's services and topics are visible.
+
+        Raises:
+            NodeStartError: with the node's output tail.
+        """
+        spec = proc.spec
+        deadline = time.monotonic() + spec.ready_timeout_s
+        missing: list[str] = []
+        while time.monotonic() < deadline:
+            if not proc.alive:
+                raise NodeStartError(
+                    f'node {spec.label!r} ({spec.package}/{spec.executable}) exited with code '
+                    f'{proc.popen.returncode} while starting; its output ({proc.log_path}):\n'
+                    f'{proc.stderr_tail()}')
+            services = {n for n, _ in self.node.get_service_names_and_types()}
+            topics = {n for n, _ in self.node.get_topic_names_and_types()}
+            missing = ([s for s in spec.wait_for_services if s not in services]
+                       + [t for t in spec.wait_for_topics if t not in topics])
+            if not missing:
+                return
+            time.sleep(0.05)
+        raise NodeStartError(
+            f'node {spec.label!r} did not become ready within {spec.ready_timeout_s:.0f} s '
+            f'(still missing: {missing}); its output ({proc.log_path}):\n{proc.stderr_tail()}')
+
+    # -- use -----------------------------------------------------------------------------
+    def call(self, srv_type: type, name: str, request: Any, timeout_s: float = 30.0) -> Any:
+        """Call a service of the graph and return its response.
+
+        Raises:
+            TimeoutError: no server or no answer in time.
+        """
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout_s):
+                raise TimeoutError(f'service {name} not available within {timeout_s} s')
+            future = client.call_async(request)
+            self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+            if not future.done():
+                raise TimeoutError(f'service {name} did not answer within {timeout_s} s')
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def spin_until(self, predicate: Callable[[], bool], timeout_s: float,
+                   period_s: float = 0.01) -> bool:
+        """Process this process's callbacks until ``predicate()`` is true or time runs out.
+
+        Returns:
+            Whether the predicate became true.
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=period_s)
+        return predicate()
+
+    # -- stop ------------------------------------------------------------------------------
+    @staticmethod
+    def _signal_and_wait(procs: list[ManagedProcess], sig: int, grace_s: float) -> None:
+        for proc in procs:
+            if proc.alive:
+                try:
+                    os.kill(proc.popen.pid, sig)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + grace_s
+        for proc in procs:
+            remaining = max(0.0, deadline - time.monotonic())
+            try:
+                proc.popen.wait(timeout=remaining)
+            except subprocess.TimeoutExpired:
+                pass
+
+    def stop_process(self, proc: ManagedProcess, grace_int_s: float = 5.0,
+                     grace_term_s: float = 3.0) -> int | None:
+        """Stop one process: SIGINT, then SIGTERM, then SIGKILL. Returns its exit code."""
+        for sig, grace in ((signal.SIGINT, grace_int_s), (signal.SIGTERM, grace_term_s),
+                           (signal.SIGKILL, 2.0)):
+            if not proc.alive:
+                break
+            self._signal_and_wait([proc], sig, grace)
+        return proc.popen.returncode
+
+    def stop(self) -> None:
+        """Stop every process, last started first, and release the domain. Idempotent."""
+        if self._stopped:
+            return
+        self._stopped = True
+        for proc in reversed(self.processes):
+            self.stop_process(proc)
+        try:
+            self.executor.shutdown()
+            self.node.destroy_node()
+            self._rclpy.try_shutdown(context=self.context)
+        except Exception:  # noqa: BLE001 - shutting down anyway
+            pass
+        self._lease.release()
+        atexit.unregister(self.stop)
+
+    def __enter__(self) -> Graph:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

@@ -1,0 +1,161 @@
+"""Node ``recorder``: record every topic of the graph, raw, into one rosbag2 MCAP bag.
+
+Topics are discovered every ``discovery_period_s`` (topics that appear later are picked up
+too) and subscribed with ``raw=True``: the CDR bytes go to the file untouched. The QoS of
+each subscription is chosen to match every publisher (best effort if any publisher is best
+effort, transient local only if all are), with a deep queue so that bursts are not dropped.
+SIGINT or SIGTERM close the bag cleanly; per-topic counts are printed at exit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from hrp2_bringup.message_definition import full_definition
+from hrp2_bringup.ros2_bag_writer import QosProfile, Ros2BagWriter
+
+
+@dataclasses.dataclass(frozen=True)
+class RecorderConfig:
+    """Recorder parameters."""
+
+    output_dir: str             # bag directory to create
+    discovery_period_s: float   # how often to look for new topics [s]
+    queue_depth: int            # subscription queue depth [messages]
+    exclude: tuple[str, ...]    # topic names not to record
+
+
+def message_class(type_name: str) -> type:
+    """Import the Python class of ``pkg/msg/Name``."""
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+class Recorder(Node):
+    """Raw subscriptions to every topic, written to a :class:`Ros2BagWriter`."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder')
+        self.config = RecorderConfig(
+            output_dir=self.declare_parameter('output_dir', 'bag').value,
+            discovery_period_s=self.declare_parameter('discovery_period_s', 0.1).value,
+            queue_depth=self.declare_parameter('queue_depth', 5000).value,
+            exclude=tuple(self.declare_parameter('exclude', ['']).value or ()),
+        )
+        self.writer = Ros2BagWriter(Path(self.config.output_dir))
+        self._recorded: dict[str, object] = {}
+        self.received = 0
+        self.create_timer(self.config.discovery_period_s, self.discover)
+        self.discover()
+        self.get_logger().info(f'recording to {self.writer.mcap_path}')
+
+    def _qos_for(self, topic: str) -> tuple[QoSProfile, list[QosProfile], str]:
+        infos = self.get_publishers_info_by_topic(topic)
+        offered = [QosProfile(
+            reliability=('best_effort' if i.qos_profile.reliability
+                         == ReliabilityPolicy.BEST_EFFORT else 'reliable'),
+            durability=('transient_local' if i.qos_profile.durability
+                        == DurabilityPolicy.TRANSIENT_LOCAL else 'volatile'),
+            depth=i.qos_profile.depth) for i in infos]
+        best_effort = any(q.reliability == 'best_effort' for q in offered)
+        latched = bool(offered) and all(q.durability == 'transient_local' for q in offered)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=self.config.queue_depth,
+            reliability=(ReliabilityPolicy.BEST_EFFORT if best_effort
+                         else ReliabilityPolicy.RELIABLE),
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                        else DurabilityPolicy.VOLATILE))
+        type_hash = str(getattr(infos[0], 'topic_type_hash', '')) if infos else ''
+        if not type_hash.startswith('RIHS'):
+            type_hash = ''
+        return qos, offered, type_hash
+
+    def discover(self) -> None:
+        """Subscribe to topics not yet recorded."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded or topic in self.config.exclude:
+                continue
+            type_name = types[0]
+            if not self.get_publishers_info_by_topic(topic):
+                continue  # only subscribers so far: the QoS to match is unknown
+            try:
+                cls = message_class(type_name)
+                definition = full_definition(type_name)
+            except (ImportError, AttributeError, LookupError, ValueError) as exc:
+                self.get_logger().error(f'cannot record {topic} [{type_name}]: {exc}')
+                self._recorded[topic] = None
+                continue
+            qos, offered, type_hash = self._qos_for(topic)
+            self.writer.add_topic(topic, type_name, definition, offered, type_hash)
+            self._recorded[topic] = self.create_subscription(
+                cls, topic, self._callback_for(topic), qos, raw=True)
+            self.get_logger().debug(f'recording {topic} [{type_name}]')
+
+    def _callback_for(self, topic: str):
+        writer = self.writer
+
+        def callback(data: bytes) -> None:
+            writer.write(topic, data, time.time_ns())
+            self.received += 1
+        return callback
+
+    def close(self) -> None:
+        """Close the bag and print what it holds."""
+        path = self.writer.close()
+        counts = self.writer.topics
+        lines = [f'  {n:40s} {c:8d}' for n, c in sorted(counts.items())]
+        print(f'recorder: wrote {sum(counts.values())} messages on {len(counts)} topics '
+              f'to {path}', *lines, sep='\n', flush=True)
+
+
+def spin_until_signal(node: Recorder, drain_quiet_s: float = 0.3) -> None:
+    """Spin until SIGINT/SIGTERM, then take what is still queued before returning.
+
+    rclpy's own handlers would shut the context down at once and drop the messages that
+    arrived but were not taken yet; ours only set a flag.
+    """
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    while not stop.is_set() and rclpy.ok():
+        executor.spin_once(timeout_sec=0.05)
+    last, quiet_since = node.received, time.monotonic()
+    while time.monotonic() - quiet_since < drain_quiet_s and rclpy.ok():
+        executor.spin_once(timeout_sec=0.01)
+        if node.received != last:
+            last, quiet_since = node.received, time.monotonic()
+    executor.remove_node(node)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run hrp2_bringup recorder``."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = Recorder()
+        spin_until_signal(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main(sys.argv)

@@ -1,0 +1,1 @@
+"""HRP-2-like robot model from published figures: URDF, Pinocchio and MuJoCo loaders."""

@@ -1,0 +1,1 @@
+"""Pivoting manipulation of a large box with both hands: sequencing and service."""

@@ -1,0 +1,1 @@
+"""Resolved Momentum Control whole-body controller on OSQP with hand impedance."""

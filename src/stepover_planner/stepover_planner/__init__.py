@@ -1,0 +1,1 @@
+"""Step-over trajectory planning (foot and waist polynomials through control points)."""

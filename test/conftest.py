@@ -1,0 +1,23 @@
+"""Test configuration: every test runs inside the project environment (scripts/env.sh)."""
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+HELPERS = Path(__file__).resolve().parent / 'helpers'
+sys.path.insert(0, str(REPO_ROOT / 'scripts'))
+
+if os.environ.get('HRP2_PROJECT_ENV') != str(REPO_ROOT):
+    raise pytest.UsageError('run the tests through `make test` or after `source scripts/env.sh`')
+
+
+@pytest.fixture
+def graph(tmp_path):
+    """A private-domain :class:`hrp2_bringup.graph.Graph` stopped after the test."""
+    from hrp2_bringup.graph import Graph
+    g = Graph(tmp_path / 'logs', use_sim_time=False)
+    yield g
+    g.stop()

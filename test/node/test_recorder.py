@@ -1,0 +1,114 @@
+"""The recorder loses nothing and leaves a readable rosbag2 MCAP, also after SIGTERM."""
+
+import re
+import signal
+import sys
+import time
+
+from hrp2_bringup.graph import NodeSpec
+from mcap.reader import make_reader
+from mcap_ros2.reader import read_ros2_messages
+from rosbags.highlevel import AnyReader
+
+from conftest import HELPERS
+
+TOPICS = ('/test/joints', '/test/status', '/test/plan')
+
+
+def _recorder(bag_dir):
+    return NodeSpec('hrp2_bringup', 'recorder', parameters={'output_dir': str(bag_dir)},
+                    use_sim_time=False)
+
+
+def _publisher(rate, duration):
+    return NodeSpec('test', 'rate_publisher', command=(
+        sys.executable, str(HELPERS / 'rate_publisher.py'), str(rate), str(duration)))
+
+
+def _sequence(topic, msg):
+    if topic == '/test/joints':
+        return int(msg.position[0])
+    if topic == '/test/status':
+        return int(msg.task_id)
+    return int(msg.dt)
+
+
+def _read_mcap_ros2(path):
+    seqs = {t: [] for t in TOPICS}
+    for m in read_ros2_messages(str(path), topics=list(TOPICS)):
+        seqs[m.channel.topic].append(_sequence(m.channel.topic, m.ros_msg))
+    return seqs
+
+
+def _read_rosbags(bag_dir):
+    seqs = {t: [] for t in TOPICS}
+    with AnyReader([bag_dir]) as reader:
+        conns = [c for c in reader.connections if c.topic in TOPICS]
+        for conn, _, raw in reader.messages(connections=conns):
+            seqs[conn.topic].append(_sequence(conn.topic, reader.deserialize(raw, conn.msgtype)))
+    return seqs
+
+
+def _wait_exit(proc, timeout):
+    deadline = time.monotonic() + timeout
+    while proc.alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not proc.alive
+
+
+def test_records_every_message_at_200_hz(graph, tmp_path):
+    bag = tmp_path / 'bag'
+    recorder = graph.start(_recorder(bag))
+    publisher = graph.start(_publisher(200.0, 5.0), wait=False)
+    _wait_exit(publisher, 60)
+    assert 'published 1000' in publisher.stderr_tail()
+    assert graph.stop_process(recorder) == 0
+    expected = list(range(1000))
+    via_mcap = _read_mcap_ros2(bag / 'bag_0.mcap')
+    via_rosbags = _read_rosbags(bag)
+    for topic in TOPICS:
+        assert via_mcap[topic] == expected, topic
+        assert via_rosbags[topic] == expected, topic
+    # the full plan message survives field by field
+    plans = [m.ros_msg for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=['/test/plan'])]
+    assert [(p.com[0].x, p.com[0].y, p.com[0].z) for p in plans[:3]] == [
+        (0.0, 1.0, 2.0), (1.0, 1.0, 2.0), (2.0, 1.0, 2.0)]
+    # rosbag2 conventions: profile, encodings, metadata record, statistics
+    with open(bag / 'bag_0.mcap', 'rb') as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert header.profile == 'ros2'
+    assert summary.statistics.message_count >= 3000
+    assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
+    assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
+    assert all('offered_qos_profiles' in c.metadata for c in summary.channels.values())
+    plan_schema = next(s for s in summary.schemas.values()
+                       if s.name == 'hrp2_interfaces/msg/WholeBodyPlan')
+    assert b'MSG: geometry_msgs/Pose' in plan_schema.data
+    assert b'MSG: std_msgs/Header' in plan_schema.data
+    assert 'serialized_metadata' in metadata['rosbag2']
+    assert metadata['rosbag2']['ros_distro'] == 'jazzy'
+    # the recorder printed its per-topic counts
+    assert re.search(r'/test/plan\s+1000', recorder.stderr_tail(20))
+
+
+def test_sigterm_mid_run_leaves_a_readable_file(graph, tmp_path):
+    bag = tmp_path / 'bag'
+    recorder = graph.start(_recorder(bag))
+    publisher = graph.start(_publisher(200.0, 6.0), wait=False)
+    # wait until the publisher matched and has been publishing for ~2 s
+    time.sleep(4.0)
+    recorder.popen.send_signal(signal.SIGTERM)
+    recorder.popen.wait(timeout=20)
+    assert recorder.popen.returncode == 0
+    counts = dict(re.findall(r'(/test/\w+)\s+(\d+)', recorder.stderr_tail(20)))
+    seqs = _read_mcap_ros2(bag / 'bag_0.mcap')
+    for topic in TOPICS:
+        got = seqs[topic]
+        assert len(got) > 50, topic
+        assert got == list(range(len(got))), f'{topic}: gap or reorder'
+        assert len(got) == int(counts[topic]), topic
+    assert _read_rosbags(bag) == seqs
+    graph.stop_process(publisher)
