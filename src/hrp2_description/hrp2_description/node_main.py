@@ -6,29 +6,24 @@ import sys
 from typing import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None,
-             threads: int = 1) -> None:
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
     """Init rclpy, spin the node built by ``factory`` until shutdown, clean up.
 
     Args:
         factory: builds the node (after ``rclpy.init``).
         args: command line (default ``sys.argv``).
-        threads: executor threads; more than one lets service callbacks wait on topics.
     """
     rclpy.init(args=sys.argv if args is None else args)
     node = None
     try:
         node = factory()
-        if threads > 1:
-            executor = MultiThreadedExecutor(num_threads=threads)
-            executor.add_node(node)
-            executor.spin()
-        else:
-            rclpy.spin(node)
+        # single-threaded on purpose: rclpy's MultiThreadedExecutor added ~0.2 s of latency
+        # per message here and broke the 5 ms lockstep
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,33 +1,354 @@
-"""Node ``sim_bridge``: minimal for now (issue #2 foundation); see issue #3
+"""Node ``sim_bridge``: the MuJoCo world as ROS topics, in lockstep with the controller.
 
-It offers its services of DESIGN §6 and answers every request with a refusal that says
-the feature is not implemented yet, so that callers get a clear response instead of a hang.
+Each control tick k (5 ms of simulated time) the bridge publishes the state stamped t_k
+(``/clock``, ``/joint_states``, ``/odom``, ``/ft/*``, ``/imu``, ``/scene/object``,
+``/sim/contacts``), then, with ``lockstep`` on, waits up to ``lockstep_timeout_s`` of wall
+time for a ``/joint_commands`` message stamped t_k; on time-out it holds the last command and
+counts a miss (``/sim/status``). Until the first command arrives it does not step at all
+(the world waits for its controller). With ``lockstep`` off it steps at
+``real_time_factor`` (0 = as fast as possible) whatever the commands.
+
+Commands with NaN/inf, mismatched lengths or unknown joint names are rejected (logged,
+counted, the last valid command is held); out-of-limit targets are clamped and counted.
+A diverged simulation stops stepping and says so on ``/sim/status`` until ``/sim/reset``.
 """
 
 from __future__ import annotations
 
-from rclpy.node import Node
+import dataclasses
+import threading
+import time
 
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Vector3, WrenchStamped
+from hrp2_interfaces.msg import Contact, ContactArray, Obstacle, SimStatus
 from hrp2_interfaces.srv import ResetSim
-from hrp2_description.node_main import run_node
+from nav_msgs.msg import Odometry
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+from visualization_msgs.msg import Marker, MarkerArray
 
-NOT_IMPLEMENTED = 'sim_bridge: not implemented yet (see issue #3)'
+from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
+from hrp2_description.mujoco_scene import (
+    ObjectSpec, ObstacleSpec, SceneError, SceneSpec, default_scene, validate_scene)
+from hrp2_description.node_main import run_node
+from hrp2_description.quaternion import matrix_to_quat_xyzw, quat_xyzw_to_matrix, yaw_quat_xyzw
+from hrp2_description.robot_model import urdf_text
+from hrp2_sim_bridge.simulation import CommandError, Simulation, SimulationDiverged
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     reliability=ReliabilityPolicy.RELIABLE)
+STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@dataclasses.dataclass(frozen=True)
+class BridgeConfig:
+    """Parameters of the bridge."""
+
+    scenario: str                # stand | stepover | pivot
+    lockstep: bool               # wait for the command of each tick
+    lockstep_timeout_s: float    # wall time to wait for a command [s]
+    real_time_factor: float      # without lockstep; 0 = as fast as possible
+    marker_period_ticks: int     # /visualization/scene every N ticks
+    status_period_ticks: int     # /sim/status every N ticks
+    obstacle: ObstacleSpec
+    object: ObjectSpec
+
+
+def _stamp(t: float) -> Time:
+    sec = int(np.floor(t + 1e-9))
+    return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+
+def stamp_to_seconds(stamp: Time) -> float:
+    """ROS time to seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _pose(position, quat_xyzw) -> Pose:
+    return Pose(position=Point(x=float(position[0]), y=float(position[1]), z=float(position[2])),
+                orientation=Quaternion(x=float(quat_xyzw[0]), y=float(quat_xyzw[1]),
+                                       z=float(quat_xyzw[2]), w=float(quat_xyzw[3])))
+
+
+def _vec(v) -> Vector3:
+    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def scene_from_request(request: ResetSim.Request) -> SceneSpec:
+    """The scene a /sim/reset request asks for; zeros mean the defaults.
+
+    Raises:
+        SceneError: unknown scenario or invalid sizes.
+    """
+    spec = default_scene(request.scenario)
+    o = request.obstacle
+    if spec.obstacle is not None and (o.depth or o.height or o.width):
+        yaw = 2.0 * np.arctan2(o.pose.orientation.z, o.pose.orientation.w)
+        spec = dataclasses.replace(spec, obstacle=ObstacleSpec(
+            depth=o.depth, height=o.height, width=o.width or ObstacleSpec.width,
+            x=o.pose.position.x if o.pose.position.x else ObstacleSpec.x,
+            y=o.pose.position.y, yaw=float(yaw)))
+    if spec.object is not None:
+        size, pose, base = request.object_size, request.object_pose, spec.object
+        yaw = 2.0 * np.arctan2(pose.orientation.z, pose.orientation.w)
+        spec = dataclasses.replace(spec, object=ObjectSpec(
+            width=size.y or base.width, depth=size.x or base.depth, height=size.z or base.height,
+            mass=request.object_mass or base.mass, x=pose.position.x or base.x,
+            y=pose.position.y, yaw=float(yaw)))
+    validate_scene(spec)
+    return spec
 
 
 class SimBridge(Node):
-    """Placeholder node that refuses every request with a clear message."""
+    """MuJoCo simulation node (see module docstring)."""
 
     def __init__(self) -> None:
         super().__init__('sim_bridge')
-        self.create_service(ResetSim, '/sim/reset', self._refuse)
-        self.get_logger().warning(NOT_IMPLEMENTED)
+        p = self.declare_parameter
+        self.config = BridgeConfig(
+            scenario=p('scenario', 'stand').value,
+            lockstep=p('lockstep', True).value,
+            lockstep_timeout_s=p('lockstep_timeout_s', 0.5).value,
+            real_time_factor=p('real_time_factor', 1.0).value,
+            marker_period_ticks=p('marker_period_ticks', 20).value,
+            status_period_ticks=p('status_period_ticks', 20).value,
+            obstacle=ObstacleSpec(
+                depth=p('obstacle_depth', ObstacleSpec.depth).value,
+                height=p('obstacle_height', ObstacleSpec.height).value,
+                width=p('obstacle_width', ObstacleSpec.width).value,
+                x=p('obstacle_x', ObstacleSpec.x).value),
+            object=ObjectSpec(
+                width=p('object_width', ObjectSpec.width).value,
+                depth=p('object_depth', ObjectSpec.depth).value,
+                height=p('object_height', ObjectSpec.height).value,
+                mass=p('object_mass', ObjectSpec.mass).value,
+                x=p('object_x', ObjectSpec.x).value,
+                fixed=p('object_fixed', False).value),
+        )
+        scene = default_scene(self.config.scenario)
+        scene = dataclasses.replace(
+            scene, obstacle=self.config.obstacle if scene.obstacle else None,
+            object=self.config.object if scene.object else None)
+        self.sim = Simulation(scene)
+        self._lock = threading.Lock()
+        self._command_event = threading.Event()
+        self._awaited_stamp = -1.0
+        self._got_first_command = False
+        self.lockstep_misses = 0
+        self.rejected_commands = 0
+        self.clamped_commands = 0
+        self.ticks = 0
+        self._last_reject_log = 0.0
+        self._status_message = 'running'
 
-    def _refuse(self, request, response):
-        for field in ('accepted', 'success', 'feasible'):
-            if hasattr(response, field):
-                setattr(response, field, False)
-        response.message = NOT_IMPLEMENTED
+        self.pub_clock = self.create_publisher(Clock, '/clock', STATE_QOS)
+        self.pub_joints = self.create_publisher(JointState, '/joint_states', STATE_QOS)
+        self.pub_odom = self.create_publisher(Odometry, '/odom', STATE_QOS)
+        self.pub_ft = {name: self.create_publisher(WrenchStamped, f'/ft/{name}', STATE_QOS)
+                       for name in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
+        self.pub_imu = self.create_publisher(Imu, '/imu', STATE_QOS)
+        self.pub_obstacle = self.create_publisher(Obstacle, '/scene/obstacle', LATCHED)
+        self.pub_object = self.create_publisher(PoseStamped, '/scene/object', STATE_QOS)
+        self.pub_contacts = self.create_publisher(ContactArray, '/sim/contacts', STATE_QOS)
+        self.pub_status = self.create_publisher(SimStatus, '/sim/status', STATE_QOS)
+        self.pub_description = self.create_publisher(String, '/robot_description', LATCHED)
+        self.pub_markers = self.create_publisher(MarkerArray, '/visualization/scene', STATE_QOS)
+        self.create_subscription(JointState, '/joint_commands', self._on_command, STATE_QOS,
+                                 callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(ResetSim, '/sim/reset', self._on_reset,
+                            callback_group=MutuallyExclusiveCallbackGroup())
+        self.pub_description.publish(String(data=urdf_text()))
+        self._publish_scene_obstacle()
+        self._running = True
+        self._thread = threading.Thread(target=self._loop, name='sim_loop', daemon=True)
+        self._thread.start()
+        self.get_logger().info(
+            f'scenario {self.config.scenario}, lockstep {self.config.lockstep}, '
+            f'robot mass {self.sim.robot_mass():.2f} kg')
+
+    # -- commands and reset ---------------------------------------------------------------
+    def _on_command(self, msg: JointState) -> None:
+        stamp = stamp_to_seconds(msg.header.stamp)
+        with self._lock:
+            try:
+                result = self.sim.set_command(msg.name, msg.position)
+            except CommandError as exc:
+                self.rejected_commands += 1
+                now = time.monotonic()
+                if now - self._last_reject_log > 1.0:
+                    self._last_reject_log = now
+                    self.get_logger().warning(
+                        f'rejected command ({self.rejected_commands} so far): {exc}')
+                return
+            self.clamped_commands += result.clamped
+            self._got_first_command = True
+            if stamp + 1e-6 >= self._awaited_stamp:
+                self._command_event.set()
+
+    def _on_reset(self, request: ResetSim.Request, response: ResetSim.Response):
+        try:
+            scene = scene_from_request(request)
+        except SceneError as exc:
+            response.success = False
+            response.message = str(exc)
+            return response
+        with self._lock:
+            self.sim.reset(scene)
+            self.lockstep_misses = self.rejected_commands = self.clamped_commands = 0
+            self.ticks = 0
+            self._got_first_command = False
+            self._status_message = 'running'
+        self._publish_scene_obstacle()
+        response.success = True
+        response.message = f'reset to scenario {scene.scenario}'
+        self.get_logger().info(response.message)
         return response
+
+    # -- loop -------------------------------------------------------------------------------
+    def _loop(self) -> None:
+        period = self.sim.steps_per_control * self.sim.model.opt.timestep
+        next_wall = time.monotonic()
+        while self._running:
+            try:
+                self.tick()
+            except Exception as exc:  # noqa: BLE001 - the loop must survive and report
+                if not self._running:
+                    return
+                self.get_logger().error(f'sim loop error: {exc!r}')
+                time.sleep(0.1)
+            if not self.config.lockstep and self.config.real_time_factor > 0.0:
+                next_wall += period / self.config.real_time_factor
+                delay = next_wall - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                else:
+                    next_wall = time.monotonic()
+
+    def tick(self) -> None:
+        """Publish the state of t_k, wait for its command (lockstep), step 5 ms."""
+        with self._lock:
+            state = self.sim.state()
+            diverged = self.sim.diverged
+            self._awaited_stamp = state.time
+            self._command_event.clear()
+        self.publish_state(state)
+        if self.ticks % self.config.status_period_ticks == 0:
+            self.publish_status()
+        if self.ticks % self.config.marker_period_ticks == 0:
+            self.publish_markers()
+        if diverged:
+            time.sleep(0.05)
+            return
+        if self.config.lockstep:
+            if not self._got_first_command:
+                self._command_event.wait(0.1)  # the world waits for its controller
+                return
+            if not self._command_event.wait(self.config.lockstep_timeout_s):
+                with self._lock:
+                    self.lockstep_misses += 1
+        with self._lock:
+            try:
+                self.sim.step()
+            except SimulationDiverged as exc:
+                self._status_message = str(exc)
+                self.get_logger().error(str(exc))
+            self.ticks += 1
+
+    # -- publishing ---------------------------------------------------------------------
+    def publish_state(self, s) -> None:
+        """Publish one state snapshot on every state topic."""
+        stamp = _stamp(s.time)
+        self.pub_clock.publish(Clock(clock=stamp))
+        js = JointState(name=list(JOINT_NAMES), position=s.joint_positions.tolist(),
+                        velocity=s.joint_velocities.tolist(), effort=s.joint_efforts.tolist())
+        js.header.stamp = stamp
+        self.pub_joints.publish(js)
+        odom = Odometry(child_frame_id='base_link')
+        odom.header.stamp, odom.header.frame_id = stamp, WORLD_FRAME
+        odom.pose.pose = _pose(s.base_position, s.base_quat_xyzw)
+        rotation = quat_xyzw_to_matrix(s.base_quat_xyzw)
+        odom.twist.twist.linear = _vec(rotation.T @ s.base_linear_velocity)  # REP 105: child
+        odom.twist.twist.angular = _vec(s.base_angular_velocity)
+        self.pub_odom.publish(odom)
+        for name, wrench in s.wrenches.items():
+            msg = WrenchStamped()
+            msg.header.stamp, msg.header.frame_id = stamp, name
+            msg.wrench.force, msg.wrench.torque = _vec(wrench.force), _vec(wrench.torque)
+            self.pub_ft[name].publish(msg)
+        imu = Imu()
+        imu.header.stamp, imu.header.frame_id = stamp, 'base_link'
+        q = s.base_quat_xyzw
+        imu.orientation = Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
+        imu.angular_velocity = _vec(s.imu_gyro)
+        imu.linear_acceleration = _vec(s.imu_accel)
+        self.pub_imu.publish(imu)
+        if s.object_pose is not None:
+            ps = PoseStamped(pose=_pose(*s.object_pose))
+            ps.header.stamp, ps.header.frame_id = stamp, WORLD_FRAME
+            self.pub_object.publish(ps)
+        contacts = ContactArray()
+        contacts.header.stamp, contacts.header.frame_id = stamp, WORLD_FRAME
+        contacts.contacts = [Contact(
+            geom1=c.geom1, geom2=c.geom2, body1=c.body1, body2=c.body2, kind=c.kind,
+            position=Point(x=float(c.position[0]), y=float(c.position[1]),
+                           z=float(c.position[2])),
+            distance=c.distance, normal_force=c.normal_force) for c in s.contacts]
+        self.pub_contacts.publish(contacts)
+
+    def publish_status(self) -> None:
+        """Publish /sim/status."""
+        with self._lock:
+            msg = SimStatus(scenario=self.sim.scene.scenario, running=not self.sim.diverged,
+                            steps=self.ticks * self.sim.steps_per_control,
+                            lockstep_misses=self.lockstep_misses,
+                            rejected_commands=self.rejected_commands,
+                            clamped_commands=self.clamped_commands,
+                            message=self._status_message)
+            msg.header.stamp = _stamp(self.sim.time)
+        self.pub_status.publish(msg)
+
+    def _publish_scene_obstacle(self) -> None:
+        o = self.sim.scene.obstacle
+        msg = Obstacle()
+        msg.header.frame_id = WORLD_FRAME
+        msg.header.stamp = _stamp(self.sim.time)
+        if o is not None:
+            msg.depth, msg.height, msg.width = o.depth, o.height, o.width
+            msg.pose = _pose((o.x, o.y, 0.0), yaw_quat_xyzw(o.yaw))
+        self.pub_obstacle.publish(msg)
+
+    def publish_markers(self) -> None:
+        """Boxes of every geom (robot links, obstacle, object) in frame world."""
+        with self._lock:
+            boxes = self.sim.geom_boxes()
+            stamp = _stamp(self.sim.time)
+        array = MarkerArray()
+        for i, (name, pos, rot, size) in enumerate(boxes):
+            m = Marker(ns=name, id=i, type=Marker.CUBE, action=Marker.ADD)
+            m.header.stamp, m.header.frame_id = stamp, WORLD_FRAME
+            m.pose = _pose(pos, matrix_to_quat_xyzw(rot))
+            m.scale = _vec(size)
+            if name == 'obstacle':
+                m.color.r, m.color.g, m.color.b = 0.8, 0.2, 0.2
+            elif name == 'object':
+                m.color.r, m.color.g, m.color.b = 0.6, 0.5, 0.3
+            else:
+                m.color.r, m.color.g, m.color.b = 0.7, 0.7, 0.75
+            m.color.a = 1.0
+            array.markers.append(m)
+        self.pub_markers.publish(array)
+
+    def close(self) -> None:
+        """Stop the simulation thread."""
+        self._running = False
+        self._command_event.set()
+        self._thread.join(timeout=2.0)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -1,0 +1,54 @@
+"""Quaternion conventions, converted here and nowhere else (DESIGN §4).
+
+MuJoCo stores (w, x, y, z); Pinocchio, ROS messages and scipy use (x, y, z, w).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def wxyz_to_xyzw(q_wxyz) -> np.ndarray:
+    """MuJoCo order to ROS/Pinocchio order."""
+    q = np.asarray(q_wxyz, dtype=float)
+    return np.array([q[1], q[2], q[3], q[0]])
+
+
+def xyzw_to_wxyz(q_xyzw) -> np.ndarray:
+    """ROS/Pinocchio order to MuJoCo order."""
+    q = np.asarray(q_xyzw, dtype=float)
+    return np.array([q[3], q[0], q[1], q[2]])
+
+
+def quat_xyzw_to_matrix(q_xyzw) -> np.ndarray:
+    """Rotation matrix of a unit quaternion given as (x, y, z, w)."""
+    x, y, z, w = np.asarray(q_xyzw, dtype=float) / np.linalg.norm(q_xyzw)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def matrix_to_quat_xyzw(rotation) -> np.ndarray:
+    """Unit quaternion (x, y, z, w), w >= 0, of a rotation matrix."""
+    r = np.asarray(rotation, dtype=float)
+    trace = np.trace(r)
+    if trace > 0.0:
+        s = 2.0 * np.sqrt(1.0 + trace)
+        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, s / 4]
+    else:
+        i = int(np.argmax(np.diag(r)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[k, k])
+        q = [0.0, 0.0, 0.0, (r[k, j] - r[j, k]) / s]
+        q[i] = s / 4
+        q[j] = (r[j, i] + r[i, j]) / s
+        q[k] = (r[k, i] + r[i, k]) / s
+    q = np.array(q)
+    return q if q[3] >= 0 else -q
+
+
+def yaw_quat_xyzw(yaw: float) -> np.ndarray:
+    """Rotation about world z by ``yaw`` [rad] as (x, y, z, w)."""
+    return np.array([0.0, 0.0, np.sin(yaw / 2.0), np.cos(yaw / 2.0)])
