@@ -11,6 +11,11 @@ Benchmarks:
                         30-joint JointState messages at increasing rates for 3 s each;
                         the highest rate at which the bag holds every message is reported
                         (median_s = seconds per message at that rate).
+  mj_step_raw           raw mujoco.mj_step of the stepover scene, 5 physics steps
+                        (one control period), timed per period.
+  sim_bridge_step       one tick of the sim_bridge node in this process (lockstep off, no
+                        subscribers): 5 physics steps plus building and publishing every
+                        state topic; baseline mj_step_raw.
 """
 
 from __future__ import annotations
@@ -106,8 +111,54 @@ def bench_recorder(results: list[dict]) -> None:
                             'payload bytes (the file itself is zstd-compressed)'})
 
 
+def _timings(fn: Callable[[], None], n: int) -> list[float]:
+    out = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def _entry(name: str, samples: list[float], baseline: str | None = None, **extra) -> dict:
+    import numpy as np
+    return {'name': name, 'median_s': float(np.median(samples)),
+            'p99_s': float(np.percentile(samples, 99)), 'n': len(samples),
+            'baseline': baseline, 'ratio': None, **extra}
+
+
+def bench_sim(results: list[dict]) -> None:
+    """Raw mj_step of the stepover scene vs one bridge tick (lockstep off, no subscribers).
+
+    Both are timed per control period (5 physics steps) in this process.
+    """
+    import mujoco
+    import rclpy
+    from hrp2_description.mujoco_scene import default_scene
+    from hrp2_sim_bridge.sim_bridge_node import SimBridge
+    from hrp2_sim_bridge.simulation import Simulation
+    n = 3000
+    sim = Simulation(default_scene('stepover'))
+    raw = _timings(lambda: mujoco.mj_step(sim.model, sim.data, nstep=5), n)
+    results.append(_entry('mj_step_raw', raw, unit='s per 5 ms control period',
+                          steps_per_s=5 / float(sorted(raw)[n // 2])))
+    rclpy.init(args=['bench', '--ros-args', '-p', 'scenario:=stepover',
+                     '-p', 'lockstep:=false', '-p', 'real_time_factor:=0.0'])
+    try:
+        node = SimBridge(start_loop=False)
+        bridge = _timings(node.tick, n)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    results.append(_entry('sim_bridge_step', bridge, baseline='mj_step_raw',
+                          unit='s per tick (5 physics steps + all state topics)',
+                          steps_per_s=5 / float(sorted(bridge)[n // 2])))
+
+
 BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
     'recorder_msgs_per_s': bench_recorder,
+    'mj_step_raw': bench_sim,
+    'sim_bridge_step': bench_sim,
 }
 
 
@@ -134,9 +185,11 @@ def main() -> None:
         parser.error(f'unknown benchmark(s) {unknown}; valid: {", ".join(BENCHMARKS)}')
     project_env.ensure()
     results: list[dict] = []
+    done: set = set()
     for name, fn in BENCHMARKS.items():
-        if only and name not in only:
-            continue
+        if (only and name not in only) or fn in done:
+            continue  # one function may produce several results (a baseline and its peer)
+        done.add(fn)
         print(f'[bench] {name}', flush=True)
         fn(results)
     by_name = {r['name']: r for r in results}

@@ -9,6 +9,7 @@ import pytest
 REPO_ROOT = Path(__file__).resolve().parents[1]
 HELPERS = Path(__file__).resolve().parent / 'helpers'
 sys.path.insert(0, str(REPO_ROOT / 'scripts'))
+sys.path.insert(0, str(HELPERS))
 
 if os.environ.get('HRP2_PROJECT_ENV') != str(REPO_ROOT):
     raise pytest.UsageError('run the tests through `make test` or after `source scripts/env.sh`')

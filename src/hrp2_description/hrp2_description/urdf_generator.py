@@ -164,7 +164,8 @@ def build() -> tuple[list[Link], list[Joint]]:
         Link('chest_yaw_link', MASS['chest_yaw'], (0.08, 0.08, 0.06), (0.0, 0.0, 0.0), False),
         Link('chest_link', MASS['chest'], (0.24, 0.34, 0.32), (-0.02, 0.0, CHEST_BOX_Z)),
         Link('head_yaw_link', MASS['head_yaw'], (0.06, 0.06, 0.05), (0.0, 0.0, 0.0), False),
-        Link('head_link', MASS['head'], (0.17, 0.15, 0.24), (0.01, 0.0, 0.125)),
+        # head box top 0.187 m above the head joint: 1.54 m standing height with straight legs
+        Link('head_link', MASS['head'], (0.17, 0.15, 0.20), (0.01, 0.0, 0.087)),
         Link('chest', 0.0, (0, 0, 0), (0, 0, 0), False),
         Link('head', 0.0, (0, 0, 0), (0, 0, 0), False),
     ]

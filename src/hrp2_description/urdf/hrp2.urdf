@@ -246,17 +246,17 @@
   </link>
   <link name="head_link">
     <inertial>
-      <origin xyz="0.01 0 0.125" rpy="0 0 0"/>
+      <origin xyz="0.01 0 0.087" rpy="0 0 0"/>
       <mass value="1.2"/>
-      <inertia ixx="0.00801" ixy="0" ixz="0" iyy="0.00865" iyz="0" izz="0.00514"/>
+      <inertia ixx="0.00625" ixy="0" ixz="0" iyy="0.00689" iyz="0" izz="0.00514"/>
     </inertial>
     <visual>
-      <origin xyz="0.01 0 0.125" rpy="0 0 0"/>
-      <geometry><box size="0.17 0.15 0.24"/></geometry>
+      <origin xyz="0.01 0 0.087" rpy="0 0 0"/>
+      <geometry><box size="0.17 0.15 0.2"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.01 0 0.125" rpy="0 0 0"/>
-      <geometry><box size="0.17 0.15 0.24"/></geometry>
+      <origin xyz="0.01 0 0.087" rpy="0 0 0"/>
+      <geometry><box size="0.17 0.15 0.2"/></geometry>
     </collision>
   </link>
   <link name="chest">

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
+from array import array
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -80,6 +81,20 @@ def _vec(v) -> Vector3:
     return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
 
+def _set_vec(msg, v) -> None:
+    msg.x, msg.y, msg.z = float(v[0]), float(v[1]), float(v[2])
+
+
+def _set_quat(msg, q_xyzw) -> None:
+    msg.x, msg.y, msg.z, msg.w = (float(q_xyzw[0]), float(q_xyzw[1]), float(q_xyzw[2]),
+                                  float(q_xyzw[3]))
+
+
+def _set_pose(msg: Pose, position, quat_xyzw) -> None:
+    _set_vec(msg.position, position)
+    _set_quat(msg.orientation, quat_xyzw)
+
+
 def scene_from_request(request: ResetSim.Request) -> SceneSpec:
     """The scene a /sim/reset request asks for; zeros mean the defaults.
 
@@ -108,7 +123,12 @@ def scene_from_request(request: ResetSim.Request) -> SceneSpec:
 class SimBridge(Node):
     """MuJoCo simulation node (see module docstring)."""
 
-    def __init__(self) -> None:
+    def __init__(self, start_loop: bool = True) -> None:
+        """Declare parameters, build the world, start the simulation thread.
+
+        Args:
+            start_loop: start the stepping thread (benchmarks call :meth:`tick` themselves).
+        """
         super().__init__('sim_bridge')
         p = self.declare_parameter
         self.config = BridgeConfig(
@@ -163,11 +183,13 @@ class SimBridge(Node):
                                  callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(ResetSim, '/sim/reset', self._on_reset,
                             callback_group=MutuallyExclusiveCallbackGroup())
+        self._prepare_messages()
         self.pub_description.publish(String(data=urdf_text()))
         self._publish_scene_obstacle()
-        self._running = True
+        self._running = start_loop
         self._thread = threading.Thread(target=self._loop, name='sim_loop', daemon=True)
-        self._thread.start()
+        if start_loop:
+            self._thread.start()
         self.get_logger().info(
             f'scenario {self.config.scenario}, lockstep {self.config.lockstep}, '
             f'robot mass {self.sim.robot_mass():.2f} kg')
@@ -261,45 +283,69 @@ class SimBridge(Node):
             self.ticks += 1
 
     # -- publishing ---------------------------------------------------------------------
+    def _prepare_messages(self) -> None:
+        """Allocate the per-tick messages once; each tick only writes their numbers."""
+        self._js = JointState(name=list(JOINT_NAMES))
+        self._odom = Odometry(child_frame_id='base_link')
+        self._odom.header.frame_id = WORLD_FRAME
+        self._wrench_msgs = {}
+        for name in self.pub_ft:
+            msg = WrenchStamped()
+            msg.header.frame_id = name
+            self._wrench_msgs[name] = msg
+        self._imu = Imu()
+        self._imu.header.frame_id = 'base_link'
+        self._object_msg = PoseStamped()
+        self._object_msg.header.frame_id = WORLD_FRAME
+        self._contacts_were_empty = False
+
     def publish_state(self, s) -> None:
-        """Publish one state snapshot on every state topic."""
+        """Publish one state snapshot on every state topic.
+
+        ``/sim/contacts`` is published every tick while there are contacts to report and
+        once when they end (an empty array), not on every contact-free tick.
+        """
         stamp = _stamp(s.time)
         self.pub_clock.publish(Clock(clock=stamp))
-        js = JointState(name=list(JOINT_NAMES), position=s.joint_positions.tolist(),
-                        velocity=s.joint_velocities.tolist(), effort=s.joint_efforts.tolist())
+        js = self._js
         js.header.stamp = stamp
+        js.position = array('d', s.joint_positions.tobytes())
+        js.velocity = array('d', s.joint_velocities.tobytes())
+        js.effort = array('d', s.joint_efforts.tobytes())
         self.pub_joints.publish(js)
-        odom = Odometry(child_frame_id='base_link')
-        odom.header.stamp, odom.header.frame_id = stamp, WORLD_FRAME
-        odom.pose.pose = _pose(s.base_position, s.base_quat_xyzw)
+        odom = self._odom
+        odom.header.stamp = stamp
+        _set_pose(odom.pose.pose, s.base_position, s.base_quat_xyzw)
         rotation = quat_xyzw_to_matrix(s.base_quat_xyzw)
-        odom.twist.twist.linear = _vec(rotation.T @ s.base_linear_velocity)  # REP 105: child
-        odom.twist.twist.angular = _vec(s.base_angular_velocity)
+        _set_vec(odom.twist.twist.linear, rotation.T @ s.base_linear_velocity)  # REP 105
+        _set_vec(odom.twist.twist.angular, s.base_angular_velocity)
         self.pub_odom.publish(odom)
         for name, wrench in s.wrenches.items():
-            msg = WrenchStamped()
-            msg.header.stamp, msg.header.frame_id = stamp, name
-            msg.wrench.force, msg.wrench.torque = _vec(wrench.force), _vec(wrench.torque)
+            msg = self._wrench_msgs[name]
+            msg.header.stamp = stamp
+            _set_vec(msg.wrench.force, wrench.force)
+            _set_vec(msg.wrench.torque, wrench.torque)
             self.pub_ft[name].publish(msg)
-        imu = Imu()
-        imu.header.stamp, imu.header.frame_id = stamp, 'base_link'
-        q = s.base_quat_xyzw
-        imu.orientation = Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
-        imu.angular_velocity = _vec(s.imu_gyro)
-        imu.linear_acceleration = _vec(s.imu_accel)
+        imu = self._imu
+        imu.header.stamp = stamp
+        _set_quat(imu.orientation, s.base_quat_xyzw)
+        _set_vec(imu.angular_velocity, s.imu_gyro)
+        _set_vec(imu.linear_acceleration, s.imu_accel)
         self.pub_imu.publish(imu)
         if s.object_pose is not None:
-            ps = PoseStamped(pose=_pose(*s.object_pose))
-            ps.header.stamp, ps.header.frame_id = stamp, WORLD_FRAME
-            self.pub_object.publish(ps)
-        contacts = ContactArray()
-        contacts.header.stamp, contacts.header.frame_id = stamp, WORLD_FRAME
-        contacts.contacts = [Contact(
-            geom1=c.geom1, geom2=c.geom2, body1=c.body1, body2=c.body2, kind=c.kind,
-            position=Point(x=float(c.position[0]), y=float(c.position[1]),
-                           z=float(c.position[2])),
-            distance=c.distance, normal_force=c.normal_force) for c in s.contacts]
-        self.pub_contacts.publish(contacts)
+            self._object_msg.header.stamp = stamp
+            _set_pose(self._object_msg.pose, *s.object_pose)
+            self.pub_object.publish(self._object_msg)
+        if s.contacts or not self._contacts_were_empty:
+            contacts = ContactArray()
+            contacts.header.stamp, contacts.header.frame_id = stamp, WORLD_FRAME
+            contacts.contacts = [Contact(
+                geom1=c.geom1, geom2=c.geom2, body1=c.body1, body2=c.body2, kind=c.kind,
+                position=Point(x=float(c.position[0]), y=float(c.position[1]),
+                               z=float(c.position[2])),
+                distance=c.distance, normal_force=c.normal_force) for c in s.contacts]
+            self.pub_contacts.publish(contacts)
+            self._contacts_were_empty = not s.contacts
 
     def publish_status(self) -> None:
         """Publish /sim/status."""
@@ -348,7 +394,8 @@ class SimBridge(Node):
         """Stop the simulation thread."""
         self._running = False
         self._command_event.set()
-        self._thread.join(timeout=2.0)
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -179,7 +179,7 @@ class Simulation:
         if self.diverged:
             raise SimulationDiverged(self.divergence_message)
         mujoco.mj_step(self.model, self.data, nstep=self.steps_per_control)
-        counts = np.array([w.number for w in self.data.warning])
+        counts = self.data.warning.number.copy()
         new = np.nonzero(counts > self._warning_counts)[0]
         self._warning_counts = counts
         if len(new) or not (np.all(np.isfinite(self.data.qpos))

@@ -1,0 +1,163 @@
+"""The HRP-2-like model against the published figures, and Pinocchio vs MuJoCo."""
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.optimize import least_squares
+
+from hrp2_description import urdf_generator
+from hrp2_description.joint_names import FRAME_NAMES, JOINT_NAMES, UnknownName, joint_index
+from hrp2_description.mujoco_scene import (
+    SCENARIOS, SceneError, SceneSpec, build_mujoco_scene, default_scene)
+from hrp2_description.quaternion import (
+    matrix_to_quat_xyzw, quat_xyzw_to_matrix, wxyz_to_xyzw, xyzw_to_wxyz)
+from hrp2_description.robot_model import (
+    configuration, frame_id, half_sitting_q, joint_q_indices, load_pinocchio_model,
+    robot_geometry, urdf_path)
+
+
+@pytest.fixture(scope='module')
+def model():
+    return load_pinocchio_model()
+
+
+def test_shipped_urdf_is_the_generator_output():
+    assert urdf_path().read_text() == urdf_generator.generate()
+
+
+def test_thirty_named_joints_with_limits(model):
+    assert model.nq == 37 and model.nv == 36
+    assert sorted(model.names[2:]) == sorted(JOINT_NAMES)  # names[0] universe, [1] free-flyer
+    lo = model.lowerPositionLimit[joint_q_indices(model)]
+    hi = model.upperPositionLimit[joint_q_indices(model)]
+    deg = np.degrees
+    assert deg(lo[joint_index('r_hip_pitch')]) == pytest.approx(-125, abs=1e-3)
+    assert deg(hi[joint_index('r_knee')]) == pytest.approx(150, abs=1e-3)
+    assert deg(lo[joint_index('r_shoulder_roll')]) == pytest.approx(-95, abs=1e-3)
+    # left side mirrors roll and yaw
+    assert deg(lo[joint_index('l_hip_roll')]) == pytest.approx(-20, abs=1e-3)
+    assert deg(hi[joint_index('l_hip_roll')]) == pytest.approx(35, abs=1e-3)
+    assert deg(hi[joint_index('l_shoulder_roll')]) == pytest.approx(95, abs=1e-3)
+    assert deg(lo[joint_index('chest_pitch')]) == pytest.approx(-5, abs=1e-3)
+
+
+def test_published_figures(model):
+    data = model.createData()
+    q = half_sitting_q(model)
+    pin.framesForwardKinematics(model, data, q)
+    mass = sum(inertia.mass for inertia in model.inertias)
+    assert mass == pytest.approx(58.0, abs=0.5)                  # Kaneko 2004
+    sole_z = data.oMf[frame_id(model, 'l_sole')].translation[2]
+    assert sole_z == pytest.approx(0.0, abs=1e-9)
+    assert q[2] == pytest.approx(0.6487, abs=0.002)               # waist height
+    com = pin.centerOfMass(model, data, q)
+    assert com[2] == pytest.approx(0.8077, abs=0.02)              # CoM height
+    # standing height: highest geom corner above the soles, straight legs, arms down
+    mj = build_mujoco_scene(default_scene('stand'))
+    d = mujoco.MjData(mj)
+    mujoco.mj_kinematics(mj, d)
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    top = max((d.geom_xpos[g] + (corners * mj.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T)
+              [:, 2].max() for g in range(mj.ngeom) if mj.geom(g).name != 'floor')
+    sole = d.xpos[mj.body('l_sole').id][2]
+    assert top - sole == pytest.approx(1.54, abs=0.01)
+
+
+def test_geometry_is_read_from_the_urdf():
+    g = robot_geometry()
+    assert (g.thigh_length, g.shank_length, g.ankle_to_sole) == pytest.approx((0.3, 0.3, 0.105))
+    assert g.hip_offset_y == pytest.approx(0.095)
+    assert (g.foot_front, g.foot_back) == pytest.approx((0.130, 0.100))
+    assert (g.foot_inner, g.foot_outer) == pytest.approx((0.056, 0.075))
+    assert g.total_mass == pytest.approx(58.0, abs=0.5)
+
+
+def test_unknown_frame_lists_valid_names(model):
+    with pytest.raises(UnknownName, match='l_sole'):
+        frame_id(model, 'left_foot')
+
+
+def test_hands_reach_the_sides_of_a_box(model):
+    """Both grippers on the side faces of a 0.35 m wide box at 0.62 m, within joint limits."""
+    data = model.createData()
+    q0 = half_sitting_q(model)
+    names = [f'{s}_{j}' for s in 'lr' for j in ('shoulder_pitch', 'shoulder_roll',
+                                                  'shoulder_yaw', 'elbow', 'wrist_yaw',
+                                                  'wrist_pitch')] + ['chest_pitch']
+    idx = [model.idx_qs[model.getJointId(n)] for n in names]
+    lo, hi = model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
+    box_x = 0.36  # the pivot scenario's box centre
+    targets = {'l_gripper': np.array([box_x, 0.175, 0.62]),
+               'r_gripper': np.array([box_x, -0.175, 0.62])}
+
+    def residual(x):
+        q = q0.copy()
+        q[idx] = x
+        pin.framesForwardKinematics(model, data, q)
+        return np.concatenate([data.oMf[frame_id(model, f)].translation - t
+                               for f, t in targets.items()])
+    sol = least_squares(residual, np.clip(q0[idx], lo, hi), bounds=(lo, hi))
+    assert np.max(np.abs(sol.fun)) < 0.005, sol.fun
+
+
+def test_quaternion_conversions_round_trip():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        assert np.allclose(wxyz_to_xyzw(xyzw_to_wxyz(q)), q)
+        r = quat_xyzw_to_matrix(q)
+        assert np.allclose(r @ r.T, np.eye(3))
+        back = matrix_to_quat_xyzw(r)
+        assert np.allclose(back, q) or np.allclose(back, -q)
+        assert np.allclose(r, pin.Quaternion(q[3], q[0], q[1], q[2]).toRotationMatrix())
+
+
+def test_pinocchio_and_mujoco_agree(model):
+    """World poses of every named frame, the mass and the CoM, 100 random configurations."""
+    mj = build_mujoco_scene(default_scene('stand'))
+    d = mujoco.MjData(mj)
+    pdata = model.createData()
+    rng = np.random.default_rng(7)
+    qidx = joint_q_indices(model)
+    lo, hi = model.lowerPositionLimit[qidx], model.upperPositionLimit[qidx]
+    mj_joint = [mj.joint(n).qposadr[0] for n in JOINT_NAMES]
+    assert mj.body_subtreemass[mj.body('base_link').id] == pytest.approx(
+        sum(i.mass for i in model.inertias), abs=1e-9)
+    for _ in range(100):
+        joints = rng.uniform(lo, hi)
+        base = rng.normal(size=3)
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        q = configuration(model, joints, base, quat)
+        d.qpos[:3] = base
+        d.qpos[3:7] = xyzw_to_wxyz(quat)
+        d.qpos[mj_joint] = joints
+        mujoco.mj_kinematics(mj, d)
+        mujoco.mj_comPos(mj, d)
+        pin.framesForwardKinematics(model, pdata, q)
+        for name in FRAME_NAMES:
+            oMf = pdata.oMf[frame_id(model, name)]
+            body = mj.body(name).id
+            assert np.allclose(oMf.translation, d.xpos[body], atol=1e-6), name
+            assert np.allclose(oMf.rotation, d.xmat[body].reshape(3, 3), atol=1e-6), name
+        com = pin.centerOfMass(model, pdata, q)
+        assert np.allclose(com, d.subtree_com[mj.body('base_link').id], atol=1e-6)
+
+
+def test_every_scenario_compiles_and_bad_scenes_are_refused():
+    for scenario in SCENARIOS:
+        build_mujoco_scene(default_scene(scenario))
+    with pytest.raises(SceneError, match='valid: stand, stepover, pivot'):
+        default_scene('dance')
+    bad = default_scene('stepover')
+    import dataclasses
+    with pytest.raises(SceneError, match='obstacle.height'):
+        build_mujoco_scene(dataclasses.replace(
+            bad, obstacle=dataclasses.replace(bad.obstacle, height=-0.1)))
+    with pytest.raises(SceneError, match='must be finite'):
+        build_mujoco_scene(dataclasses.replace(
+            bad, obstacle=dataclasses.replace(bad.obstacle, depth=float('nan'))))
+    with pytest.raises(SceneError, match='needs an object'):
+        build_mujoco_scene(SceneSpec('pivot'))
