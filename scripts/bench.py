@@ -16,6 +16,9 @@ Benchmarks:
   sim_bridge_step       one tick of the sim_bridge node in this process (lockstep off, no
                         subscribers): 5 physics steps plus building and publishing every
                         state topic; baseline mj_step_raw.
+  feasibility_db_build  one whole build of the feasibility database on 2 processes; also
+                        feasibility_depth, the time per depth inside that build.
+  feasibility_check_rtt /feasibility/check round trip, client and server in two processes.
 """
 
 from __future__ import annotations
@@ -155,10 +158,51 @@ def bench_sim(results: list[dict]) -> None:
                           steps_per_s=5 / float(sorted(bridge)[n // 2])))
 
 
+def bench_feasibility_build(results: list[dict]) -> None:
+    """Whole feasibility database build (2 processes) and the time per depth."""
+    os.environ.setdefault('OMP_NUM_THREADS', '1')
+    from feasibility_service.database import build_database
+    t0 = time.perf_counter()
+    db = build_database(processes=2, verbose=False)
+    total = time.perf_counter() - t0
+    per_depth = [r['time_s'] for r in db['depths']]
+    results.append({'name': 'feasibility_db_build', 'median_s': total, 'p99_s': None, 'n': 1,
+                    'baseline': None, 'ratio': None, 'depths': len(per_depth),
+                    'note': 'one whole build on 2 processes'})
+    results.append(_entry('feasibility_depth', per_depth, baseline=None,
+                          note='wall time per depth inside the build (first depth: multi-start)'))
+
+
+def bench_feasibility_rtt(results: list[dict]) -> None:
+    """Round trip of /feasibility/check between two processes over Fast DDS."""
+    from hrp2_bringup.graph import Graph, NodeSpec
+    from hrp2_interfaces.srv import CheckFeasibility
+    with tempfile.TemporaryDirectory() as tmp:
+        graph = Graph(Path(tmp), use_sim_time=False)
+        try:
+            graph.start(NodeSpec('feasibility_service', 'feasibility_server',
+                                 use_sim_time=False, wait_for_services=('/feasibility/check',)))
+            client = graph.node.create_client(CheckFeasibility, '/feasibility/check')
+            client.wait_for_service(timeout_sec=10)
+            request = CheckFeasibility.Request(depth=0.05, height=0.15)
+
+            def call():
+                future = client.call_async(request)
+                assert graph.wait_future(future, 5.0) and future.result().feasible
+            for _ in range(50):
+                call()
+            samples = _timings(call, 1000)
+        finally:
+            graph.stop()
+    results.append(_entry('feasibility_check_rtt', samples))
+
+
 BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
     'recorder_msgs_per_s': bench_recorder,
     'mj_step_raw': bench_sim,
     'sim_bridge_step': bench_sim,
+    'feasibility_db_build': bench_feasibility_build,
+    'feasibility_check_rtt': bench_feasibility_rtt,
 }
 
 

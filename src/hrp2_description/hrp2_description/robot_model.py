@@ -152,3 +152,32 @@ def robot_geometry() -> RobotGeometry:
         sole_thickness=size[2],
         total_mass=mass,
     )
+
+
+def link_collision_box(link: str) -> tuple[np.ndarray, np.ndarray]:
+    """(full size, centre in the link frame) of a link's collision box in the URDF [m].
+
+    Raises:
+        UnknownName: the link has no collision box; lists the links that do.
+    """
+    root = ET.fromstring(urdf_text())
+    boxes = {}
+    for node in root.findall('link'):
+        collision = node.find('collision')
+        if collision is not None and collision.find('geometry/box') is not None:
+            boxes[node.get('name')] = (
+                np.array(_floats(collision.find('geometry/box').get('size'))),
+                np.array(_floats(collision.find('origin').get('xyz'))))
+    if link not in boxes:
+        raise UnknownName('link with a collision box', link, sorted(boxes))
+    return boxes[link]
+
+
+def joint_limits(name: str) -> tuple[float, float]:
+    """(lower, upper) limit of a joint from the URDF [rad]."""
+    root = ET.fromstring(urdf_text())
+    for joint in root.findall('joint'):
+        if joint.get('name') == name and joint.find('limit') is not None:
+            limit = joint.find('limit')
+            return float(limit.get('lower')), float(limit.get('upper'))
+    raise UnknownName('joint', name, JOINT_NAMES)

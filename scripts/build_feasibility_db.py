@@ -1,0 +1,123 @@
+#!/usr/bin/env python3
+"""Rebuild the feasibility database (Guan et al. 2005) and its figures.
+
+Optimises h_max for every depth 0..0.30 m every 10 mm, in two warm-started chains on two
+processes, prints progress, writes the JSON data file shipped with feasibility_service and
+two PNG figures: h_max vs depth with the paper's point (50 mm, 242.1 mm) marked, and the
+optimal critical postures for 50 mm drawn over the obstacle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import project_env  # noqa: E402
+
+PAPER_DEPTH, PAPER_H_MAX = 0.050, 0.2421  # paper §V-A
+
+
+def plot(db: dict, out_dir: Path) -> list[Path]:
+    """Write the two figures; returns their paths."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from feasibility_service.optimisation import SolverSettings, obstacle_polygon, postures_from
+    from feasibility_service.sagittal_model import build_sagittal_model, leg_polygons
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = db['depths']
+    w = np.array([r['depth'] for r in rows]) * 1000
+    h = np.array([r['h_max'] for r in rows]) * 1000
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(w, h, 'o-', ms=3, label='this model: h_max(depth)')
+    ax.plot([PAPER_DEPTH * 1000], [PAPER_H_MAX * 1000], 'r*', ms=14,
+            label='paper: 242.1 mm at 50 mm')
+    ax.plot([50], [150], 'ks', ms=7, label='paper\'s obstacle 50 x 150 mm')
+    ax.set_xlabel('obstacle depth [mm]')
+    ax.set_ylabel('max steppable height [mm]')
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title('Feasibility of stepping over (HRP-2-like model)')
+    fig.tight_layout()
+    p1 = out_dir / 'feasibility_hmax_vs_depth.png'
+    fig.savefig(p1, dpi=120)
+    plt.close(fig)
+
+    m = build_sagittal_model()
+    row = min(rows, key=lambda r: abs(r['depth'] - PAPER_DEPTH))
+    x = row['variables']
+    postures = postures_from(x, m)
+    titles = {'A': 'A: front leg crossing', 'B': 'B: rear leg crossing',
+              'D': 'D: double support'}
+    fig, axes = plt.subplots(1, 3, figsize=(12, 4.5), sharey=True)
+    obstacle = obstacle_polygon(row['depth'], row['h_max'], row['obstacle_distance'])
+    for ax, posture in zip(axes, postures):
+        ax.fill(*zip(*obstacle), color='tab:red', alpha=0.6, label='obstacle (h_max)')
+        for role, leg, color in (('support', posture.support, 'tab:blue'),
+                                 ('swing', posture.swing, 'tab:green')):
+            for name, poly in leg_polygons(m, leg).items():
+                ax.fill(*zip(*poly), color=color, alpha=0.35,
+                        label=f'{role} leg' if name == 'thigh' else None)
+            pts = [leg.hip, leg.knee_point, leg.ankle]
+            ax.plot(*zip(*pts), 'o-', color=color)
+        ax.axhline(0.0, color='k', lw=1)
+        ax.set_aspect('equal')
+        ax.set_title(titles[posture.name])
+        ax.set_xlabel('x [m]')
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel('z [m]')
+    axes[0].legend(loc='upper left', fontsize=8)
+    fig.suptitle(f'Optimal critical postures, depth {row["depth"] * 1000:.0f} mm: '
+                 f'h_max {row["h_max"] * 1000:.1f} mm, step {row["step_length"] * 1000:.0f} mm')
+    fig.tight_layout()
+    p2 = out_dir / 'feasibility_postures_50mm.png'
+    fig.savefig(p2, dpi=120)
+    plt.close(fig)
+    return [p1, p2]
+
+
+def main() -> None:
+    """CLI entry point."""
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--out', default=None,
+                        help='database file (default: src/feasibility_service/data/'
+                             'feasibility_db.json, the shipped one)')
+    parser.add_argument('--figures', default=None,
+                        help='directory for the PNGs (default: docs/figures)')
+    parser.add_argument('--processes', type=int, default=2, help='worker processes [2]')
+    parser.add_argument('--starts', type=int, default=10,
+                        help='multi-start guesses at the first depth of each chain [10]')
+    parser.add_argument('--plot-only', action='store_true',
+                        help='only redraw the figures from the existing database')
+    args = parser.parse_args()
+    project_env.ensure()
+    os.environ.setdefault('OMP_NUM_THREADS', '1')
+    import json
+    from feasibility_service.database import build_database, save_database
+    from feasibility_service.optimisation import SolverSettings
+    root = project_env.REPO_ROOT
+    out = Path(args.out) if args.out else root / 'src/feasibility_service/data/feasibility_db.json'
+    figures = Path(args.figures) if args.figures else root / 'docs' / 'figures'
+    if args.plot_only:
+        db = json.loads(out.read_text())
+    else:
+        print(f'building the feasibility database with {args.processes} processes', flush=True)
+        t0 = time.perf_counter()
+        db = build_database(SolverSettings(starts=args.starts), processes=args.processes)
+        save_database(db, out)
+        print(f'wrote {out} ({len(db["depths"])} depths) in {time.perf_counter() - t0:.1f} s')
+    for path in plot(db, figures):
+        print(f'wrote {path}')
+    row = min(db['depths'], key=lambda r: abs(r['depth'] - PAPER_DEPTH))
+    print(f'h_max at {row["depth"] * 1000:.0f} mm: {row["h_max"] * 1000:.1f} mm '
+          f'(paper: {PAPER_H_MAX * 1000:.1f} mm)')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,202 @@
+"""The sagittal 2-D model of both legs and feet, built from hrp2_description (no copies).
+
+Coordinates are (x forward, z up) [m]. A leg is hip → thigh → knee → shank → ankle → foot;
+pitch angles follow the URDF: a positive rotation about +y turns a link that points down
+(-z) towards -x, so hip flexion is negative. Link outlines are the URDF collision boxes
+projected on the x-z plane (the same boxes MuJoCo collides), and the quasi-static CoM uses
+the masses and CoM offsets of the whole Pinocchio model: the legs link by link, the rest of
+the robot (waist, chest, head, arms in half-sitting) lumped at its CoM relative to the waist.
+The waist stays upright (pitch 0), as in the paper's plans.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+from feasibility_service.signed_area import Point, rectangle
+
+LEG_LINKS = ('thigh', 'shank', 'foot', 'sole')
+
+
+@dataclasses.dataclass(frozen=True)
+class Box2D:
+    """A rectangle fixed in a link frame: centre (x, z) and half extents [m]."""
+
+    cx: float
+    cz: float
+    half_x: float
+    half_z: float
+
+
+@dataclasses.dataclass(frozen=True)
+class PointMass:
+    """A mass [kg] at (x, z) in a link frame [m]."""
+
+    mass: float
+    x: float
+    z: float
+
+
+@dataclasses.dataclass(frozen=True)
+class SagittalModel:
+    """Leg geometry, limits and mass model (see module docstring)."""
+
+    thigh: float                 # hip to knee [m]
+    shank: float                 # knee to ankle [m]
+    ankle_to_sole: float         # [m]
+    foot_front: float            # d1 [m]
+    foot_back: float             # d2 [m]
+    boxes: dict[str, Box2D]      # thigh (hip frame), shank (knee), foot and sole (ankle frame)
+    hip_limits: tuple[float, float]    # [rad]
+    knee_limits: tuple[float, float]
+    ankle_limits: tuple[float, float]
+    upper_body: PointMass        # everything but the legs, in the waist frame
+    leg_masses: dict[str, PointMass]   # 'hip' (waist frame at the hip), 'thigh', 'shank', 'foot'
+    total_mass: float            # [kg]
+
+
+@dataclasses.dataclass(frozen=True)
+class Leg:
+    """A leg posture: points [m] and pitch angles [rad]."""
+
+    hip: Point
+    knee_point: Point
+    ankle: Point
+    hip_pitch: float
+    knee: float
+    ankle_pitch: float
+
+    @property
+    def foot_angle(self) -> float:
+        """Sole pitch in the world [rad] (0 = flat)."""
+        return self.hip_pitch + self.knee + self.ankle_pitch
+
+
+def _rotate(angle: float, x: float, z: float) -> Point:
+    c, s = math.cos(angle), math.sin(angle)
+    return (x * c + z * s, -x * s + z * c)
+
+
+@functools.lru_cache(maxsize=1)
+def build_sagittal_model() -> SagittalModel:
+    """Read the left leg (the right one is its mirror) and the mass model from the robot."""
+    import pinocchio as pin
+
+    from hrp2_description.robot_model import (
+        half_sitting_q, joint_limits, link_collision_box, load_pinocchio_model, robot_geometry)
+    g = robot_geometry()
+
+    def box(link: str, frame_z: float = 0.0) -> Box2D:
+        size, centre = link_collision_box(link)
+        return Box2D(float(centre[0]), float(centre[2] + frame_z), size[0] / 2.0, size[2] / 2.0)
+
+    boxes = {'thigh': box('l_thigh_link'), 'shank': box('l_shank_link'),
+             'foot': box('l_foot_link'), 'sole': box('l_sole', -g.ankle_to_sole)}
+    model = load_pinocchio_model()
+
+    def point_mass(*joints: str) -> PointMass:
+        inertias = [model.inertias[model.getJointId(j)] for j in joints]
+        mass = sum(i.mass for i in inertias)
+        x = sum(i.mass * i.lever[0] for i in inertias) / mass
+        z = sum(i.mass * i.lever[2] for i in inertias) / mass
+        return PointMass(mass, x, z)
+
+    leg_masses = {'hip': point_mass('l_hip_yaw', 'l_hip_roll'), 'thigh': point_mass('l_hip_pitch'),
+                  'shank': point_mass('l_knee'), 'foot': point_mass('l_ankle_pitch',
+                                                                     'l_ankle_roll')}
+    data = model.createData()
+    q = half_sitting_q(model)
+    q[:3] = 0.0
+    pin.centerOfMass(model, data, q, True)  # True: subtree CoMs in data.com[j] too
+    total = data.mass[0]
+    moment = total * data.com[0]
+    legs_mass = 0.0
+    for side in 'lr':
+        j = model.getJointId(f'{side}_hip_yaw')
+        moment = moment - data.mass[j] * data.com[j]
+        legs_mass += data.mass[j]
+    upper = moment / (total - legs_mass)
+    return SagittalModel(
+        thigh=g.thigh_length, shank=g.shank_length, ankle_to_sole=g.ankle_to_sole,
+        foot_front=g.foot_front, foot_back=g.foot_back, boxes=boxes,
+        hip_limits=joint_limits('l_hip_pitch'), knee_limits=joint_limits('l_knee'),
+        ankle_limits=joint_limits('l_ankle_pitch'),
+        upper_body=PointMass(total - legs_mass, float(upper[0]), float(upper[2])),
+        leg_masses=leg_masses, total_mass=float(total))
+
+
+def leg_from_hip(m: SagittalModel, hip: Point, hip_pitch: float, knee: float,
+                 ankle_pitch: float) -> Leg:
+    """Forward kinematics from the hip."""
+    dx, dz = _rotate(hip_pitch, 0.0, -m.thigh)
+    knee_point = (hip[0] + dx, hip[1] + dz)
+    dx, dz = _rotate(hip_pitch + knee, 0.0, -m.shank)
+    ankle = (knee_point[0] + dx, knee_point[1] + dz)
+    return Leg(hip, knee_point, ankle, hip_pitch, knee, ankle_pitch)
+
+
+def support_leg(m: SagittalModel, ankle_x: float, hip_pitch: float, knee: float) -> Leg:
+    """A stance leg: foot flat on the floor with the ankle at ``ankle_x``, waist upright."""
+    ankle = (ankle_x, m.ankle_to_sole)
+    dx1, dz1 = _rotate(hip_pitch, 0.0, -m.thigh)
+    dx2, dz2 = _rotate(hip_pitch + knee, 0.0, -m.shank)
+    hip = (ankle[0] - dx1 - dx2, ankle[1] - dz1 - dz2)
+    return Leg(hip, (hip[0] + dx1, hip[1] + dz1), ankle, hip_pitch, knee, -(hip_pitch + knee))
+
+
+def leg_ik_flat(m: SagittalModel, hip: Point, ankle: Point) -> Leg | None:
+    """Leg reaching ``ankle`` from ``hip`` with the knee bent forward and the foot flat.
+
+    Returns:
+        The leg, or None when out of reach.
+    """
+    dx, dz = ankle[0] - hip[0], ankle[1] - hip[1]
+    d2 = dx * dx + dz * dz
+    cos_knee = (d2 - m.thigh ** 2 - m.shank ** 2) / (2.0 * m.thigh * m.shank)
+    if not -1.0 <= cos_knee <= 1.0:
+        return None
+    knee = math.acos(cos_knee)  # >= 0: knee bends with the shank going back
+    # direction of hip→ankle measured like a link angle: (dx, dz) = R(phi)(0, -d)
+    phi = math.atan2(-dx, -dz)
+    hip_pitch = phi - math.atan2(m.shank * math.sin(knee), m.thigh + m.shank * math.cos(knee))
+    return leg_from_hip(m, hip, hip_pitch, knee, -(hip_pitch + knee))
+
+
+def leg_polygons(m: SagittalModel, leg: Leg) -> dict[str, list[Point]]:
+    """World outlines of thigh, shank, foot box and sole box of a leg."""
+    out = {}
+    frames = {'thigh': (leg.hip, leg.hip_pitch), 'shank': (leg.knee_point, leg.hip_pitch + leg.knee),
+              'foot': (leg.ankle, leg.foot_angle), 'sole': (leg.ankle, leg.foot_angle)}
+    for name, (origin, angle) in frames.items():
+        b = m.boxes[name]
+        cx, cz = _rotate(angle, b.cx, b.cz)
+        out[name] = rectangle((origin[0] + cx, origin[1] + cz), b.half_x, b.half_z, angle)
+    return out
+
+
+def sole_points(m: SagittalModel, leg: Leg) -> tuple[Point, Point]:
+    """World (heel, toe) points of the sole bottom."""
+    a = leg.foot_angle
+    heel = _rotate(a, -m.foot_back, -m.ankle_to_sole)
+    toe = _rotate(a, m.foot_front, -m.ankle_to_sole)
+    return ((leg.ankle[0] + heel[0], leg.ankle[1] + heel[1]),
+            (leg.ankle[0] + toe[0], leg.ankle[1] + toe[1]))
+
+
+def com(m: SagittalModel, legs: tuple[Leg, Leg]) -> Point:
+    """Quasi-static whole-body CoM (x, z) [m] for two legs sharing the hip point."""
+    hip = legs[0].hip
+    u = m.upper_body
+    mx, mz = u.mass * (hip[0] + u.x), u.mass * (hip[1] + u.z)
+    for leg in legs:
+        parts = (('hip', leg.hip, 0.0), ('thigh', leg.hip, leg.hip_pitch),
+                 ('shank', leg.knee_point, leg.hip_pitch + leg.knee),
+                 ('foot', leg.ankle, leg.foot_angle))
+        for name, origin, angle in parts:
+            pm = m.leg_masses[name]
+            px, pz = _rotate(angle, pm.x, pm.z)
+            mx += pm.mass * (origin[0] + px)
+            mz += pm.mass * (origin[1] + pz)
+    return (mx / m.total_mass, mz / m.total_mass)

@@ -1,0 +1,142 @@
+"""Feasibility optimisation and database: reduced analytic case, paper figure, re-checks."""
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from feasibility_service.database import FeasibilityDatabase, DatabaseModelMismatch, QueryError
+from feasibility_service.optimisation import (
+    SolverSettings, obstacle_polygon, postures_from, solve_multistart)
+from feasibility_service.sagittal_model import (
+    build_sagittal_model, com, leg_ik_flat, leg_polygons, support_leg)
+from feasibility_service.signed_area import polygon_separation, rectangle
+from hrp2_description.robot_model import (
+    configuration, half_sitting_joint_positions, half_sitting_q, load_pinocchio_model)
+from hrp2_description.joint_names import JOINT_NAMES
+
+PAPER_H_MAX_50MM = 0.2421
+
+
+@pytest.fixture(scope='module')
+def db():
+    return FeasibilityDatabase.load()
+
+
+def test_reduced_case_with_known_optimum():
+    """Tallest box of depth 0.2 under the line z = 0.5 - 0.5 x: h* = 0.4 at x0 = 0."""
+    line = [(0.0, 0.5), (1.0, 0.0), (1.0, -0.001), (0.0, 0.499)]  # thin CCW sliver
+    line = line[::-1] if (line[1][0] - line[0][0]) * (line[2][1] - line[0][1]) < 0 else line
+    w = 0.2
+
+    def constraints(x):
+        box = rectangle((x[1] + w / 2, x[0] / 2), w / 2, max(x[0], 1e-6) / 2)
+        return np.array([polygon_separation(box, line)])
+    best, converged = solve_multistart(
+        lambda x: -x[0], constraints, [(0.0, 1.0), (0.0, 0.8)],
+        np.array([[0.1, 0.3], [0.05, 0.1], [0.2, 0.5]]), SolverSettings())
+    assert converged >= 1
+    assert best[0] == pytest.approx(0.4, abs=2e-3)
+    assert best[1] == pytest.approx(0.0, abs=5e-3)
+
+
+def test_sagittal_model_matches_pinocchio():
+    m = build_sagittal_model()
+    model = load_pinocchio_model()
+    data = model.createData()
+    q = half_sitting_q(model)
+    pin.framesForwardKinematics(model, data, q)
+    leg = support_leg(m, 0.0, math.radians(-26), math.radians(50))
+    # CoM of the 2-D mass model at half-sitting vs the full 3-D model, relative to the ankle
+    ankle = data.oMf[model.getFrameId('l_ankle')].translation
+    c3 = pin.centerOfMass(model, data, q)
+    c2 = com(m, (leg, leg))
+    assert c2[0] == pytest.approx(c3[0] - ankle[0], abs=1e-6)
+    assert c2[1] == pytest.approx(c3[2], abs=1e-6)
+    assert leg.hip[1] == pytest.approx(q[2], abs=1e-9)
+    ik = leg_ik_flat(m, leg.hip, leg.ankle)
+    assert (ik.hip_pitch, ik.knee) == pytest.approx((math.radians(-26), math.radians(50)))
+
+
+def test_paper_figure(db):
+    h = db.max_height(0.05)
+    # The paper reports 242.1 mm; our model allows more (see the issue note): we check the
+    # number we report and that the paper's 50 x 150 mm box is feasible.
+    assert h > PAPER_H_MAX_50MM
+    assert h == pytest.approx(db.db['depths'][5]['h_max'])
+    assert db.query(0.05, 0.15).feasible
+
+
+def _independent_check(row, settings):
+    """Re-check an optimum without the optimiser's own code paths.
+
+    Clearance: dense samples of every link outline vs the obstacle rectangle (numpy).
+    CoM: the full 3-D Pinocchio model in the posture (waist upright, legs set by name).
+    Limits: the URDF limits of the Pinocchio model.
+    """
+    m = build_sagittal_model()
+    model = load_pinocchio_model()
+    data = model.createData()
+    depth, h, x_o = row['depth'], row['h_max'], row['obstacle_distance']
+    lo_x, hi_x = x_o, x_o + depth
+    postures = postures_from(row['variables'], m)
+    worst_clearance = np.inf
+    for posture in postures:
+        for leg in (posture.support, posture.swing):
+            for poly in leg_polygons(m, leg).values():
+                pts = []
+                for i in range(4):
+                    a, b = np.array(poly[i]), np.array(poly[(i + 1) % 4])
+                    pts += [a + t * (b - a) for t in np.linspace(0, 1, 60)]
+                pts = np.array(pts)
+                dx = np.maximum(np.maximum(lo_x - pts[:, 0], pts[:, 0] - hi_x), 0)
+                dz = np.maximum(pts[:, 1] - h, 0) + np.maximum(-pts[:, 1], 0)
+                inside = (pts[:, 0] > lo_x) & (pts[:, 0] < hi_x) & (pts[:, 1] < h)
+                dist = np.where(inside, -1.0, np.hypot(dx, dz))
+                worst_clearance = min(worst_clearance, dist.min())
+    assert worst_clearance >= settings['clearance_margin'] - 2e-3, row['depth']
+    names = {n: i for i, n in enumerate(JOINT_NAMES)}
+    for posture, support_ankle_x in zip(postures[:2], (0.0, row['step_length'])):
+        joints = half_sitting_joint_positions()
+        for side, leg in (('l', posture.support), ('r', posture.swing)):
+            joints[names[f'{side}_hip_pitch']] = leg.hip_pitch
+            joints[names[f'{side}_knee']] = leg.knee
+            joints[names[f'{side}_ankle_pitch']] = leg.ankle_pitch
+            for joint, value in (('hip_pitch', leg.hip_pitch), ('knee', leg.knee),
+                                 ('ankle_pitch', leg.ankle_pitch)):
+                jid = model.getJointId(f'{side}_{joint}')
+                q_index = model.idx_qs[jid]
+                assert model.lowerPositionLimit[q_index] - 1e-6 <= value
+                assert value <= model.upperPositionLimit[q_index] + 1e-6
+        hip = posture.support.hip
+        q = configuration(model, joints, (hip[0], 0.0, hip[1]))
+        c = pin.centerOfMass(model, data, q)
+        margin = settings['com_margin'] - 1e-3
+        assert support_ankle_x - m.foot_back + margin <= c[0], (row['depth'], posture.name)
+        assert c[0] <= support_ankle_x + m.foot_front - margin, (row['depth'], posture.name)
+
+
+def test_every_optimum_in_the_database_rechecks(db):
+    settings = db.db['metadata']['solver_settings']
+    for row in db.db['depths']:
+        if row['variables'] is None:
+            continue
+        _independent_check(row, settings)
+
+
+def test_queries_and_bad_input(db):
+    ok = db.query(0.05, 0.15)
+    assert ok.feasible and ok.max_height_for_depth == pytest.approx(db.max_height(0.05))
+    assert ok.step_length_vo1 > 0.2 and ok.step_length_vo2 > 0.2
+    too_high = db.query(0.05, db.max_height(0.05))
+    assert not too_high.feasible and 'margin' in too_high.message
+    for depth, height, words in [(float('nan'), 0.1, 'depth is nan'), (-0.1, 0.1, 'depth'),
+                                 (0.05, -0.2, 'height'), (0.5, 0.1, 'outside the database')]:
+        with pytest.raises(QueryError, match=words):
+            db.query(depth, height)
+
+
+def test_database_for_another_model_is_refused(db):
+    with pytest.raises(DatabaseModelMismatch, match='rebuild'):
+        FeasibilityDatabase(db.db, expected_model_hash='0' * 64)
