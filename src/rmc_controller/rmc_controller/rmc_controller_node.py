@@ -1,35 +1,167 @@
-"""Node ``rmc_controller``: minimal for now (issue #2 foundation); see issue #5
+"""Node ``rmc_controller``: the whole-body controller in lockstep with ``sim_bridge``.
 
-It offers its services of DESIGN §6 and answers every request with a refusal that says
-the feature is not implemented yet, so that callers get a clear response instead of a hang.
+For every simulated instant t_k it waits until ``/joint_states``, ``/odom`` and the four
+``/ft/*`` wrenches stamped t_k have all arrived, runs one tick of
+:class:`ControllerCore` and publishes ``/joint_commands`` stamped t_k and ``/wbc/state``.
+Idle, it holds a balanced half-sitting stance. ``/wbc/execute`` validates a WholeBodyPlan
+(lengths, NaN, start close to the current state, feet within reach) and executes it, or
+refuses it with a message and keeps standing. A plan is aborted, holding the posture, when
+the CoM leaves the support polygon beyond a margin, the QP fails, or the state messages stop
+for ``state_timeout_s`` of wall time.
 """
 
 from __future__ import annotations
 
-from rclpy.node import Node
+import dataclasses
 
+import numpy as np
+from geometry_msgs.msg import Point, WrenchStamped
+from hrp2_interfaces.msg import WbcState
 from hrp2_interfaces.srv import ExecutePlan
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.node_main import run_node
+from rmc_controller.controller import ControllerConfig, ControllerCore
+from rmc_controller.plan import PlanError, plan_from_msg
 
-NOT_IMPLEMENTED = 'rmc_controller: not implemented yet (see issue #5)'
+QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+FT_TOPICS = ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')
 
 
-class RmcController(Node):
-    """Placeholder node that refuses every request with a clear message."""
+@dataclasses.dataclass(frozen=True)
+class NodeConfig:
+    """Node parameters."""
+
+    state_timeout_s: float    # wall time without state before an executing plan aborts [s]
+    com_abort_margin_m: float  # CoM outside the support polygon by more than this aborts [m]
+    gravity_feedforward: bool
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _point(v) -> Point:
+    return Point(x=float(v[0]), y=float(v[1]), z=float(v[2]) if len(v) > 2 else 0.0)
+
+
+class RmcControllerNode(Node):
+    """Thin ROS shell around :class:`ControllerCore`."""
 
     def __init__(self) -> None:
         super().__init__('rmc_controller')
-        self.create_service(ExecutePlan, '/wbc/execute', self._refuse)
-        self.get_logger().warning(NOT_IMPLEMENTED)
+        p = self.declare_parameter
+        self.config = NodeConfig(
+            state_timeout_s=p('state_timeout_s', 1.0).value,
+            com_abort_margin_m=p('com_abort_margin_m', 0.02).value,
+            gravity_feedforward=p('gravity_feedforward', True).value)
+        self.core = ControllerCore(ControllerConfig(
+            com_abort_margin_m=self.config.com_abort_margin_m,
+            gravity_feedforward=self.config.gravity_feedforward))
+        self._joints: dict[float, JointState] = {}
+        self._odom: dict[float, Odometry] = {}
+        self._ft: dict[str, dict[float, WrenchStamped]] = {n: {} for n in FT_TOPICS}
+        self._last_tick = -1.0
+        self._last_command: JointState | None = None
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._last_state_wall = self._wall.now()
+        self.pub_command = self.create_publisher(JointState, '/joint_commands', QOS)
+        self.pub_state = self.create_publisher(WbcState, '/wbc/state', QOS)
+        self.create_subscription(JointState, '/joint_states', self._on_joints, QOS)
+        self.create_subscription(Odometry, '/odom', self._on_odom, QOS)
+        for name in FT_TOPICS:
+            self.create_subscription(WrenchStamped, f'/ft/{name}',
+                                     lambda m, n=name: self._on_ft(n, m), QOS)
+        self.create_service(ExecutePlan, '/wbc/execute', self._on_execute)
+        self.create_timer(0.1, self._watchdog, clock=self._wall)
+        self.get_logger().info('rmc_controller ready: holding half-sitting')
 
-    def _refuse(self, request, response):
-        for field in ('accepted', 'success', 'feasible'):
-            if hasattr(response, field):
-                setattr(response, field, False)
-        response.message = NOT_IMPLEMENTED
+    # -- inputs ---------------------------------------------------------------------------
+    def _on_joints(self, msg: JointState) -> None:
+        self._joints[_seconds(msg.header.stamp)] = msg
+        self._try_tick()
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self._odom[_seconds(msg.header.stamp)] = msg
+        self._try_tick()
+
+    def _on_ft(self, name: str, msg: WrenchStamped) -> None:
+        self._ft[name][_seconds(msg.header.stamp)] = msg
+        self._try_tick()
+
+    def _try_tick(self) -> None:
+        if not self._joints:
+            return
+        stamp = max(self._joints)
+        if stamp not in self._odom or any(stamp not in self._ft[n] for n in FT_TOPICS):
+            return
+        joints, odom = self._joints[stamp], self._odom[stamp]
+        wrenches = {n: np.array([self._ft[n][stamp].wrench.force.x,
+                                 self._ft[n][stamp].wrench.force.y,
+                                 self._ft[n][stamp].wrench.force.z]) for n in FT_TOPICS}
+        for store in (self._joints, self._odom, *self._ft.values()):
+            for key in [k for k in store if k <= stamp]:
+                del store[key]
+        self._last_state_wall = self._wall.now()
+        if stamp <= self._last_tick and self._last_command is not None:
+            self._last_command.header.stamp = joints.header.stamp  # the sim repeats t = 0
+            self.pub_command.publish(self._last_command)
+            return
+        self._last_tick = stamp
+        self.tick(stamp, joints, odom, wrenches)
+
+    # -- control --------------------------------------------------------------------------
+    def tick(self, now: float, joints: JointState, odom: Odometry, wrenches: dict) -> None:
+        """One control period."""
+        index = {n: i for i, n in enumerate(joints.name)}
+        q_joints = np.array([joints.position[index[n]] for n in JOINT_NAMES])
+        p, o = odom.pose.pose.position, odom.pose.pose.orientation
+        q = self.core.measured_configuration(q_joints, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
+        out = self.core.tick(now, q, wrenches)
+        if out.event:
+            self.get_logger().info(out.event)
+        command = JointState(name=list(JOINT_NAMES), position=out.command.tolist())
+        command.header.stamp = joints.header.stamp
+        self.pub_command.publish(command)
+        self._last_command = command
+        state = WbcState(com=_point(out.com), com_reference=_point(out.com_reference),
+                         static_balancing_point=_point(out.balancing_point),
+                         support_polygon=[_point(v) for v in out.support_polygon],
+                         com_margin=float(out.com_margin), qp_solve_time=out.qp.solve_time_s,
+                         qp_iterations=out.qp.iterations, qp_status=out.qp.status,
+                         task_names=list(out.task_errors),
+                         task_errors=[float(v) for v in out.task_errors.values()],
+                         hand_forces=[float(v) for v in out.hand_forces], phase=out.phase,
+                         task_id=self.core.plan.task_id if self.core.plan else '',
+                         plan_progress=float(out.progress))
+        state.header.stamp = joints.header.stamp
+        state.header.frame_id = 'world'
+        self.pub_state.publish(state)
+
+    def _on_execute(self, request: ExecutePlan.Request,
+                    response: ExecutePlan.Response) -> ExecutePlan.Response:
+        try:
+            plan = plan_from_msg(request.plan)
+            response.message = self.core.start_plan(plan, self._last_tick + 0.005)
+            response.accepted = True
+        except PlanError as exc:
+            response.accepted = False
+            response.message = f'plan refused: {exc}'
+            self.get_logger().warning(response.message)
         return response
+
+    def _watchdog(self) -> None:
+        silent = (self._wall.now() - self._last_state_wall).nanoseconds * 1e-9
+        if self.core.mode == 'executing' and silent > self.config.state_timeout_s:
+            self.core.abort(f'state messages stopped for {silent:.1f} s')
+            self.get_logger().error(self.core.reason)
 
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run rmc_controller rmc_controller``."""
-    run_node(RmcController, args)
+    run_node(RmcControllerNode, args)

@@ -1,0 +1,323 @@
+"""The ROS-free controller: idle stance, plan execution, impedance, balance, safety.
+
+Each tick takes the measured state (configuration and wrist/ankle wrenches) and returns the
+30 joint position commands. The whole-body reference is integrated by
+:class:`WholeBodyController` (RMC); the measured state closes three loops: the hand
+impedance (eq. 4, wrist forces), the static balancing point (CoM reference shifted so that
+it sits at the centre of the support polygon), and the safety checks (measured CoM inside
+the support polygon, QP success). A gravity feed-forward turns the static joint torques of
+the reference posture into position offsets τ/kp for the servos.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+
+from hrp2_description.mujoco_scene import SERVO_KP, SERVO_KV
+from hrp2_description.robot_model import configuration, half_sitting_joint_positions, \
+    robot_geometry
+from rmc_controller.balance import (
+    GRAVITY, com_for_balancing_point, convex_hull, polygon_centre, polygon_margin, sole_corners,
+    static_balancing_point)
+from rmc_controller.impedance import HandImpedance
+from rmc_controller.plan import SUPPORT_LEFT, SUPPORT_RIGHT, Plan, PlanError
+from rmc_controller.wbc import QpResult, Targets, WbcGains, WholeBodyController
+
+@dataclasses.dataclass(frozen=True)
+class ControllerConfig:
+    """Controller settings (units in the names)."""
+
+    gains: WbcGains = WbcGains()
+    com_abort_margin_m: float = 0.02      # abort when the CoM is this far outside the polygon
+    start_tolerance_com_m: float = 0.03   # a plan must start this close to the reference
+    start_tolerance_foot_m: float = 0.01
+    gravity_feedforward: bool = True
+    servo_kp: float = SERVO_KP            # [N*m/rad] to turn torques into position offsets
+    servo_kv: float = SERVO_KV            # [N*m*s/rad] damping whose lag is fed forward
+    balance_filter: float = 0.02          # low-pass factor per tick of the SBP CoM shift
+    swing_feedback: float = 0.08          # per-tick integral gain on the measured swing-foot
+                                          # position error (servo compliance compensation)
+    max_swing_correction_m: float = 0.02
+    feedforward_filter: float = 0.1       # low-pass factor per tick of the gravity offsets
+    max_balance_shift_m: float = 0.05
+
+
+@dataclasses.dataclass
+class TickOutput:
+    """What one tick produced (for the command and /wbc/state)."""
+
+    command: np.ndarray
+    qp: QpResult
+    com: np.ndarray
+    com_reference: np.ndarray
+    balancing_point: np.ndarray
+    support_polygon: np.ndarray
+    com_margin: float
+    hand_forces: np.ndarray
+    task_errors: dict[str, float]
+    phase: str
+    progress: float
+    event: str = ''
+
+
+class ControllerCore:
+    """Stands, executes plans, aborts safely (see module docstring)."""
+
+    def __init__(self, config: ControllerConfig = ControllerConfig()) -> None:
+        self.config = config
+        self.wbc = WholeBodyController(config.gains)
+        self.model = self.wbc.model
+        self.data_meas = self.model.createData()
+        self.geometry = robot_geometry()
+        self.posture = half_sitting_joint_positions()
+        self.wbc.update_kinematics()
+        self.hold_frames = {n: self.wbc.frame_pose(n) for n in
+                            ('l_sole', 'r_sole', 'l_gripper', 'r_gripper')}
+        self.com_height = float(self.wbc.com[2])
+        self.plan: Plan | None = None
+        self.plan_start = 0.0
+        self.mode = 'idle'
+        self.reason = ''
+        self.impedance = {'l': HandImpedance(dt=config.gains.dt),
+                          'r': HandImpedance(dt=config.gains.dt)}
+        self.balance_shift = np.zeros(2)
+        self.swing_correction = {'l_sole': np.zeros(3), 'r_sole': np.zeros(3)}
+        self.gravity_offset = self._gravity_offsets(('l_sole', 'r_sole'))
+        hand_ids = [self.model.getJointId(f'{s}_wrist_pitch') for s in 'lr']
+        self.hand_mass = {s: self._subtree_mass(j) for s, j in zip('lr', hand_ids)}
+
+    def _subtree_mass(self, joint_id: int) -> float:
+        mass = 0.0
+        for j in range(joint_id, self.model.njoints):
+            k = j
+            while k > 0 and k != joint_id:
+                k = self.model.parents[k]
+            if k == joint_id:
+                mass += self.model.inertias[j].mass
+        return mass
+
+    # -- plans ----------------------------------------------------------------------------
+    def start_plan(self, plan: Plan, now: float) -> str:
+        """Accept a plan if it starts where the robot is and stays reachable.
+
+        Raises:
+            PlanError: with the reason; nothing changes.
+        """
+        plan.validate()
+        if self.mode == 'executing':
+            raise PlanError(f'busy executing plan {self.plan.task_id!r}')
+        com_ref = self._idle_com()
+        d_com = float(np.linalg.norm(plan.com[0][:2] - com_ref[:2]))
+        if d_com > self.config.start_tolerance_com_m:
+            raise PlanError(f'the plan starts with the CoM {d_com * 1000:.0f} mm from the '
+                            f'current reference (tolerance '
+                            f'{self.config.start_tolerance_com_m * 1000:.0f} mm)')
+        for name, arr in (('l_sole', plan.left_foot), ('r_sole', plan.right_foot)):
+            d = float(np.linalg.norm(arr[0, :3] - self.hold_frames[name].translation))
+            if d > self.config.start_tolerance_foot_m:
+                raise PlanError(f'the plan starts with {name} {d * 1000:.0f} mm from where it '
+                                f'is (tolerance {self.config.start_tolerance_foot_m * 1000:.0f}'
+                                f' mm)')
+        reach = self.geometry.thigh_length + self.geometry.shank_length
+        hip_y = self.geometry.hip_offset_y
+        for k in range(plan.n):
+            waist = pin.XYZQUATToSE3(plan.waist[k])
+            for side, arr in (('l', plan.left_foot), ('r', plan.right_foot)):
+                hip = waist.act(np.array([0.0, hip_y if side == 'l' else -hip_y, 0.0]))
+                ankle = pin.XYZQUATToSE3(arr[k]).act(
+                    np.array([0.0, 0.0, self.geometry.ankle_to_sole]))
+                if np.linalg.norm(ankle - hip) > reach:
+                    raise PlanError(
+                        f'sample {k} ({k * plan.dt:.2f} s): the {side} foot is '
+                        f'{np.linalg.norm(ankle - hip):.3f} m from its hip, beyond the leg '
+                        f'length {reach:.3f} m (unreachable)')
+        self.plan, self.plan_start, self.mode, self.reason = plan, now, 'executing', ''
+        for imp in self.impedance.values():
+            imp.reset()
+        return f'executing {plan.task_id!r}: {plan.n} samples, {plan.duration:.2f} s'
+
+    def abort(self, reason: str) -> None:
+        """Stop the plan and hold the current reference posture."""
+        if self.mode == 'executing':
+            self.mode = 'holding'
+        self.reason = reason
+        self.wbc.update_kinematics()
+        self.hold_frames = {n: self.wbc.frame_pose(n) for n in self.hold_frames}
+        self.plan = None
+
+    # -- references -----------------------------------------------------------------------
+    def _support_polygon(self, support: int, frames: dict) -> np.ndarray:
+        """Convex hull of the soles in contact (support code: 0 both, 1 left, 2 right)."""
+        g = self.geometry
+        pts = [sole_corners(frames[name].translation, frames[name].rotation, g.foot_front,
+                            g.foot_back, g.foot_inner, g.foot_outer, left)
+               for name, left, code in (('l_sole', True, SUPPORT_LEFT),
+                                        ('r_sole', False, SUPPORT_RIGHT))
+               if support in (0, code)]
+        return convex_hull(np.vstack(pts))
+
+    def _idle_com(self) -> np.ndarray:
+        centre = polygon_centre(self._support_polygon(0, self.hold_frames))
+        return np.array([centre[0], centre[1], self.com_height])
+
+    def _targets(self, now: float) -> tuple[Targets, int, np.ndarray, str, float, dict]:
+        """References of this tick, the support code, polygon, phase, progress, hand info."""
+        hands: dict = {}
+        if self.plan is None:
+            polygon = self._support_polygon(0, self.hold_frames)
+            targets = Targets(com=self._idle_com(),
+                              com_velocity=np.zeros(3), frames=dict(self.hold_frames),
+                              constrained=('l_sole', 'r_sole'), tracked=(),
+                              posture=self.posture)
+            return targets, 0, polygon, self.mode, 0.0, hands
+        plan = self.plan
+        k = plan.sample(now - self.plan_start)
+        k1 = min(plan.n - 1, k + 1)
+        frames = {'l_sole': pin.XYZQUATToSE3(plan.left_foot[k]),
+                  'r_sole': pin.XYZQUATToSE3(plan.right_foot[k])}
+        support = int(plan.support[k])
+        constrained = {0: ('l_sole', 'r_sole'), SUPPORT_LEFT: ('l_sole',),
+                       SUPPORT_RIGHT: ('r_sole',)}[support]
+        tracked = tuple(n for n in ('l_sole', 'r_sole') if n not in constrained)
+        if plan.uses_hands and plan.hands_active[k]:
+            for side, arr in (('l', plan.left_hand), ('r', plan.right_hand)):
+                frames[f'{side}_gripper'] = pin.XYZQUATToSE3(arr[k])
+                hands[side] = k
+            holding = plan.impedance_enabled.size and plan.impedance_enabled[k]
+            # holding the object: the hands are constrained limbs (RMC); reaching: tracked
+            if holding:
+                constrained = constrained + ('l_gripper', 'r_gripper')
+            else:
+                tracked = tracked + ('l_gripper', 'r_gripper')
+        polygon = self._support_polygon(support, frames)
+        waist = pin.XYZQUATToSE3(plan.waist[k])
+        com_velocity = (plan.com[k1] - plan.com[k]) / plan.dt if k1 > k else np.zeros(3)
+        velocities = {}
+        for name, arr in (('l_sole', plan.left_foot), ('r_sole', plan.right_foot)) + (
+                (('l_gripper', plan.left_hand), ('r_gripper', plan.right_hand)) if hands else ()):
+            if k1 > k:
+                a, b = pin.XYZQUATToSE3(arr[k]), pin.XYZQUATToSE3(arr[k1])
+                omega = a.rotation @ pin.log3(a.rotation.T @ b.rotation) / plan.dt
+                velocities[name] = np.concatenate([(arr[k1, :3] - arr[k, :3]) / plan.dt, omega])
+        targets = Targets(com=plan.com[k].copy(), com_velocity=com_velocity, frames=frames,
+                          constrained=constrained, tracked=tracked,
+                          waist_rotation=waist.rotation, posture=self.posture,
+                          frame_velocities=velocities)
+        phase = plan.phase[k] if plan.phase else 'executing'
+        return targets, support, polygon, phase, k / max(1, plan.n - 1), hands
+
+    # -- one tick -------------------------------------------------------------------------
+    def measured_configuration(self, joints, base_position, base_quat_xyzw) -> np.ndarray:
+        """Pinocchio q of the measured state."""
+        return configuration(self.model, joints, base_position, base_quat_xyzw)
+
+    def _hand_forces(self, q_meas: np.ndarray, wrenches: dict) -> tuple[np.ndarray, np.ndarray,
+                                                                          np.ndarray]:
+        """Object forces on the robot at each gripper (world), their points, normal forces."""
+        pin.framesForwardKinematics(self.model, self.data_meas, q_meas)
+        points, forces, normal = [], [], []
+        for side, sign in (('l', 1.0), ('r', -1.0)):
+            hand = self.data_meas.oMf[self.model.getFrameId(f'{side}_hand_link')]
+            grip = self.data_meas.oMf[self.model.getFrameId(f'{side}_gripper')]
+            sensor = np.asarray(wrenches.get(f'{side}_wrist', np.zeros(3)), float)
+            # sensor: what the hand side exerts on the arm = object force + hand weight
+            world = hand.rotation @ sensor + np.array([0.0, 0.0, self.hand_mass[side] * GRAVITY])
+            forces.append(world)
+            points.append(grip.translation)
+            normal.append(sign * sensor[1])  # outward push of the object = pressing force
+        return np.array(points), np.array(forces), np.array(normal)
+
+    def _gravity_offsets(self, constrained: tuple[str, ...]) -> np.ndarray:
+        """Static joint torques of the reference posture / kp, feet carrying the weight."""
+        model, data, q = self.model, self.wbc.data, self.wbc.q
+        g = pin.computeGeneralizedGravity(model, data, q)
+        feet = [n for n in constrained if n.endswith('sole')]
+        J = np.vstack([self.wbc.frame_jacobian(n) for n in feet])
+        f = np.linalg.lstsq(J[:, :6].T, g[:6], rcond=None)[0]
+        tau = g - J.T @ f
+        return tau[self.wbc.v_index] / self.config.servo_kp
+
+    def tick(self, now: float, q_meas: np.ndarray, wrenches: dict) -> TickOutput:
+        """One control period: returns the joint commands (JOINT_NAMES order)."""
+        event = ''
+        if self.plan is not None and now - self.plan_start > self.plan.duration + 1e-9:
+            event = f'plan {self.plan.task_id!r} finished'
+            self.wbc.update_kinematics()
+            self.hold_frames = {n: self.wbc.frame_pose(n) for n in self.hold_frames}
+            self.plan, self.mode = None, 'idle'
+        targets, support, polygon, phase, progress, hands = self._targets(now)
+        points, forces, normal = self._hand_forces(q_meas, wrenches)
+        # static balancing point: shift the CoM reference so that it sits at the centre
+        pin.centerOfMass(self.model, self.data_meas, q_meas, False)
+        com_meas = self.data_meas.com[0].copy()
+        mass = self.wbc.mass
+        use_hands = bool(hands)
+        hp, hf = (points, forces) if use_hands else (np.zeros((0, 3)), np.zeros((0, 3)))
+        sbp = static_balancing_point(mass, com_meas, hp, hf)
+        if use_hands:
+            centre = polygon_centre(polygon)
+            wanted = com_for_balancing_point(mass, centre, hp, hf) - centre
+            a = self.config.balance_filter
+            self.balance_shift = (1 - a) * self.balance_shift + a * np.clip(
+                wanted, -self.config.max_balance_shift_m, self.config.max_balance_shift_m)
+        else:
+            self.balance_shift *= 1.0 - self.config.balance_filter
+        targets.com = targets.com.copy()
+        targets.com[:2] += self.balance_shift
+        # hand impedance: offsets along the inward grasp normal
+        for side, sign in (('l', 1.0), ('r', -1.0)):
+            imp = self.impedance[side]
+            if side in hands and self.plan.impedance_enabled.size and \
+                    self.plan.impedance_enabled[hands[side]]:
+                k = hands[side]
+                imp.desired_force = float(self.plan.impedance_force[k])
+                imp.mass = float(self.plan.impedance_mass[k])
+                imp.damping = float(self.plan.impedance_damping[k])
+                offset = imp.update(normal[0 if side == 'l' else 1])
+                frame = targets.frames[f'{side}_gripper']
+                inward = frame.rotation @ np.array([0.0, -sign, 0.0])
+                targets.frames[f'{side}_gripper'] = pin.SE3(
+                    frame.rotation, frame.translation + offset * inward)
+            elif side not in hands:
+                imp.reset()
+        # swing feet: integrate the measured position error into the reference target
+        for name in ('l_sole', 'r_sole'):
+            if name in targets.tracked:
+                measured = self.data_meas.oMf[self.model.getFrameId(name)].translation
+                error = targets.frames[name].translation - measured
+                c = self.swing_correction[name] + self.config.swing_feedback * error
+                limit = self.config.max_swing_correction_m
+                self.swing_correction[name] = np.clip(c, -limit, limit)
+                frame = targets.frames[name]
+                targets.frames[name] = pin.SE3(frame.rotation,
+                                               frame.translation + self.swing_correction[name])
+            else:
+                self.swing_correction[name] = np.zeros(3)
+        qp = self.wbc.step(targets)
+        margin = polygon_margin(com_meas[:2], polygon)
+        if not qp.ok:
+            self.abort(f'QP failed ({qp.status}) at t = {now:.3f} s')
+            event = self.reason
+        elif self.mode == 'executing' and margin < -self.config.com_abort_margin_m:
+            self.abort(f'CoM left the support polygon by {-margin * 1000:.0f} mm at '
+                       f't = {now:.3f} s')
+            event = self.reason
+        command = self.wbc.joint_positions()
+        # servo damping lag: tau = kp (cmd - q) - kv qdot, so lead the command by kv/kp qdot_ref
+        command = command + self.config.servo_kv / self.config.servo_kp * \
+            self.wbc.v[self.wbc.v_index]
+        if self.config.gravity_feedforward:
+            # filtered: the load moves between the feet gradually, not when the plan's
+            # support flag switches
+            a = self.config.feedforward_filter
+            self.gravity_offset = (1 - a) * self.gravity_offset + a * self._gravity_offsets(
+                targets.constrained)
+            command = command + self.gravity_offset
+        return TickOutput(command=command, qp=qp, com=com_meas, com_reference=targets.com,
+                          balancing_point=sbp, support_polygon=polygon, com_margin=margin,
+                          hand_forces=normal, task_errors=dict(self.wbc.last_errors),
+                          phase=phase, progress=progress, event=event)
+

@@ -1,0 +1,55 @@
+"""Hand impedance along the grasp normal, paper eq. (4): m ẍ_H + c ẋ_H = f_xd − f_x.
+
+x_H [m] is the offset of the hand along its inward grasp normal that is added to the
+position command of the manipulation; f_x [N] is the measured pressing force, the mean of
+the last ``window`` samples (paper: 20 samples every 5 ms).
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+
+PAPER_MASS = 10.0        # m [kg]
+PAPER_DAMPING = 300.0    # c [N*s/m]
+PAPER_FORCE = 25.0       # f_xd [N]
+PAPER_WINDOW = 20        # samples averaged
+
+
+@dataclasses.dataclass
+class HandImpedance:
+    """One hand's impedance state (semi-implicit Euler at ``dt``)."""
+
+    mass: float = PAPER_MASS
+    damping: float = PAPER_DAMPING
+    desired_force: float = PAPER_FORCE
+    dt: float = 0.005
+    window: int = PAPER_WINDOW
+    max_offset: float = 0.08   # [m] the hand never moves further than this from the plan
+
+    def __post_init__(self) -> None:
+        self.offset = 0.0      # x_H [m]
+        self.velocity = 0.0    # ẋ_H [m/s]
+        self._samples: collections.deque[float] = collections.deque(maxlen=self.window)
+
+    def reset(self) -> None:
+        """Back to the planned hand position, forget the force history."""
+        self.offset = self.velocity = 0.0
+        self._samples.clear()
+
+    @property
+    def filtered_force(self) -> float:
+        """Mean of the last samples [N] (0 before the first)."""
+        return sum(self._samples) / len(self._samples) if self._samples else 0.0
+
+    def update(self, measured_force: float) -> float:
+        """Add a force sample [N], integrate eq. (4) one step, return x_H [m]."""
+        self._samples.append(measured_force)
+        accel = (self.desired_force - self.filtered_force - self.damping * self.velocity) \
+            / self.mass
+        self.velocity += accel * self.dt
+        self.offset += self.velocity * self.dt
+        if abs(self.offset) > self.max_offset:
+            self.offset = max(-self.max_offset, min(self.max_offset, self.offset))
+            self.velocity = 0.0
+        return self.offset

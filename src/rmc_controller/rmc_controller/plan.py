@@ -1,0 +1,158 @@
+"""Whole-body plans as numpy arrays, and their WholeBodyPlan message form.
+
+A :class:`Plan` is what planners build and the controller executes; :func:`plan_from_msg`
+validates a received message (lengths, finiteness, dt) and raises :class:`PlanError` with a
+message that says what is wrong.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT = 0, 1, 2
+POSE_FIELDS = ('waist', 'left_foot', 'right_foot', 'left_hand', 'right_hand')
+
+
+class PlanError(ValueError):
+    """A plan that cannot be executed as given."""
+
+
+@dataclasses.dataclass
+class Plan:
+    """Per-sample references, frame world; N samples every ``dt`` seconds.
+
+    Poses are (N, 7) arrays: position [m] then quaternion (x, y, z, w). Hand arrays may be
+    empty (N = 0 rows) when the hands are not used.
+    """
+
+    task_id: str
+    dt: float
+    com: np.ndarray                 # (N, 3)
+    waist: np.ndarray               # (N, 7)
+    left_foot: np.ndarray           # (N, 7)
+    right_foot: np.ndarray          # (N, 7)
+    support: np.ndarray             # (N,) SUPPORT_*
+    left_hand: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 7)))
+    right_hand: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 7)))
+    hands_active: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
+    impedance_enabled: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
+    impedance_force: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    impedance_mass: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    impedance_damping: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    phase: list[str] = dataclasses.field(default_factory=list)
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return len(self.com)
+
+    @property
+    def duration(self) -> float:
+        """Length of the plan [s]."""
+        return max(0, self.n - 1) * self.dt
+
+    @property
+    def uses_hands(self) -> bool:
+        """Whether the plan gives hand references."""
+        return len(self.left_hand) == self.n and self.n > 0
+
+    def validate(self) -> None:
+        """Check lengths, finiteness and dt.
+
+        Raises:
+            PlanError: naming the first problem found.
+        """
+        if not (np.isfinite(self.dt) and self.dt > 0.0):
+            raise PlanError(f'dt = {self.dt}; it must be a positive number of seconds')
+        n = self.n
+        if n < 2:
+            raise PlanError(f'the plan has {n} samples; at least 2 are needed')
+        for name, width in (('com', 3), ('waist', 7), ('left_foot', 7), ('right_foot', 7)):
+            arr = getattr(self, name)
+            if arr.shape != (n, width):
+                raise PlanError(f'{name} has {arr.shape[0]} samples, com has {n}')
+        if self.support.shape != (n,):
+            raise PlanError(f'support has {self.support.shape[0]} samples, com has {n}')
+        if not np.isin(self.support, (SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT)).all():
+            raise PlanError('support values must be 0 (DOUBLE), 1 (LEFT) or 2 (RIGHT)')
+        optional = ('left_hand', 'right_hand', 'hands_active', 'impedance_enabled',
+                    'impedance_force', 'impedance_mass', 'impedance_damping')
+        for name in optional:
+            length = len(getattr(self, name))
+            if length not in (0, n):
+                raise PlanError(f'{name} has {length} samples; it must have 0 or {n}')
+        if len(self.phase) not in (0, n):
+            raise PlanError(f'phase has {len(self.phase)} samples; it must have 0 or {n}')
+        for name in ('com', *POSE_FIELDS, 'impedance_force', 'impedance_mass',
+                     'impedance_damping'):
+            arr = np.asarray(getattr(self, name), float)
+            if arr.size and not np.all(np.isfinite(arr)):
+                raise PlanError(f'{name} contains NaN or infinite values')
+        for name in POSE_FIELDS:
+            arr = getattr(self, name)
+            if len(arr) and np.any(np.abs(np.linalg.norm(arr[:, 3:], axis=1) - 1.0) > 1e-3):
+                raise PlanError(f'{name} has quaternions that are not unit length')
+        if len(self.impedance_enabled) and np.any(self.impedance_enabled):
+            on = np.asarray(self.impedance_enabled, bool)
+            if np.any(np.asarray(self.impedance_mass)[on] <= 0) or np.any(
+                    np.asarray(self.impedance_damping)[on] <= 0):
+                raise PlanError('impedance mass and damping must be > 0 where enabled')
+
+    def sample(self, t: float) -> int:
+        """Index of the sample at time ``t`` from the start (clamped)."""
+        return int(min(self.n - 1, max(0, round(t / self.dt))))
+
+
+def _poses_to_msg(arr: np.ndarray) -> list:
+    from geometry_msgs.msg import Point, Pose, Quaternion
+    return [Pose(position=Point(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                 orientation=Quaternion(x=float(p[3]), y=float(p[4]), z=float(p[5]),
+                                        w=float(p[6]))) for p in arr]
+
+
+def _poses_from_msg(poses) -> np.ndarray:
+    return np.array([[p.position.x, p.position.y, p.position.z, p.orientation.x,
+                      p.orientation.y, p.orientation.z, p.orientation.w]
+                     for p in poses]).reshape(-1, 7)
+
+
+def plan_to_msg(plan: Plan):
+    """The WholeBodyPlan message of a plan."""
+    from geometry_msgs.msg import Point
+    from hrp2_interfaces.msg import WholeBodyPlan
+    msg = WholeBodyPlan(task_id=plan.task_id, dt=float(plan.dt))
+    msg.header.frame_id = 'world'
+    msg.com = [Point(x=float(c[0]), y=float(c[1]), z=float(c[2])) for c in plan.com]
+    for name in POSE_FIELDS:
+        setattr(msg, name, _poses_to_msg(getattr(plan, name)))
+    msg.support = [int(s) for s in plan.support]
+    msg.hands_active = [bool(v) for v in plan.hands_active]
+    msg.impedance_enabled = [bool(v) for v in plan.impedance_enabled]
+    msg.impedance_force = [float(v) for v in plan.impedance_force]
+    msg.impedance_mass = [float(v) for v in plan.impedance_mass]
+    msg.impedance_damping = [float(v) for v in plan.impedance_damping]
+    msg.phase = list(plan.phase)
+    return msg
+
+
+def plan_from_msg(msg) -> Plan:
+    """A validated :class:`Plan` from a WholeBodyPlan message.
+
+    Raises:
+        PlanError: see :meth:`Plan.validate`.
+    """
+    plan = Plan(
+        task_id=msg.task_id, dt=msg.dt,
+        com=np.array([[c.x, c.y, c.z] for c in msg.com]).reshape(-1, 3),
+        waist=_poses_from_msg(msg.waist), left_foot=_poses_from_msg(msg.left_foot),
+        right_foot=_poses_from_msg(msg.right_foot), support=np.array(msg.support, dtype=int),
+        left_hand=_poses_from_msg(msg.left_hand), right_hand=_poses_from_msg(msg.right_hand),
+        hands_active=np.array(msg.hands_active, dtype=bool),
+        impedance_enabled=np.array(msg.impedance_enabled, dtype=bool),
+        impedance_force=np.array(msg.impedance_force, float),
+        impedance_mass=np.array(msg.impedance_mass, float),
+        impedance_damping=np.array(msg.impedance_damping, float), phase=list(msg.phase))
+    plan.validate()
+    return plan

@@ -1,0 +1,240 @@
+"""Resolved Momentum Control (Kajita et al., IROS 2003) as one persistent OSQP problem.
+
+The unknown is the generalised velocity v = (ξ_B, θ̇) of the reference model (nv = 36).
+Each tick (5 ms) solves
+
+    min  Σ_k w_k |J_k v − v_k*|²  + w_reg |v|²
+    s.t. J_c v = 0                         (constrained limbs: support feet, held hands)
+         q_lo ≤ q + v dt ≤ q_hi,  |θ̇| ≤ θ̇_max    (joint position and velocity limits)
+
+with the tasks
+    * linear momentum     S_P A_P v = S_P m (k (r̃ − r) + ṙ̃)       (CoM control, paper §III-C)
+    * angular momentum    S_L A_L v = L̃ (default 0)                  (A = centroidal map)
+    * swing foot, waist orientation, free hands: J v = K (x̃ ⊖ x) + ẋ̃
+    * posture: θ̇ = K_q (θ̃ − θ) for chest, head and arms
+and integrates q ← q ⊕ v dt. Constraining a limb in the QP is the RMC elimination
+θ̇_i = J_i⁻¹(ξ_i − T ξ_B) with ξ_i = 0, solved jointly. The OSQP matrices are dense
+(fixed sparsity), so every tick is ``update(Px, q, Ax, l, u)`` and a warm-started solve.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import osqp
+import pinocchio as pin
+from scipy import sparse
+
+from hrp2_description.joint_names import JOINT_NAMES
+from hrp2_description.robot_model import (
+    frame_id, half_sitting_q, joint_q_indices, joint_v_indices, load_pinocchio_model)
+
+CONTACT_FRAMES = ('l_sole', 'r_sole', 'l_gripper', 'r_gripper')
+POSTURE_JOINTS = tuple(n for n in JOINT_NAMES if not any(
+    k in n for k in ('hip', 'knee', 'ankle')))
+
+
+@dataclasses.dataclass(frozen=True)
+class WbcGains:
+    """Gains and weights (units in the names)."""
+
+    dt: float = 0.005                 # control period [s]
+    com_gain: float = 8.0             # k of P = k m (r̃ − r) [1/s]
+    frame_gain: float = 40.0          # pose tasks [1/s]
+    posture_gain: float = 4.0         # [1/s]
+    w_linear_momentum: float = 100.0
+    w_angular_momentum: float = 0.05
+    w_frame: float = 10.0
+    w_waist: float = 10.0
+    w_posture: float = 0.5
+    w_regularisation: float = 1e-4
+    joint_velocity_limit: float = 3.0  # [rad/s] (below the URDF's 6 rad/s)
+    limit_margin: float = 0.01         # [rad] keep this far from the URDF limits
+
+
+@dataclasses.dataclass(frozen=True)
+class QpResult:
+    """Outcome of one tick's QP (results as data)."""
+
+    status: str
+    iterations: int
+    solve_time_s: float
+    ok: bool
+
+
+@dataclasses.dataclass
+class Targets:
+    """References for one tick, all in the world frame [m, rad, m/s]."""
+
+    com: np.ndarray
+    com_velocity: np.ndarray
+    frames: dict[str, pin.SE3]                 # desired poses of tracked/constrained frames
+    constrained: tuple[str, ...]               # frames held still (support feet, held hands)
+    tracked: tuple[str, ...]                   # frames tracked (swing foot, free hands)
+    waist_rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
+    posture: np.ndarray | None = None          # 30 joint angles (JOINT_NAMES order)
+    angular_momentum: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    momentum_selection: tuple[bool, ...] = (True,) * 6  # S: P xyz, L xyz
+    frame_velocities: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    # feed-forward twists (linear, angular; world) of tracked/constrained frames
+
+
+class WholeBodyController:
+    """RMC on a reference model integrated at ``gains.dt``.
+
+    Args:
+        gains: see :class:`WbcGains`.
+        q: initial configuration (default half-sitting on the floor).
+    """
+
+    def __init__(self, gains: WbcGains = WbcGains(), q: np.ndarray | None = None) -> None:
+        self.gains = gains
+        self.model = load_pinocchio_model()
+        self.data = self.model.createData()
+        self.q = half_sitting_q(self.model) if q is None else q.copy()
+        self.mass = float(sum(i.mass for i in self.model.inertias))
+        self.frame_ids = {name: frame_id(self.model, name) for name in CONTACT_FRAMES}
+        self.base_frame = frame_id(self.model, 'base_link')
+        self.q_index = joint_q_indices(self.model)
+        self.v_index = joint_v_indices(self.model)
+        self.posture_v = np.array([self.v_index[JOINT_NAMES.index(n)] for n in POSTURE_JOINTS])
+        self.posture_q = np.array([self.q_index[JOINT_NAMES.index(n)] for n in POSTURE_JOINTS])
+        nv = self.model.nv
+        self.n_constraint_rows = 6 * len(CONTACT_FRAMES)
+        n_rows = self.n_constraint_rows + 30
+        margin = gains.limit_margin
+        self.q_lower = self.model.lowerPositionLimit[self.q_index] + margin
+        self.q_upper = self.model.upperPositionLimit[self.q_index] - margin
+        # fixed sparsity: dense upper-triangular P and dense A, values updated each tick
+        self._P_pattern = sparse.triu(np.ones((nv, nv)), format='csc')
+        self._A_pattern = sparse.csc_matrix(np.ones((n_rows, nv)))
+        self._solver = osqp.OSQP()
+        self._solver.setup(P=self._P_pattern, q=np.zeros(nv), A=self._A_pattern,
+                           l=-np.ones(n_rows) * np.inf, u=np.ones(n_rows) * np.inf,
+                           verbose=False, warm_starting=True, polishing=False,
+                           eps_abs=1e-5, eps_rel=1e-5, max_iter=4000)
+        rows, cols = np.triu_indices(nv)
+        order = np.lexsort((rows, cols))  # CSC stores the upper triangle column by column
+        self._triu = (rows[order], cols[order])
+        self.last_errors: dict[str, float] = {}
+        self.v = np.zeros(self.model.nv)
+
+    # -- kinematics helpers --------------------------------------------------------------
+    def update_kinematics(self) -> None:
+        """Forward kinematics, Jacobians, centroidal map and CoM at ``self.q``."""
+        pin.computeJointJacobians(self.model, self.data, self.q)
+        pin.updateFramePlacements(self.model, self.data)
+        pin.computeCentroidalMap(self.model, self.data, self.q)
+        pin.centerOfMass(self.model, self.data, self.q, False)
+
+    def frame_pose(self, name: str) -> pin.SE3:
+        """World pose of a frame at the current reference configuration."""
+        return self.data.oMf[self.frame_ids[name] if name in self.frame_ids
+                             else frame_id(self.model, name)].copy()
+
+    def frame_jacobian(self, name: str) -> np.ndarray:
+        """6 x nv Jacobian (LOCAL_WORLD_ALIGNED: world-aligned linear, angular) of a frame."""
+        fid = self.frame_ids[name] if name in self.frame_ids else frame_id(self.model, name)
+        return pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+
+    @property
+    def com(self) -> np.ndarray:
+        """CoM of the reference model [m]."""
+        return self.data.com[0].copy()
+
+    def joint_positions(self) -> np.ndarray:
+        """The 30 joint angles of the reference (JOINT_NAMES order) [rad]."""
+        return self.q[self.q_index].copy()
+
+    def _frame_twist(self, name: str, t: Targets) -> tuple[np.ndarray, float]:
+        """Desired world twist of a frame: feed-forward + gain * pose error; error [m]."""
+        pose = self.frame_pose(name)
+        err = pin.log6(pose.actInv(t.frames[name]))
+        twist = self.gains.frame_gain * np.concatenate([pose.rotation @ err.linear,
+                                                        pose.rotation @ err.angular])
+        if name in t.frame_velocities:
+            twist = twist + t.frame_velocities[name]
+        return twist, float(np.linalg.norm(err.linear))
+
+    # -- one tick ------------------------------------------------------------------------
+    def step(self, t: Targets) -> QpResult:
+        """Solve one tick and integrate ``self.q``; on QP failure ``q`` is unchanged."""
+        g = self.gains
+        self.update_kinematics()
+        nv = self.model.nv
+        H = g.w_regularisation * np.eye(nv)
+        grad = np.zeros(nv)
+        errors: dict[str, float] = {}
+
+        def add(J: np.ndarray, target: np.ndarray, weight: float, name: str,
+                error: float) -> None:
+            nonlocal H, grad
+            H += weight * J.T @ J
+            grad -= weight * J.T @ target
+            errors[name] = error
+
+        # momentum (RMC): rows of the centroidal map, selected by S
+        A_g = self.data.Ag
+        com_err = t.com - self.com
+        p_target = self.mass * (g.com_gain * com_err + t.com_velocity)
+        sel = np.array(t.momentum_selection, dtype=bool)
+        if sel[:3].any():
+            add(A_g[:3][sel[:3]], p_target[sel[:3]], g.w_linear_momentum, 'com',
+                float(np.linalg.norm(com_err)))
+        if sel[3:].any():
+            add(A_g[3:][sel[3:]], t.angular_momentum[sel[3:]], g.w_angular_momentum,
+                'angular_momentum', 0.0)
+        # tracked frames
+        for name in t.tracked:
+            twist, error = self._frame_twist(name, t)
+            add(self.frame_jacobian(name), twist, g.w_frame, name, error)
+        # waist orientation
+        J_base = pin.getFrameJacobian(self.model, self.data, self.base_frame,
+                                      pin.LOCAL_WORLD_ALIGNED)[3:]
+        R = self.data.oMf[self.base_frame].rotation
+        rot_err = R @ pin.log3(R.T @ t.waist_rotation)
+        add(J_base, g.frame_gain * rot_err, g.w_waist, 'waist', float(np.linalg.norm(rot_err)))
+        # posture of chest, head and arms
+        posture = t.posture if t.posture is not None else None
+        if posture is not None:
+            ref = posture[[JOINT_NAMES.index(n) for n in POSTURE_JOINTS]]
+            J_post = np.zeros((len(self.posture_v), nv))
+            J_post[np.arange(len(self.posture_v)), self.posture_v] = 1.0
+            add(J_post, g.posture_gain * (ref - self.q[self.posture_q]), g.w_posture,
+                'posture', float(np.linalg.norm(ref - self.q[self.posture_q])))
+
+        # constraints: constrained frames (rows of unused frames are left free)
+        A = np.zeros((self.n_constraint_rows + 30, nv))
+        lo = np.full(A.shape[0], -np.inf)
+        hi = np.full(A.shape[0], np.inf)
+        for i, name in enumerate(CONTACT_FRAMES):
+            rows = slice(6 * i, 6 * i + 6)
+            A[rows] = self.frame_jacobian(name)
+            if name in t.constrained:
+                # the frame moves exactly as planned (zero for a support foot), with a
+                # correction of the drift from its planned pose
+                lo[rows], errors[name] = self._frame_twist(name, t)
+                hi[rows] = lo[rows]
+        joints = slice(self.n_constraint_rows, self.n_constraint_rows + 30)
+        A[joints, self.v_index] = np.eye(30)
+        q_now = self.q[self.q_index]
+        lo[joints] = np.maximum((self.q_lower - q_now) / g.dt, -g.joint_velocity_limit)
+        hi[joints] = np.minimum((self.q_upper - q_now) / g.dt, g.joint_velocity_limit)
+        lo[joints] = np.minimum(lo[joints], 0.0)  # outside the margin: may move back only
+        hi[joints] = np.maximum(hi[joints], 0.0)
+
+        self._solver.update(Px=H[self._triu], q=grad, Ax=A.T.ravel(), l=lo, u=hi)
+        t0 = time.perf_counter()
+        res = self._solver.solve()
+        solve_time = time.perf_counter() - t0
+        status = res.info.status
+        ok = status in ('solved', 'solved inaccurate') and res.x is not None \
+            and np.all(np.isfinite(res.x))
+        if ok:
+            self.q = pin.integrate(self.model, self.q, res.x * g.dt)
+            self.v = res.x.copy()
+        self.last_errors = errors
+        return QpResult(status=status, iterations=int(res.info.iter), solve_time_s=solve_time,
+                        ok=bool(ok))

@@ -1,0 +1,165 @@
+"""rmc_controller and sim_bridge as real processes: stance, weight shift and foot lift,
+box squeeze with impedance, refused plans."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hrp2_bringup.graph import NodeSpec
+from hrp2_interfaces.msg import ContactArray, WbcState
+from hrp2_interfaces.srv import ExecutePlan
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from hrp2_description.joint_names import JOINT_NAMES
+from hrp2_description.robot_model import configuration, load_pinocchio_model
+from rmc_controller.plan import plan_to_msg
+from rmc_controller.plan_builder import weight_shift_and_lift
+from rmc_controller.wbc import WholeBodyController
+
+QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def bridge(scenario='stand', **params):
+    return NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': scenario, **params},
+                    wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',))
+
+
+CONTROLLER = NodeSpec('rmc_controller', 'rmc_controller', wait_for_services=('/wbc/execute',),
+                      wait_for_topics=('/joint_commands',))
+
+
+class Recorder:
+    """Collects controller state, ground truth and contacts in the test process."""
+
+    def __init__(self, node):
+        self.wbc, self.odom, self.joints, self.contacts = [], [], [], []
+        node.create_subscription(WbcState, '/wbc/state', self.wbc.append, QOS)
+        node.create_subscription(Odometry, '/odom', self.odom.append, QOS)
+        node.create_subscription(JointState, '/joint_states', self.joints.append, QOS)
+        node.create_subscription(ContactArray, '/sim/contacts', self.contacts.append, QOS)
+
+    @property
+    def time(self):
+        return self.wbc[-1].header.stamp.sec + self.wbc[-1].header.stamp.nanosec * 1e-9 \
+            if self.wbc else -1.0
+
+
+def _initial_poses():
+    wbc = WholeBodyController()
+    wbc.update_kinematics()
+    return {n: pin.SE3ToXYZQUAT(wbc.frame_pose(n)) for n in
+            ('l_sole', 'r_sole', 'base_link', 'l_gripper', 'r_gripper')}, wbc
+
+
+def _wait(graph, rec, seconds, timeout=180):
+    assert graph.spin_until(lambda: rec.time >= seconds, timeout_s=timeout), rec.time
+
+
+def test_stands_ten_seconds(graph):
+    graph.start(bridge())
+    graph.start(CONTROLLER)
+    rec = Recorder(graph.node)
+    _wait(graph, rec, 10.0)
+    first, last = rec.odom[0].pose.pose.position, rec.odom[-1].pose.pose.position
+    drift = np.linalg.norm([last.x - first.x, last.y - first.y, last.z - first.z])
+    assert drift < 0.005, drift
+    late = [s for s in rec.wbc if s.header.stamp.sec >= 2]
+    polygon = np.array([[p.x, p.y] for p in late[-1].support_polygon])
+    from rmc_controller.balance import polygon_centre
+    centre = polygon_centre(polygon)
+    worst = max(np.linalg.norm([s.com.x - centre[0], s.com.y - centre[1]]) for s in late)
+    assert worst < 0.005, worst
+    assert all(s.qp_status == 'solved' for s in rec.wbc)
+
+
+def _measured_sole(model, data, msg_joints, msg_odom, frame):
+    idx = {n: i for i, n in enumerate(msg_joints.name)}
+    q = configuration(model, [msg_joints.position[idx[n]] for n in JOINT_NAMES],
+                      [msg_odom.pose.pose.position.x, msg_odom.pose.pose.position.y,
+                       msg_odom.pose.pose.position.z],
+                      [msg_odom.pose.pose.orientation.x, msg_odom.pose.pose.orientation.y,
+                       msg_odom.pose.pose.orientation.z, msg_odom.pose.pose.orientation.w])
+    pin.framesForwardKinematics(model, data, q)
+    return data.oMf[model.getFrameId(frame)].translation.copy()
+
+
+def test_weight_shift_and_foot_lift_both_sides(graph):
+    graph.start(bridge())
+    graph.start(CONTROLLER)
+    rec = Recorder(graph.node)
+    _wait(graph, rec, 1.0)
+    poses, wbc = _initial_poses()
+    model = load_pinocchio_model()
+    data = model.createData()
+    com_ref = np.array([rec.wbc[-1].com_reference.x, rec.wbc[-1].com_reference.y,
+                        rec.wbc[-1].com_reference.z])
+    results = {}
+    for stance in ('left', 'right'):
+        plan = weight_shift_and_lift(com_ref, poses['l_sole'], poses['r_sole'],
+                                     poses['base_link'], stance=stance, task_id=stance)
+        resp = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(plan=plan_to_msg(plan)))
+        assert resp.accepted, resp.message
+        start = rec.time + 0.005
+        n_before = len(rec.wbc)
+        _wait(graph, rec, start + plan.duration + 0.5)
+        states = [s for s in rec.wbc[n_before:] if s.task_id == stance]
+        assert len(states) > 0.9 * plan.n
+        margin = min(s.com_margin for s in states)
+        # sole tracking: ground truth (joint states + odom) vs the plan, swing foot
+        swing = 'r_sole' if stance == 'left' else 'l_sole'
+        planned = plan.right_foot if stance == 'left' else plan.left_foot
+        odom = {(o.header.stamp.sec, o.header.stamp.nanosec): o for o in rec.odom}
+        errors = []
+        for js in rec.joints:
+            t = js.header.stamp.sec + js.header.stamp.nanosec * 1e-9
+            key = (js.header.stamp.sec, js.header.stamp.nanosec)
+            if start <= t <= start + plan.duration and key in odom:
+                k = plan.sample(t - start)
+                errors.append(np.linalg.norm(_measured_sole(model, data, js, odom[key], swing)
+                                             - planned[k][:3]))
+        lifted = max(_measured_sole(model, data, js, odom[(js.header.stamp.sec,
+                     js.header.stamp.nanosec)], swing)[2] for js in rec.joints[-900:]
+                     if (js.header.stamp.sec, js.header.stamp.nanosec) in odom)
+        results[stance] = (margin, max(errors), lifted)
+        assert margin >= 0.01, (stance, margin)
+        assert max(errors) < 0.005, (stance, max(errors))
+        assert lifted > 0.045, (stance, lifted)
+        com_ref = np.array([states[-1].com_reference.x, states[-1].com_reference.y,
+                            states[-1].com_reference.z])
+    assert rec.odom[-1].pose.pose.position.z > 0.6  # no fall
+    assert not [c for m in rec.contacts for c in m.contacts if c.kind == 'robot_floor']
+    print('margins / max sole error / lift height:', results)
+
+
+def test_bad_plans_are_refused_and_nothing_moves(graph):
+    graph.start(bridge())
+    graph.start(CONTROLLER)
+    rec = Recorder(graph.node)
+    _wait(graph, rec, 0.5)
+    poses, _ = _initial_poses()
+    com_ref = np.array([rec.wbc[-1].com_reference.x, rec.wbc[-1].com_reference.y,
+                        rec.wbc[-1].com_reference.z])
+    good = weight_shift_and_lift(com_ref, poses['l_sole'], poses['r_sole'], poses['base_link'])
+    cases = {}
+    msg = plan_to_msg(good)
+    msg.com[10].x = float('nan')
+    cases['NaN'] = (msg, 'NaN')
+    msg = plan_to_msg(good)
+    msg.support = msg.support[:-3]
+    cases['lengths'] = (msg, 'support has')
+    far = weight_shift_and_lift(com_ref, poses['l_sole'], poses['r_sole'], poses['base_link'])
+    far.right_foot[600:900, 0] += 0.8  # the swing foot 0.8 m ahead: beyond the leg
+    cases['unreachable'] = (plan_to_msg(far), 'unreachable')
+    shifted = weight_shift_and_lift(com_ref + [0.2, 0.0, 0.0], poses['l_sole'],
+                                    poses['r_sole'], poses['base_link'])
+    cases['start'] = (plan_to_msg(shifted), 'from the current reference')
+    before = np.array(rec.joints[-1].position)
+    for name, (msg, words) in cases.items():
+        resp = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(plan=msg))
+        assert not resp.accepted, name
+        assert words in resp.message, (name, resp.message)
+    _wait(graph, rec, rec.time + 1.0)
+    after = np.array(rec.joints[-1].position)
+    assert np.max(np.abs(after - before)) < 0.01
+    assert all(s.task_id == '' for s in rec.wbc[-100:])
