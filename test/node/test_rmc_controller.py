@@ -163,3 +163,49 @@ def test_bad_plans_are_refused_and_nothing_moves(graph):
     after = np.array(rec.joints[-1].position)
     assert np.max(np.abs(after - before)) < 0.01
     assert all(s.task_id == '' for s in rec.wbc[-100:])
+
+
+def test_both_hands_squeeze_a_fixed_box_at_25_newtons(graph):
+    from geometry_msgs.msg import WrenchStamped
+    from hrp2_description.mujoco_scene import ObjectSpec
+    from rmc_controller.balance import polygon_centre
+    from rmc_controller.plan_builder import grasp_poses, reach_and_squeeze
+    graph.start(bridge('pivot', object_fixed=True))
+    graph.start(CONTROLLER)
+    rec = Recorder(graph.node)
+    forces = {'l': [], 'r': []}
+    for side, sign in (('l', 1.0), ('r', -1.0)):
+        graph.node.create_subscription(
+            WrenchStamped, f'/ft/{side}_wrist',
+            lambda m, s=side, g=sign: forces[s].append(
+                (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, g * m.wrench.force.y)),
+            QOS)
+    _wait(graph, rec, 0.5)
+    poses, _ = _initial_poses()
+    box = ObjectSpec()
+    left, right = grasp_poses(box.x, box.width, 0.62)
+    com_ref = np.array([rec.wbc[-1].com_reference.x, rec.wbc[-1].com_reference.y,
+                        rec.wbc[-1].com_reference.z])
+    plan = reach_and_squeeze(com_ref, poses['l_sole'], poses['r_sole'], poses['base_link'],
+                             poses['l_gripper'], poses['r_gripper'], left, right,
+                             squeeze_s=4.0, force=25.0)
+    resp = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(plan=plan_to_msg(plan)))
+    assert resp.accepted, resp.message
+    start = rec.time + 0.005
+    squeeze_start = start + plan.phase.index('squeeze') * plan.dt
+    _wait(graph, rec, start + plan.duration)
+    results = {}
+    for side in 'lr':
+        window = [f for t, f in forces[side] if squeeze_start + 1.0 <= t <= start + plan.duration]
+        results[side] = float(np.mean(window))
+        assert abs(results[side] - 25.0) <= 2.0, (side, results[side])
+    late = [s for s in rec.wbc if squeeze_start + 1.0 <= s.header.stamp.sec
+            + s.header.stamp.nanosec * 1e-9 <= start + plan.duration]
+    offsets = []
+    for s in late:
+        centre = polygon_centre(np.array([[p.x, p.y] for p in s.support_polygon]))
+        offsets.append(np.linalg.norm([s.static_balancing_point.x - centre[0],
+                                       s.static_balancing_point.y - centre[1]]))
+    print('mean grip forces', results, 'max SBP offset', max(offsets),
+          'mean', float(np.mean(offsets)))
+    assert max(offsets) < 0.01, max(offsets)

@@ -25,6 +25,9 @@ ARMATURE = 0.1              # [kg*m^2] reflected rotor inertia; keeps the light 
 FLOOR_FRICTION = 1.0
 HAND_FRICTION = 1.0         # palm-box: 2 x 25 N x 1.0 holds the 3 kg box (29.4 N) with margin
 OBJECT_FLOOR_FRICTION = 0.8
+# Stiffer contacts for hands and the object than MuJoCo's default solref (0.02 s, 1): with the
+# default a 25 N squeeze sank the palm ~7 cm into the box (effective stiffness ~300 N/m).
+GRASP_SOLREF = (0.004, 1.0)   # (time constant [s], damping ratio); >= 2 physics steps
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1   # robot geoms touch the world, not each other
 WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
 
@@ -135,6 +138,8 @@ def build_mujoco_spec(spec: SceneSpec):
         geom.name = f'{body}_collision'
         geom.contype, geom.conaffinity = ROBOT_CONTYPE, ROBOT_CONAFFINITY
         geom.friction = [HAND_FRICTION if 'hand' in body else FLOOR_FRICTION, 0.005, 0.0001]
+        if 'hand' in body:
+            geom.solref = list(GRASP_SOLREF)
 
     base = ms.body('base_link')
     base.add_freejoint(name='base_free')
@@ -183,7 +188,8 @@ def build_mujoco_spec(spec: SceneSpec):
         body.add_geom(name='object', type=mujoco.mjtGeom.mjGEOM_BOX,
                       size=[b.depth / 2.0, b.width / 2.0, b.height / 2.0], mass=b.mass,
                       contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY,
-                      friction=[OBJECT_FLOOR_FRICTION, 0.005, 0.0001], rgba=[0.6, 0.5, 0.3, 1])
+                      friction=[OBJECT_FLOOR_FRICTION, 0.005, 0.0001], rgba=[0.6, 0.5, 0.3, 1],
+                      solref=list(GRASP_SOLREF))
     return ms
 
 

@@ -11,6 +11,7 @@ the reference posture into position offsets τ/kp for the servos.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 
 import numpy as np
@@ -22,7 +23,7 @@ from hrp2_description.robot_model import configuration, half_sitting_joint_posit
 from rmc_controller.balance import (
     GRAVITY, com_for_balancing_point, convex_hull, polygon_centre, polygon_margin, sole_corners,
     static_balancing_point)
-from rmc_controller.impedance import HandImpedance
+from rmc_controller.impedance import PAPER_WINDOW, HandImpedance
 from rmc_controller.plan import SUPPORT_LEFT, SUPPORT_RIGHT, Plan, PlanError
 from rmc_controller.wbc import QpResult, Targets, WbcGains, WholeBodyController
 
@@ -37,7 +38,7 @@ class ControllerConfig:
     gravity_feedforward: bool = True
     servo_kp: float = SERVO_KP            # [N*m/rad] to turn torques into position offsets
     servo_kv: float = SERVO_KV            # [N*m*s/rad] damping whose lag is fed forward
-    balance_filter: float = 0.02          # low-pass factor per tick of the SBP CoM shift
+    balance_filter: float = 0.01          # low-pass factor per tick of the SBP CoM shift
     swing_feedback: float = 0.08          # per-tick integral gain on the measured swing-foot
                                           # position error (servo compliance compensation)
     max_swing_correction_m: float = 0.02
@@ -86,6 +87,7 @@ class ControllerCore:
         self.balance_shift = np.zeros(2)
         self.swing_correction = {'l_sole': np.zeros(3), 'r_sole': np.zeros(3)}
         self.gravity_offset = self._gravity_offsets(('l_sole', 'r_sole'))
+        self._force_history: collections.deque = collections.deque(maxlen=PAPER_WINDOW)
         hand_ids = [self.model.getJointId(f'{s}_wrist_pitch') for s in 'lr']
         self.hand_mass = {s: self._subtree_mass(j) for s, j in zip('lr', hand_ids)}
 
@@ -186,12 +188,9 @@ class ControllerCore:
             for side, arr in (('l', plan.left_hand), ('r', plan.right_hand)):
                 frames[f'{side}_gripper'] = pin.XYZQUATToSE3(arr[k])
                 hands[side] = k
-            holding = plan.impedance_enabled.size and plan.impedance_enabled[k]
-            # holding the object: the hands are constrained limbs (RMC); reaching: tracked
-            if holding:
-                constrained = constrained + ('l_gripper', 'r_gripper')
-            else:
-                tracked = tracked + ('l_gripper', 'r_gripper')
+            # tracked with a high weight rather than hard-constrained: the equality version
+            # made OSQP fail (infeasible / max iterations) against the arm joint limits
+            tracked = tracked + ('l_gripper', 'r_gripper')
         polygon = self._support_polygon(support, frames)
         waist = pin.XYZQUATToSE3(plan.waist[k])
         com_velocity = (plan.com[k1] - plan.com[k]) / plan.dt if k1 > k else np.zeros(3)
@@ -240,6 +239,24 @@ class ControllerCore:
         tau = g - J.T @ f
         return tau[self.wbc.v_index] / self.config.servo_kp
 
+    def _limit_impedance(self, hands: dict, targets: Targets) -> None:
+        """Keep each impedance offset within reach of where the reference hand really got."""
+        if not hands or self.plan is None:
+            return
+        self.wbc.update_kinematics()
+        for side, sign in (('l', 1.0), ('r', -1.0)):
+            if side not in hands:
+                continue
+            k = hands[side]
+            if not (self.plan.impedance_enabled.size and self.plan.impedance_enabled[k]):
+                continue
+            planned = pin.XYZQUATToSE3((self.plan.left_hand if side == 'l'
+                                        else self.plan.right_hand)[k])
+            inward = planned.rotation @ np.array([0.0, -sign, 0.0])
+            achieved = float(inward @ (self.wbc.frame_pose(f'{side}_gripper').translation
+                                       - planned.translation))
+            self.impedance[side].limit_to(achieved)
+
     def tick(self, now: float, q_meas: np.ndarray, wrenches: dict) -> TickOutput:
         """One control period: returns the joint commands (JOINT_NAMES order)."""
         event = ''
@@ -250,6 +267,10 @@ class ControllerCore:
             self.plan, self.mode = None, 'idle'
         targets, support, polygon, phase, progress, hands = self._targets(now)
         points, forces, normal = self._hand_forces(q_meas, wrenches)
+        # the balancing point uses the averaged hand forces, like the impedance (paper: the
+        # sensor is noisy, 20 samples at 5 ms are averaged)
+        self._force_history.append(forces)
+        forces = np.mean(np.array(self._force_history), axis=0)
         # static balancing point: shift the CoM reference so that it sits at the centre
         pin.centerOfMass(self.model, self.data_meas, q_meas, False)
         com_meas = self.data_meas.com[0].copy()
@@ -281,7 +302,7 @@ class ControllerCore:
                 inward = frame.rotation @ np.array([0.0, -sign, 0.0])
                 targets.frames[f'{side}_gripper'] = pin.SE3(
                     frame.rotation, frame.translation + offset * inward)
-            elif side not in hands:
+            else:
                 imp.reset()
         # swing feet: integrate the measured position error into the reference target
         for name in ('l_sole', 'r_sole'):
@@ -297,6 +318,7 @@ class ControllerCore:
             else:
                 self.swing_correction[name] = np.zeros(3)
         qp = self.wbc.step(targets)
+        self._limit_impedance(hands, targets)
         margin = polygon_margin(com_meas[:2], polygon)
         if not qp.ok:
             self.abort(f'QP failed ({qp.status}) at t = {now:.3f} s')

@@ -42,6 +42,15 @@ class HandImpedance:
         """Mean of the last samples [N] (0 before the first)."""
         return sum(self._samples) / len(self._samples) if self._samples else 0.0
 
+    def limit_to(self, achieved: float, slack: float = 0.005) -> None:
+        """Anti-windup: x_H may lead the hand's achieved offset by at most ``slack`` [m]."""
+        if self.offset > achieved + slack:
+            self.offset = achieved + slack
+            self.velocity = min(self.velocity, 0.0)
+        elif self.offset < achieved - slack:
+            self.offset = achieved - slack
+            self.velocity = max(self.velocity, 0.0)
+
     def update(self, measured_force: float) -> float:
         """Add a force sample [N], integrate eq. (4) one step, return x_H [m]."""
         self._samples.append(measured_force)

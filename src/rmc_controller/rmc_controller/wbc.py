@@ -47,10 +47,13 @@ class WbcGains:
     w_linear_momentum: float = 100.0
     w_angular_momentum: float = 0.05
     w_frame: float = 10.0
+    w_hand: float = 30.0
     w_waist: float = 10.0
     w_posture: float = 0.5
     w_regularisation: float = 1e-4
     joint_velocity_limit: float = 3.0  # [rad/s] (below the URDF's 6 rad/s)
+    max_correction_speed: float = 0.1  # [m/s, rad/s] pose-error correction of constrained
+                                       # limbs is clipped to this, keeping the QP feasible
     limit_margin: float = 0.01         # [rad] keep this far from the URDF limits
 
 
@@ -148,12 +151,17 @@ class WholeBodyController:
         """The 30 joint angles of the reference (JOINT_NAMES order) [rad]."""
         return self.q[self.q_index].copy()
 
-    def _frame_twist(self, name: str, t: Targets) -> tuple[np.ndarray, float]:
+    def _frame_twist(self, name: str, t: Targets,
+                     max_correction: float = np.inf) -> tuple[np.ndarray, float]:
         """Desired world twist of a frame: feed-forward + gain * pose error; error [m]."""
         pose = self.frame_pose(name)
         err = pin.log6(pose.actInv(t.frames[name]))
         twist = self.gains.frame_gain * np.concatenate([pose.rotation @ err.linear,
                                                         pose.rotation @ err.angular])
+        for part in (slice(0, 3), slice(3, 6)):
+            norm = np.linalg.norm(twist[part])
+            if norm > max_correction:
+                twist[part] *= max_correction / norm
         if name in t.frame_velocities:
             twist = twist + t.frame_velocities[name]
         return twist, float(np.linalg.norm(err.linear))
@@ -189,7 +197,8 @@ class WholeBodyController:
         # tracked frames
         for name in t.tracked:
             twist, error = self._frame_twist(name, t)
-            add(self.frame_jacobian(name), twist, g.w_frame, name, error)
+            weight = g.w_hand if 'gripper' in name else g.w_frame
+            add(self.frame_jacobian(name), twist, weight, name, error)
         # waist orientation
         J_base = pin.getFrameJacobian(self.model, self.data, self.base_frame,
                                       pin.LOCAL_WORLD_ALIGNED)[3:]
@@ -197,13 +206,18 @@ class WholeBodyController:
         rot_err = R @ pin.log3(R.T @ t.waist_rotation)
         add(J_base, g.frame_gain * rot_err, g.w_waist, 'waist', float(np.linalg.norm(rot_err)))
         # posture of chest, head and arms
-        posture = t.posture if t.posture is not None else None
-        if posture is not None:
-            ref = posture[[JOINT_NAMES.index(n) for n in POSTURE_JOINTS]]
+        if t.posture is not None:
+            # an arm whose hand has a task is free of the posture pull (the task decides)
+            busy = {name[0] for name in (*t.tracked, *t.constrained) if 'gripper' in name}
+            weights = np.array([0.05 if n[0] in busy and n[:2] in ('l_', 'r_') else
+                                (0.0 if n == 'chest_pitch' and busy else 1.0)
+                                for n in POSTURE_JOINTS])
+            ref = t.posture[[JOINT_NAMES.index(n) for n in POSTURE_JOINTS]]
             J_post = np.zeros((len(self.posture_v), nv))
-            J_post[np.arange(len(self.posture_v)), self.posture_v] = 1.0
-            add(J_post, g.posture_gain * (ref - self.q[self.posture_q]), g.w_posture,
-                'posture', float(np.linalg.norm(ref - self.q[self.posture_q])))
+            J_post[np.arange(len(self.posture_v)), self.posture_v] = np.sqrt(weights)
+            error = ref - self.q[self.posture_q]
+            add(J_post, g.posture_gain * np.sqrt(weights) * error, g.w_posture, 'posture',
+                float(np.linalg.norm(weights * error)))
 
         # constraints: constrained frames (rows of unused frames are left free)
         A = np.zeros((self.n_constraint_rows + 30, nv))
@@ -215,7 +229,7 @@ class WholeBodyController:
             if name in t.constrained:
                 # the frame moves exactly as planned (zero for a support foot), with a
                 # correction of the drift from its planned pose
-                lo[rows], errors[name] = self._frame_twist(name, t)
+                lo[rows], errors[name] = self._frame_twist(name, t, g.max_correction_speed)
                 hi[rows] = lo[rows]
         joints = slice(self.n_constraint_rows, self.n_constraint_rows + 30)
         A[joints, self.v_index] = np.eye(30)
@@ -227,7 +241,7 @@ class WholeBodyController:
 
         self._solver.update(Px=H[self._triu], q=grad, Ax=A.T.ravel(), l=lo, u=hi)
         t0 = time.perf_counter()
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)  # failures are data (QpResult), not raised
         solve_time = time.perf_counter() - t0
         status = res.info.status
         ok = status in ('solved', 'solved inaccurate') and res.x is not None \

@@ -1,0 +1,150 @@
+"""Maths of the controller: Jacobians and the momentum matrix against finite differences,
+the polynomial-free pieces (impedance, balancing point, polygons), plan validation."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from rmc_controller.balance import (
+    com_for_balancing_point, convex_hull, polygon_centre, polygon_margin,
+    static_balancing_point)
+from rmc_controller.impedance import HandImpedance
+from rmc_controller.plan import PlanError, plan_from_msg, plan_to_msg
+from rmc_controller.plan_builder import weight_shift_and_lift
+from rmc_controller.wbc import CONTACT_FRAMES, Targets, WholeBodyController
+
+EPS = 1e-6
+
+
+@pytest.fixture(scope='module')
+def wbc():
+    return WholeBodyController()
+
+
+def _random_q(model, rng):
+    q = pin.randomConfiguration(model)
+    q[:3] = rng.normal(size=3) * 0.1
+    return q
+
+
+def test_frame_jacobians_match_finite_differences(wbc):
+    rng = np.random.default_rng(0)
+    model = wbc.model
+    for _ in range(5):
+        q = _random_q(model, rng)
+        wbc.q = q
+        wbc.update_kinematics()
+        for name in CONTACT_FRAMES + ('base_link',):
+            J = wbc.frame_jacobian(name)
+            pose0 = wbc.frame_pose(name)
+            J_fd = np.zeros_like(J)
+            for i in range(model.nv):
+                dv = np.zeros(model.nv)
+                dv[i] = EPS
+                wbc.q = pin.integrate(model, q, dv)
+                wbc.update_kinematics()
+                pose1 = wbc.frame_pose(name)
+                J_fd[:3, i] = (pose1.translation - pose0.translation) / EPS
+                J_fd[3:, i] = pose0.rotation @ pin.log3(pose0.rotation.T @ pose1.rotation) / EPS
+            wbc.q = q
+            wbc.update_kinematics()
+            assert np.allclose(J, J_fd, atol=1e-4), name
+
+
+def test_momentum_matrix_matches_finite_differences(wbc):
+    """Linear momentum = m d(CoM)/dt: rows of Ag against the CoM finite difference; angular
+    rows against the sum of link momenta about the CoM."""
+    rng = np.random.default_rng(1)
+    model = wbc.model
+    data = model.createData()
+    for _ in range(5):
+        q = _random_q(model, rng)
+        v = rng.normal(size=model.nv)
+        wbc.q = q
+        wbc.update_kinematics()
+        Ag = wbc.data.Ag.copy()
+        c0 = pin.centerOfMass(model, data, q)
+        c1 = pin.centerOfMass(model, data, pin.integrate(model, q, v * EPS))
+        assert np.allclose(Ag[:3] @ v, wbc.mass * (c1 - c0) / EPS, atol=1e-3)
+        pin.forwardKinematics(model, data, q, v)
+        com = pin.centerOfMass(model, data, q)
+        h = np.zeros(3)
+        for j in range(1, model.njoints):
+            inertia = model.inertias[j]
+            oMi = data.oMi[j]
+            vel = data.v[j]  # local frame
+            momentum_local = inertia * vel
+            world = oMi.act(momentum_local)  # force-like transform to world
+            h += world.angular - np.cross(com, world.linear)
+        assert np.allclose(Ag[3:] @ v, h, atol=1e-6)
+
+
+def test_qp_holds_feet_and_moves_the_com(wbc):
+    w = WholeBodyController()
+    w.update_kinematics()
+    feet = {n: w.frame_pose(n) for n in ('l_sole', 'r_sole')}
+    target = w.com + np.array([0.0, 0.03, 0.0])
+    for _ in range(400):
+        result = w.step(Targets(com=target, com_velocity=np.zeros(3), frames=dict(feet),
+                                constrained=('l_sole', 'r_sole'), tracked=()))
+        assert result.ok
+    w.update_kinematics()
+    assert np.allclose(w.com, target, atol=1e-3)
+    for name, pose in feet.items():
+        assert np.allclose(w.frame_pose(name).translation, pose.translation, atol=1e-5)
+    q = w.joint_positions()
+    assert np.all(q >= w.q_lower - 1e-6) and np.all(q <= w.q_upper + 1e-6)
+
+
+def test_impedance_converges_to_the_desired_force():
+    """Against a spring of 2000 N/m, eq. (4) with the paper's m, c, f_xd settles at 25 N."""
+    imp = HandImpedance()
+    stiffness = 2000.0
+    force = 0.0
+    for _ in range(2000):
+        x = imp.update(force)
+        force = max(0.0, stiffness * x)
+    assert force == pytest.approx(25.0, abs=0.5)
+    assert imp.filtered_force == pytest.approx(25.0, abs=0.5)
+
+
+def test_static_balancing_point_and_its_inverse():
+    com = np.array([0.02, 0.01, 0.8])
+    points = np.array([[0.36, 0.175, 0.62], [0.36, -0.175, 0.62]])
+    forces = np.array([[-5.0, 25.0, 3.0], [-5.0, -25.0, 3.0]])
+    s = static_balancing_point(58.0, com, points, forces)
+    weight = 58.0 * 9.81
+    expected_x = (weight * 0.02 + 2 * (0.62 * -5.0 - 0.36 * 3.0)) / (weight - 6.0)
+    assert s[0] == pytest.approx(expected_x)
+    assert np.allclose(static_balancing_point(58.0, com, np.zeros((0, 3)), np.zeros((0, 3))),
+                       com[:2])
+    c = com_for_balancing_point(58.0, [0.0, 0.0], points, forces)
+    assert np.allclose(static_balancing_point(58.0, [*c, 0.8], points, forces), 0.0, atol=1e-12)
+
+
+def test_polygon_helpers():
+    square = convex_hull(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]]))
+    assert len(square) == 4
+    assert polygon_margin([0.5, 0.5], square) == pytest.approx(0.5)
+    assert polygon_margin([1.5, 0.5], square) == pytest.approx(-0.5)
+    assert polygon_margin([2.0, 2.0], square) == pytest.approx(-np.sqrt(2))
+    assert np.allclose(polygon_centre(square), [0.5, 0.5])
+
+
+def test_plan_round_trip_and_validation():
+    pose = np.array([0, 0, 0, 0, 0, 0, 1.0])
+    plan = weight_shift_and_lift(np.array([0.02, 0.0, 0.8]), pose, pose, pose)
+    back = plan_from_msg(plan_to_msg(plan))
+    assert np.allclose(back.com, plan.com) and np.array_equal(back.support, plan.support)
+    msg = plan_to_msg(plan)
+    msg.dt = 0.0
+    with pytest.raises(PlanError, match='dt'):
+        plan_from_msg(msg)
+    msg = plan_to_msg(plan)
+    msg.waist = msg.waist[:5]
+    with pytest.raises(PlanError, match='waist has 5 samples'):
+        plan_from_msg(msg)
+    msg = plan_to_msg(plan)
+    msg.left_foot[3].orientation.w = 2.0
+    with pytest.raises(PlanError, match='unit length'):
+        plan_from_msg(msg)
