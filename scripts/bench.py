@@ -19,6 +19,10 @@ Benchmarks:
   feasibility_db_build  one whole build of the feasibility database on 2 processes; also
                         feasibility_depth, the time per depth inside that build.
   feasibility_check_rtt /feasibility/check round trip, client and server in two processes.
+  controller_tick       one controller tick (state in, command out, no DDS) over a weight
+                        shift and foot lift on each side; baseline pink_diff_ik.
+  pink_diff_ik          a Pink differential-IK step (CoM, both feet, posture tasks) on the
+                        same URDF and configurations, fastest of its QP backends here.
 """
 
 from __future__ import annotations
@@ -197,12 +201,85 @@ def bench_feasibility_rtt(results: list[dict]) -> None:
     results.append(_entry('feasibility_check_rtt', samples))
 
 
+def bench_controller(results: list[dict]) -> None:
+    """Our controller tick vs a Pink differential-IK step on the same states.
+
+    The motion: stand 0.5 s, then the weight shift and 5 cm foot lift plan on the left foot
+    and its mirror, simulated in MuJoCo in this process (the simulation is not timed). Pink
+    solves CoM + both feet + posture tasks on the same URDF and configurations, with the
+    fastest QP backend available to it here (daqp and osqp tried).
+    """
+    import numpy as np
+    import pinocchio as pin
+    from hrp2_description.joint_names import JOINT_NAMES
+    from hrp2_description.mujoco_scene import default_scene
+    from hrp2_sim_bridge.simulation import Simulation
+    from rmc_controller.controller import ControllerCore
+    from rmc_controller.plan_builder import weight_shift_and_lift
+    core = ControllerCore()
+    sim = Simulation(default_scene('stand'))
+    samples, configurations = [], []
+
+    def tick():
+        s = sim.state()
+        q = core.measured_configuration(s.joint_positions, s.base_position, s.base_quat_xyzw)
+        wrenches = {k: w.force for k, w in s.wrenches.items()}
+        t0 = time.perf_counter()
+        out = core.tick(sim.time, q, wrenches)
+        samples.append(time.perf_counter() - t0)
+        configurations.append(core.wbc.q.copy())
+        sim.set_command(JOINT_NAMES, out.command)
+        sim.step()
+        return out
+    for _ in range(100):
+        out = tick()
+    pose = {n: pin.SE3ToXYZQUAT(core.wbc.frame_pose(n)) for n in ('l_sole', 'r_sole',
+                                                                   'base_link')}
+    for stance in ('left', 'right'):
+        plan = weight_shift_and_lift(out.com_reference, pose['l_sole'], pose['r_sole'],
+                                     pose['base_link'], stance=stance)
+        core.start_plan(plan, sim.time)
+        for _ in range(plan.n + 20):
+            out = tick()
+    results.append(_entry('controller_tick', samples,
+                          note='state in -> command out, RMC QP (OSQP) + feed-forwards, '
+                               'no DDS; weight shift + foot lift, both sides'))
+    import pink
+    from pink.tasks import ComTask, FrameTask, PostureTask
+    model = core.model
+    best = None
+    for solver in ('daqp', 'osqp'):
+        tasks = [ComTask(cost=10.0), FrameTask('l_sole', 100.0, 100.0),
+                 FrameTask('r_sole', 100.0, 100.0), PostureTask(cost=0.1)]
+        data = model.createData()
+        config = pink.Configuration(model, data, configurations[0])
+        tasks[0].set_target(pin.centerOfMass(model, data, configurations[0]))
+        for task in tasks[1:3]:
+            task.set_target(config.get_transform_frame_to_world(task.frame))
+        tasks[3].set_target(configurations[0])
+        pink_samples = []
+        for q in configurations[:2500]:
+            t0 = time.perf_counter()
+            config = pink.Configuration(model, data, q)
+            pink.solve_ik(config, tasks, 0.005, solver=solver, safety_break=False)
+            pink_samples.append(time.perf_counter() - t0)
+        entry = _entry('pink_diff_ik', pink_samples, solver=solver,
+                       note='pink.Configuration + solve_ik, CoM + 2 feet + posture')
+        print(f'  pink with {solver}: median {entry["median_s"] * 1e3:.3f} ms', flush=True)
+        if best is None or entry['median_s'] < best['median_s']:
+            best = entry
+    results.append(best)
+    results[-2]['baseline'] = 'pink_diff_ik'
+
+
 BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
     'recorder_msgs_per_s': bench_recorder,
     'mj_step_raw': bench_sim,
     'sim_bridge_step': bench_sim,
     'feasibility_db_build': bench_feasibility_build,
     'feasibility_check_rtt': bench_feasibility_rtt,
+    'controller_tick': bench_controller,
+    'pink_diff_ik': bench_controller,
 }
 
 

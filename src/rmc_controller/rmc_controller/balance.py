@@ -43,20 +43,16 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 def polygon_margin(point_xy, polygon: np.ndarray) -> float:
     """Signed distance of a point inside a CCW convex polygon [m]: > 0 inside, < 0 outside."""
     p = np.asarray(point_xy, float)
-    n = len(polygon)
-    inside = np.inf
-    outside = 0.0
-    for i in range(n):
-        a, b = polygon[i], polygon[(i + 1) % n]
-        edge = b - a
-        length = np.linalg.norm(edge)
-        normal = np.array([-edge[1], edge[0]]) / length  # inward for CCW
-        d = float(normal @ (p - a))
-        inside = min(inside, d)
-        if d < 0:
-            t = np.clip((p - a) @ edge / length ** 2, 0.0, 1.0)
-            outside = max(outside, float(np.linalg.norm(p - (a + t * edge))))
-    return inside if inside >= 0 else -outside
+    a = polygon
+    edges = np.roll(polygon, -1, axis=0) - a
+    lengths = np.linalg.norm(edges, axis=1)
+    normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1) / lengths[:, None]  # inward
+    d = np.einsum('ij,ij->i', normals, p - a)
+    if d.min() >= 0.0:
+        return float(d.min())
+    t = np.clip(np.einsum('ij,ij->i', p - a, edges) / lengths ** 2, 0.0, 1.0)
+    closest = a + t[:, None] * edges
+    return -float(np.min(np.linalg.norm(p - closest, axis=1)))
 
 
 def polygon_centre(polygon: np.ndarray) -> np.ndarray:

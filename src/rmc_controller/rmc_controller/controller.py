@@ -85,6 +85,7 @@ class ControllerCore:
         self.impedance = {'l': HandImpedance(dt=config.gains.dt),
                           'r': HandImpedance(dt=config.gains.dt)}
         self.balance_shift = np.zeros(2)
+        self._polygon_cache: tuple = (None, None)
         self.swing_correction = {'l_sole': np.zeros(3), 'r_sole': np.zeros(3)}
         self.gravity_offset = self._gravity_offsets(('l_sole', 'r_sole'))
         self._force_history: collections.deque = collections.deque(maxlen=PAPER_WINDOW)
@@ -153,13 +154,19 @@ class ControllerCore:
     # -- references -----------------------------------------------------------------------
     def _support_polygon(self, support: int, frames: dict) -> np.ndarray:
         """Convex hull of the soles in contact (support code: 0 both, 1 left, 2 right)."""
+        key = (support, *(frames[n].translation.tobytes() + frames[n].rotation.tobytes()
+                          for n in ('l_sole', 'r_sole')))
+        if self._polygon_cache[0] == key:
+            return self._polygon_cache[1]
         g = self.geometry
         pts = [sole_corners(frames[name].translation, frames[name].rotation, g.foot_front,
                             g.foot_back, g.foot_inner, g.foot_outer, left)
                for name, left, code in (('l_sole', True, SUPPORT_LEFT),
                                         ('r_sole', False, SUPPORT_RIGHT))
                if support in (0, code)]
-        return convex_hull(np.vstack(pts))
+        polygon = convex_hull(np.vstack(pts))
+        self._polygon_cache = (key, polygon)
+        return polygon
 
     def _idle_com(self) -> np.ndarray:
         centre = polygon_centre(self._support_polygon(0, self.hold_frames))
@@ -215,8 +222,10 @@ class ControllerCore:
 
     def _hand_forces(self, q_meas: np.ndarray, wrenches: dict) -> tuple[np.ndarray, np.ndarray,
                                                                           np.ndarray]:
-        """Object forces on the robot at each gripper (world), their points, normal forces."""
-        pin.framesForwardKinematics(self.model, self.data_meas, q_meas)
+        """Object forces on the robot at each gripper (world), their points, normal forces.
+
+        Needs ``framesForwardKinematics`` of ``data_meas`` at ``q_meas`` (done in :meth:`tick`).
+        """
         points, forces, normal = [], [], []
         for side, sign in (('l', 1.0), ('r', -1.0)):
             hand = self.data_meas.oMf[self.model.getFrameId(f'{side}_hand_link')]
@@ -235,7 +244,8 @@ class ControllerCore:
         g = pin.computeGeneralizedGravity(model, data, q)
         feet = [n for n in constrained if n.endswith('sole')]
         J = np.vstack([self.wbc.frame_jacobian(n) for n in feet])
-        f = np.linalg.lstsq(J[:, :6].T, g[:6], rcond=None)[0]
+        base = J[:, :6]
+        f = base @ np.linalg.solve(base.T @ base, g[:6])  # least-norm contact wrenches
         tau = g - J.T @ f
         return tau[self.wbc.v_index] / self.config.servo_kp
 
@@ -266,7 +276,12 @@ class ControllerCore:
             self.hold_frames = {n: self.wbc.frame_pose(n) for n in self.hold_frames}
             self.plan, self.mode = None, 'idle'
         targets, support, polygon, phase, progress, hands = self._targets(now)
-        points, forces, normal = self._hand_forces(q_meas, wrenches)
+        pin.framesForwardKinematics(self.model, self.data_meas, q_meas)  # measured frames
+        use_hands = bool(hands)
+        if use_hands:
+            points, forces, normal = self._hand_forces(q_meas, wrenches)
+        else:
+            points, forces, normal = np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2)
         # the balancing point uses the averaged hand forces, like the impedance (paper: the
         # sensor is noisy, 20 samples at 5 ms are averaged)
         self._force_history.append(forces)
@@ -275,7 +290,6 @@ class ControllerCore:
         pin.centerOfMass(self.model, self.data_meas, q_meas, False)
         com_meas = self.data_meas.com[0].copy()
         mass = self.wbc.mass
-        use_hands = bool(hands)
         hp, hf = (points, forces) if use_hands else (np.zeros((0, 3)), np.zeros((0, 3)))
         sbp = static_balancing_point(mass, com_meas, hp, hf)
         if use_hands:

@@ -31,7 +31,8 @@ from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.robot_model import (
     frame_id, half_sitting_q, joint_q_indices, joint_v_indices, load_pinocchio_model)
 
-CONTACT_FRAMES = ('l_sole', 'r_sole', 'l_gripper', 'r_gripper')
+CONTACT_FRAMES = ('l_sole', 'r_sole', 'l_gripper', 'r_gripper')  # frames with cached ids
+CONSTRAINED_FRAMES = ('l_sole', 'r_sole')  # limbs that can be constrained (rows in A)
 POSTURE_JOINTS = tuple(n for n in JOINT_NAMES if not any(
     k in n for k in ('hip', 'knee', 'ankle')))
 
@@ -105,14 +106,19 @@ class WholeBodyController:
         self.posture_v = np.array([self.v_index[JOINT_NAMES.index(n)] for n in POSTURE_JOINTS])
         self.posture_q = np.array([self.q_index[JOINT_NAMES.index(n)] for n in POSTURE_JOINTS])
         nv = self.model.nv
-        self.n_constraint_rows = 6 * len(CONTACT_FRAMES)
+        self.n_constraint_rows = 6 * len(CONSTRAINED_FRAMES)
         n_rows = self.n_constraint_rows + 30
         margin = gains.limit_margin
         self.q_lower = self.model.lowerPositionLimit[self.q_index] + margin
         self.q_upper = self.model.upperPositionLimit[self.q_index] - margin
         # fixed sparsity: dense upper-triangular P and dense A, values updated each tick
         self._P_pattern = sparse.triu(np.ones((nv, nv)), format='csc')
-        self._A_pattern = sparse.csc_matrix(np.ones((n_rows, nv)))
+        mask = np.zeros((n_rows, nv))
+        mask[:self.n_constraint_rows] = 1.0                      # limb Jacobians: dense
+        mask[self.n_constraint_rows + np.arange(30), self.v_index] = 1.0  # joint rows: identity
+        self._A_pattern = sparse.csc_matrix(mask)
+        cols = np.repeat(np.arange(nv), np.diff(self._A_pattern.indptr))
+        self._A_entries = (self._A_pattern.indices.copy(), cols)  # CSC order of the pattern
         self._solver = osqp.OSQP()
         self._solver.setup(P=self._P_pattern, q=np.zeros(nv), A=self._A_pattern,
                            l=-np.ones(n_rows) * np.inf, u=np.ones(n_rows) * np.inf,
@@ -223,7 +229,7 @@ class WholeBodyController:
         A = np.zeros((self.n_constraint_rows + 30, nv))
         lo = np.full(A.shape[0], -np.inf)
         hi = np.full(A.shape[0], np.inf)
-        for i, name in enumerate(CONTACT_FRAMES):
+        for i, name in enumerate(CONSTRAINED_FRAMES):
             rows = slice(6 * i, 6 * i + 6)
             A[rows] = self.frame_jacobian(name)
             if name in t.constrained:
@@ -239,7 +245,7 @@ class WholeBodyController:
         lo[joints] = np.minimum(lo[joints], 0.0)  # outside the margin: may move back only
         hi[joints] = np.maximum(hi[joints], 0.0)
 
-        self._solver.update(Px=H[self._triu], q=grad, Ax=A.T.ravel(), l=lo, u=hi)
+        self._solver.update(Px=H[self._triu], q=grad, Ax=A[self._A_entries], l=lo, u=hi)
         t0 = time.perf_counter()
         res = self._solver.solve(raise_error=False)  # failures are data (QpResult), not raised
         solve_time = time.perf_counter() - t0
