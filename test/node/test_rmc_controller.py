@@ -52,6 +52,11 @@ def _initial_poses():
             ('l_sole', 'r_sole', 'base_link', 'l_gripper', 'r_gripper')}, wbc
 
 
+def _com_reference(rec):
+    last = rec.wbc[-1].com_reference
+    return np.array([last.x, last.y, last.z])
+
+
 def _wait(graph, rec, seconds, timeout=180):
     assert graph.spin_until(lambda: rec.time >= seconds, timeout_s=timeout), rec.time
 
@@ -92,8 +97,7 @@ def test_weight_shift_and_foot_lift_both_sides(graph):
     poses, wbc = _initial_poses()
     model = load_pinocchio_model()
     data = model.createData()
-    com_ref = np.array([rec.wbc[-1].com_reference.x, rec.wbc[-1].com_reference.y,
-                        rec.wbc[-1].com_reference.z])
+    com_ref = _com_reference(rec)
     results = {}
     for stance in ('left', 'right'):
         plan = weight_shift_and_lift(com_ref, poses['l_sole'], poses['r_sole'],
@@ -138,8 +142,7 @@ def test_bad_plans_are_refused_and_nothing_moves(graph):
     rec = Recorder(graph.node)
     _wait(graph, rec, 0.5)
     poses, _ = _initial_poses()
-    com_ref = np.array([rec.wbc[-1].com_reference.x, rec.wbc[-1].com_reference.y,
-                        rec.wbc[-1].com_reference.z])
+    com_ref = _com_reference(rec)
     good = weight_shift_and_lift(com_ref, poses['l_sole'], poses['r_sole'], poses['base_link'])
     cases = {}
     msg = plan_to_msg(good)
@@ -184,8 +187,7 @@ def test_both_hands_squeeze_a_fixed_box_at_25_newtons(graph):
     poses, _ = _initial_poses()
     box = ObjectSpec()
     left, right = grasp_poses(box.x, box.width, 0.62)
-    com_ref = np.array([rec.wbc[-1].com_reference.x, rec.wbc[-1].com_reference.y,
-                        rec.wbc[-1].com_reference.z])
+    com_ref = _com_reference(rec)
     plan = reach_and_squeeze(com_ref, poses['l_sole'], poses['r_sole'], poses['base_link'],
                              poses['l_gripper'], poses['r_gripper'], left, right,
                              squeeze_s=4.0, force=25.0)

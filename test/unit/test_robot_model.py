@@ -4,7 +4,6 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
-from scipy.optimize import least_squares
 
 from hrp2_description import urdf_generator
 from hrp2_description.joint_names import FRAME_NAMES, JOINT_NAMES, UnknownName, joint_index
@@ -78,27 +77,16 @@ def test_unknown_frame_lists_valid_names(model):
         frame_id(model, 'left_foot')
 
 
-def test_hands_reach_the_sides_of_a_box(model):
-    """Both grippers on the side faces of a 0.35 m wide box at 0.62 m, within joint limits."""
-    data = model.createData()
-    q0 = half_sitting_q(model)
-    names = [f'{s}_{j}' for s in 'lr' for j in ('shoulder_pitch', 'shoulder_roll',
-                                                  'shoulder_yaw', 'elbow', 'wrist_yaw',
-                                                  'wrist_pitch')] + ['chest_pitch']
-    idx = [model.idx_qs[model.getJointId(n)] for n in names]
-    lo, hi = model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
+def test_hands_reach_the_sides_of_a_box():
+    """Both grippers on the side faces of a 0.35 m wide box at 0.62 m, palms facing it."""
+    from rmc_controller.plan_builder import grasp_poses
     box_x = 0.36  # the pivot scenario's box centre
-    targets = {'l_gripper': np.array([box_x, 0.175, 0.62]),
-               'r_gripper': np.array([box_x, -0.175, 0.62])}
-
-    def residual(x):
-        q = q0.copy()
-        q[idx] = x
-        pin.framesForwardKinematics(model, data, q)
-        return np.concatenate([data.oMf[frame_id(model, f)].translation - t
-                               for f, t in targets.items()])
-    sol = least_squares(residual, np.clip(q0[idx], lo, hi), bounds=(lo, hi))
-    assert np.max(np.abs(sol.fun)) < 0.005, sol.fun
+    left, right = grasp_poses(box_x, 0.35, 0.62)  # least squares within the joint limits
+    assert np.allclose(left[:3], [box_x, 0.175, 0.62], atol=0.005), left
+    assert np.allclose(right[:3], [box_x, -0.175, 0.62], atol=0.005), right
+    for pose in (left, right):
+        palm_normal = quat_xyzw_to_matrix(pose[3:])[:, 1]
+        assert abs(palm_normal[1]) > 0.99  # the gripper y axis is the world y axis
 
 
 def test_quaternion_conversions_round_trip():
