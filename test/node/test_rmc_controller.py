@@ -58,7 +58,9 @@ def _com_reference(rec):
 
 
 def _wait(graph, rec, seconds, timeout=180):
-    assert graph.spin_until(lambda: rec.time >= seconds, timeout_s=timeout), rec.time
+    """Spin until the controller state reached ``seconds`` and every stream has data."""
+    assert graph.spin_until(lambda: rec.time >= seconds and rec.joints and rec.odom,
+                            timeout_s=timeout), rec.time
 
 
 def test_stands_ten_seconds(graph):
@@ -211,3 +213,20 @@ def test_both_hands_squeeze_a_fixed_box_at_25_newtons(graph):
     print('mean grip forces', results, 'max SBP offset', max(offsets),
           'mean', float(np.mean(offsets)))
     assert max(offsets) < 0.01, max(offsets)
+
+
+def test_plan_aborts_when_state_messages_stop(graph):
+    sim = graph.start(bridge())
+    controller = graph.start(CONTROLLER)
+    rec = Recorder(graph.node)
+    _wait(graph, rec, 0.5)
+    poses, _ = _initial_poses()
+    plan = weight_shift_and_lift(_com_reference(rec), poses['l_sole'], poses['r_sole'],
+                                 poses['base_link'])
+    resp = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(plan=plan_to_msg(plan)))
+    assert resp.accepted
+    _wait(graph, rec, rec.time + 0.5)
+    graph.stop_process(sim)  # the state stream ends mid-plan
+    graph.spin_until(lambda: 'state messages stopped' in controller.stderr_tail(), 10.0)
+    assert 'state messages stopped' in controller.stderr_tail()
+    assert controller.alive

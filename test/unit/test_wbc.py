@@ -148,3 +148,23 @@ def test_plan_round_trip_and_validation():
     msg.left_foot[3].orientation.w = 2.0
     with pytest.raises(PlanError, match='unit length'):
         plan_from_msg(msg)
+
+
+def test_controller_aborts_when_the_com_leaves_the_support_polygon():
+    from hrp2_description.robot_model import half_sitting_joint_positions
+    from rmc_controller.controller import ControllerCore
+    core = ControllerCore()
+    core.wbc.update_kinematics()
+    pose = {n: pin.SE3ToXYZQUAT(core.wbc.frame_pose(n)) for n in ('l_sole', 'r_sole',
+                                                                   'base_link')}
+    plan = weight_shift_and_lift(core.wbc.com, pose['l_sole'], pose['r_sole'],
+                                 pose['base_link'])
+    core.start_plan(plan, 0.0)
+    wrenches = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
+    # the measured robot has slid 0.3 m to the side of its feet
+    q = core.measured_configuration(half_sitting_joint_positions(), (0.0, 0.3, 0.6487),
+                                    (0.0, 0.0, 0.0, 1.0))
+    out = core.tick(0.005, q, wrenches)
+    assert core.mode == 'holding' and core.plan is None
+    assert 'CoM left the support polygon' in out.event
+    assert out.com_margin < -0.02

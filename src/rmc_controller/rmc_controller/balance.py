@@ -44,7 +44,7 @@ def polygon_margin(point_xy, polygon: np.ndarray) -> float:
     """Signed distance of a point inside a CCW convex polygon [m]: > 0 inside, < 0 outside."""
     p = np.asarray(point_xy, float)
     a = polygon
-    edges = np.roll(polygon, -1, axis=0) - a
+    edges = np.concatenate((polygon[1:], polygon[:1])) - a
     lengths = np.linalg.norm(edges, axis=1)
     normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1) / lengths[:, None]  # inward
     d = np.einsum('ij,ij->i', normals, p - a)
@@ -58,7 +58,7 @@ def polygon_margin(point_xy, polygon: np.ndarray) -> float:
 def polygon_centre(polygon: np.ndarray) -> np.ndarray:
     """Area centroid of a convex polygon."""
     x, y = polygon[:, 0], polygon[:, 1]
-    xs, ys = np.roll(x, -1), np.roll(y, -1)
+    xs, ys = np.concatenate((x[1:], x[:1])), np.concatenate((y[1:], y[:1]))
     cross = x * ys - xs * y
     area = cross.sum() / 2.0
     if abs(area) < 1e-12:

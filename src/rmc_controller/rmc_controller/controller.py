@@ -85,7 +85,7 @@ class ControllerCore:
         self.impedance = {'l': HandImpedance(dt=config.gains.dt),
                           'r': HandImpedance(dt=config.gains.dt)}
         self.balance_shift = np.zeros(2)
-        self._polygon_cache: tuple = (None, None)
+        self._polygon_cache: tuple = (None, None, None)  # key, polygon, centre
         self.swing_correction = {'l_sole': np.zeros(3), 'r_sole': np.zeros(3)}
         self.gravity_offset = self._gravity_offsets(('l_sole', 'r_sole'))
         self._force_history: collections.deque = collections.deque(maxlen=PAPER_WINDOW)
@@ -165,11 +165,12 @@ class ControllerCore:
                                         ('r_sole', False, SUPPORT_RIGHT))
                if support in (0, code)]
         polygon = convex_hull(np.vstack(pts))
-        self._polygon_cache = (key, polygon)
+        self._polygon_cache = (key, polygon, polygon_centre(polygon))
         return polygon
 
     def _idle_com(self) -> np.ndarray:
-        centre = polygon_centre(self._support_polygon(0, self.hold_frames))
+        self._support_polygon(0, self.hold_frames)
+        centre = self._polygon_cache[2]
         return np.array([centre[0], centre[1], self.com_height])
 
     def _targets(self, now: float) -> tuple[Targets, int, np.ndarray, str, float, dict]:
@@ -293,7 +294,7 @@ class ControllerCore:
         hp, hf = (points, forces) if use_hands else (np.zeros((0, 3)), np.zeros((0, 3)))
         sbp = static_balancing_point(mass, com_meas, hp, hf)
         if use_hands:
-            centre = polygon_centre(polygon)
+            centre = self._polygon_cache[2]
             wanted = com_for_balancing_point(mass, centre, hp, hf) - centre
             a = self.config.balance_filter
             self.balance_shift = (1 - a) * self.balance_shift + a * np.clip(
