@@ -123,7 +123,7 @@ class WholeBodyController:
         self._solver.setup(P=self._P_pattern, q=np.zeros(nv), A=self._A_pattern,
                            l=-np.ones(n_rows) * np.inf, u=np.ones(n_rows) * np.inf,
                            verbose=False, warm_starting=True, polishing=False,
-                           eps_abs=1e-5, eps_rel=1e-5, max_iter=4000)
+                           eps_abs=1e-5, eps_rel=1e-5, max_iter=4000, check_termination=5)
         rows, cols = np.triu_indices(nv)
         order = np.lexsort((rows, cols))  # CSC stores the upper triangle column by column
         self._triu = (rows[order], cols[order])
