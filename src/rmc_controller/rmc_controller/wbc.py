@@ -129,6 +129,8 @@ class WholeBodyController:
         self._triu = (rows[order], cols[order])
         self.last_errors: dict[str, float] = {}
         self.v = np.zeros(self.model.nv)
+        self._posture_joint_index = np.array([JOINT_NAMES.index(n) for n in POSTURE_JOINTS])
+        self._posture_weight_cache: dict[frozenset, np.ndarray] = {}
 
     # -- kinematics helpers --------------------------------------------------------------
     def update_kinematics(self) -> None:
@@ -172,6 +174,14 @@ class WholeBodyController:
             twist = twist + t.frame_velocities[name]
         return twist, float(np.linalg.norm(err.linear))
 
+    def _posture_weights(self, busy: frozenset) -> np.ndarray:
+        """Per-joint posture weights given the sides ('l', 'r') whose hand has a task."""
+        if busy not in self._posture_weight_cache:
+            self._posture_weight_cache[busy] = np.array([
+                0.05 if n[0] in busy and n[:2] in ('l_', 'r_') else
+                (0.0 if n == 'chest_pitch' and busy else 1.0) for n in POSTURE_JOINTS])
+        return self._posture_weight_cache[busy]
+
     # -- one tick ------------------------------------------------------------------------
     def step(self, t: Targets) -> QpResult:
         """Solve one tick and integrate ``self.q``; on QP failure ``q`` is unchanged."""
@@ -213,17 +223,14 @@ class WholeBodyController:
         add(J_base, g.frame_gain * rot_err, g.w_waist, 'waist', float(np.linalg.norm(rot_err)))
         # posture of chest, head and arms
         if t.posture is not None:
-            # an arm whose hand has a task is free of the posture pull (the task decides)
-            busy = {name[0] for name in (*t.tracked, *t.constrained) if 'gripper' in name}
-            weights = np.array([0.05 if n[0] in busy and n[:2] in ('l_', 'r_') else
-                                (0.0 if n == 'chest_pitch' and busy else 1.0)
-                                for n in POSTURE_JOINTS])
-            ref = t.posture[[JOINT_NAMES.index(n) for n in POSTURE_JOINTS]]
-            J_post = np.zeros((len(self.posture_v), nv))
-            J_post[np.arange(len(self.posture_v)), self.posture_v] = np.sqrt(weights)
-            error = ref - self.q[self.posture_q]
-            add(J_post, g.posture_gain * np.sqrt(weights) * error, g.w_posture, 'posture',
-                float(np.linalg.norm(weights * error)))
+            # an arm whose hand has a task is (almost) free of the posture pull, the chest
+            # too: the hand task decides; a diagonal task, added to H directly
+            busy = frozenset(n[0] for n in (*t.tracked, *t.constrained) if 'gripper' in n)
+            weights = self._posture_weights(busy)
+            error = t.posture[self._posture_joint_index] - self.q[self.posture_q]
+            H[self.posture_v, self.posture_v] += g.w_posture * weights
+            grad[self.posture_v] -= g.w_posture * weights * g.posture_gain * error
+            errors['posture'] = float(np.linalg.norm(weights * error))
 
         # constraints: constrained frames (rows of unused frames are left free)
         A = np.zeros((self.n_constraint_rows + 30, nv))
