@@ -133,6 +133,28 @@ def build_database(settings: SolverSettings = SolverSettings(), processes: int =
                 print(f'  depth {depth * 1000:5.0f} mm: h_max {best["h_max"] * 1000:6.1f} mm, '
                       f'step {best["step_length"] * 1000:5.0f} mm, {best["time_s"]:.1f} s',
                       flush=True)
+        # repair pass, deep to shallow: a shallower box is never harder to step over, so
+        # where h_max rises with depth the shallower optimum was a local one; re-solve it from
+        # its deeper neighbour's optimum
+        for i in range(len(rows) - 2, -1, -1):
+            deeper = rows[i + 1]
+            if deeper['variables'] is None or rows[i]['h_max'] >= deeper['h_max'] - 1e-4:
+                continue
+            t0 = time.perf_counter()
+            guesses = np.array([deeper['variables']] + [
+                np.asarray(deeper['variables']) + WARM_PERTURBATION *
+                rng.standard_normal(len(deeper['variables'])) for _ in range(processes - 1)])
+            jobs = [(rows[i]['depth'], chunk.tolist(), settings_dict)
+                    for chunk in np.array_split(guesses, processes) if len(chunk)]
+            found = [r for r in pool.map(_solve, jobs) if r is not None]
+            if found and max(r['h_max'] for r in found) > rows[i]['h_max']:
+                best = max(found, key=lambda r: r['h_max'])
+                best['time_s'] = rows[i]['time_s'] + time.perf_counter() - t0
+                if verbose:
+                    print(f'  depth {best["depth"] * 1000:5.0f} mm: h_max '
+                          f'{rows[i]["h_max"] * 1000:6.1f} -> {best["h_max"] * 1000:6.1f} mm '
+                          f'(re-solved from the deeper neighbour)', flush=True)
+                rows[i] = best
     heights, max_depths = _invert(rows)
     return {
         'format_version': FORMAT_VERSION,
