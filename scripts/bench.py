@@ -40,7 +40,7 @@ from typing import Callable
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
 
-RECORDER_RATES_HZ = (500, 1000, 2000, 4000, 8000)
+RECORDER_RATES_HZ = (500, 1000, 2000, 4000, 8000, 12000, 16000)
 RECORDER_DURATION_S = 3.0
 
 
