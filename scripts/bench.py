@@ -209,7 +209,6 @@ def bench_controller(results: list[dict]) -> None:
     solves CoM + both feet + posture tasks on the same URDF and configurations, with the
     fastest QP backend available to it here (daqp and osqp tried).
     """
-    import numpy as np
     import pinocchio as pin
     from hrp2_description.joint_names import JOINT_NAMES
     from hrp2_description.mujoco_scene import default_scene

@@ -27,7 +27,7 @@ def plot(db: dict, out_dir: Path) -> list[Path]:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     import numpy as np
-    from feasibility_service.optimisation import SolverSettings, obstacle_polygon, postures_from
+    from feasibility_service.optimisation import obstacle_polygon, postures_from
     from feasibility_service.sagittal_model import build_sagittal_model, leg_polygons
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = db['depths']

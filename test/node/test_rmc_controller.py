@@ -3,7 +3,6 @@ box squeeze with impedance, refused plans."""
 
 import numpy as np
 import pinocchio as pin
-import pytest
 from hrp2_bringup.graph import NodeSpec
 from hrp2_interfaces.msg import ContactArray, WbcState
 from hrp2_interfaces.srv import ExecutePlan

@@ -8,7 +8,7 @@ import pytest
 
 from feasibility_service.database import FeasibilityDatabase, DatabaseModelMismatch, QueryError
 from feasibility_service.optimisation import (
-    SolverSettings, obstacle_polygon, postures_from, solve_multistart)
+    SolverSettings, postures_from, solve_multistart)
 from feasibility_service.sagittal_model import (
     build_sagittal_model, com, leg_ik_flat, leg_polygons, support_leg)
 from feasibility_service.signed_area import polygon_separation, rectangle

@@ -14,7 +14,6 @@ import math
 import time
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -288,5 +287,3 @@ class FeasibilityDatabase:
             obstacle_distance_vo1=self._at(self.x_o, depth),
             obstacle_distance_vo2=self._at(self.x_o, w_max), message=message)
 
-
-ProgressFn = Callable[[str], None]

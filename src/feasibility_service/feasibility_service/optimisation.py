@@ -107,8 +107,7 @@ def clearance(poly: Sequence[Point], obstacle: Sequence[Point]) -> float:
 
 def postures_from(x: Sequence[float], m: SagittalModel) -> tuple[Posture, Posture, Posture]:
     """Build the three postures from the variable vector (see :data:`VARIABLES`)."""
-    h, s, x_o = x[0], x[1], x[2]
-    del h, x_o
+    s = x[1]  # step length; x[0] (h) and x[2] (x_o) do not change the postures
     a_sup = support_leg(m, 0.0, x[3], x[4])
     a_sw = leg_from_hip(m, a_sup.hip, x[5], x[6], x[7])
     b_sup = support_leg(m, s, x[8], x[9])

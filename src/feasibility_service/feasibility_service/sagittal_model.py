@@ -17,9 +17,6 @@ import math
 
 from feasibility_service.signed_area import Point, rectangle
 
-LEG_LINKS = ('thigh', 'shank', 'foot', 'sole')
-
-
 @dataclasses.dataclass(frozen=True)
 class Box2D:
     """A rectangle fixed in a link frame: centre (x, z) and half extents [m]."""
