@@ -74,9 +74,8 @@ class ControllerCore:
         self.data_meas = self.model.createData()
         self.geometry = robot_geometry()
         self.posture = half_sitting_joint_positions()
-        self.wbc.update_kinematics()
-        self.hold_frames = {n: self.wbc.frame_pose(n) for n in
-                            ('l_sole', 'r_sole', 'l_gripper', 'r_gripper')}
+        self.hold_frames: dict[str, pin.SE3] = {}
+        self._hold_reference()
         self.com_height = float(self.wbc.com[2])
         self.plan: Plan | None = None
         self.plan_start = 0.0
@@ -89,18 +88,9 @@ class ControllerCore:
         self.swing_correction = {'l_sole': np.zeros(3), 'r_sole': np.zeros(3)}
         self.gravity_offset = self._gravity_offsets(('l_sole', 'r_sole'))
         self._force_history: collections.deque = collections.deque(maxlen=PAPER_WINDOW)
-        hand_ids = [self.model.getJointId(f'{s}_wrist_pitch') for s in 'lr']
-        self.hand_mass = {s: self._subtree_mass(j) for s, j in zip('lr', hand_ids)}
-
-    def _subtree_mass(self, joint_id: int) -> float:
-        mass = 0.0
-        for j in range(joint_id, self.model.njoints):
-            k = j
-            while k > 0 and k != joint_id:
-                k = self.model.parents[k]
-            if k == joint_id:
-                mass += self.model.inertias[j].mass
-        return mass
+        pin.computeSubtreeMasses(self.model, self.data_meas)
+        self.hand_mass = {s: float(self.data_meas.mass[self.model.getJointId(f'{s}_wrist_pitch')])
+                          for s in 'lr'}
 
     # -- plans ----------------------------------------------------------------------------
     def start_plan(self, plan: Plan, now: float) -> str:
@@ -147,9 +137,14 @@ class ControllerCore:
         if self.mode == 'executing':
             self.mode = 'holding'
         self.reason = reason
-        self.wbc.update_kinematics()
-        self.hold_frames = {n: self.wbc.frame_pose(n) for n in self.hold_frames}
+        self._hold_reference()
         self.plan = None
+
+    def _hold_reference(self) -> None:
+        """Hold the feet and hands where the reference model has them now."""
+        self.wbc.update_kinematics()
+        self.hold_frames = {n: self.wbc.frame_pose(n)
+                            for n in ('l_sole', 'r_sole', 'l_gripper', 'r_gripper')}
 
     # -- references -----------------------------------------------------------------------
     def _support_polygon(self, support: int, frames: dict) -> np.ndarray:
@@ -273,8 +268,7 @@ class ControllerCore:
         event = ''
         if self.plan is not None and now - self.plan_start > self.plan.duration + 1e-9:
             event = f'plan {self.plan.task_id!r} finished'
-            self.wbc.update_kinematics()
-            self.hold_frames = {n: self.wbc.frame_pose(n) for n in self.hold_frames}
+            self._hold_reference()
             self.plan, self.mode = None, 'idle'
         targets, support, polygon, phase, progress, hands = self._targets(now)
         pin.framesForwardKinematics(self.model, self.data_meas, q_meas)  # measured frames
@@ -288,7 +282,7 @@ class ControllerCore:
         self._force_history.append(forces)
         forces = np.mean(np.array(self._force_history), axis=0)
         # static balancing point: shift the CoM reference so that it sits at the centre
-        pin.centerOfMass(self.model, self.data_meas, q_meas, False)
+        pin.centerOfMass(self.model, self.data_meas, pin.KinematicLevel.POSITION, False)
         com_meas = self.data_meas.com[0].copy()
         mass = self.wbc.mass
         hp, hf = (points, forces) if use_hands else (np.zeros((0, 3)), np.zeros((0, 3)))
