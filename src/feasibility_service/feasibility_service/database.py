@@ -99,27 +99,34 @@ def build_database(settings: SolverSettings = SolverSettings(), processes: int =
     from hrp2_description.robot_model import urdf_hash
     if depths is None:
         depths = [round(i * DEPTH_STEP, 6) for i in range(int(round(MAX_DEPTH / DEPTH_STEP)) + 1)]
-    t0 = time.perf_counter()
+    build_start = time.perf_counter()
     settings_dict = dataclasses.asdict(settings)
     rng = np.random.default_rng(settings.seed)
     model = build_sagittal_model()
     rows: list[dict] = []
     warm = None
+
+    def around(variables: list) -> np.ndarray:
+        """An optimum and perturbed copies of it: one start per process."""
+        x = np.asarray(variables)
+        return np.array([x] + [x + WARM_PERTURBATION * rng.standard_normal(len(x))
+                               for _ in range(processes - 1)])
+
+    def best_of(pool, depth: float, guesses: np.ndarray) -> dict | None:
+        """The best feasible optimum from the guesses, spread over the processes."""
+        jobs = [(depth, chunk.tolist(), settings_dict)
+                for chunk in np.array_split(guesses, processes) if len(chunk)]
+        found = [r for r in pool.map(_solve, jobs) if r is not None]
+        return max(found, key=lambda r: r['h_max']) if found else None
+
     with get_context('spawn').Pool(processes) as pool:
         for depth in depths:
             depth = float(depth)
             t0 = time.perf_counter()
-            if warm is None:  # full multi-start, split over the processes
-                guesses = initial_guesses(depth, model, settings)
-            else:  # the neighbour's optimum and perturbed copies of it, one per process
-                guesses = np.array([warm] + [
-                    np.asarray(warm) + WARM_PERTURBATION * rng.standard_normal(len(warm))
-                    for _ in range(processes - 1)])
-            jobs = [(depth, chunk.tolist(), settings_dict)
-                    for chunk in np.array_split(guesses, processes) if len(chunk)]
-            found = [r for r in pool.map(_solve, jobs) if r is not None]
-            if found:
-                best = max(found, key=lambda r: r['h_max'])
+            # a full multi-start where no neighbour exists, else around the neighbour's optimum
+            guesses = initial_guesses(depth, model, settings) if warm is None else around(warm)
+            best = best_of(pool, depth, guesses)
+            if best is not None:
                 best['time_s'] = time.perf_counter() - t0
                 warm = best['variables']
             else:
@@ -140,14 +147,8 @@ def build_database(settings: SolverSettings = SolverSettings(), processes: int =
             if deeper['variables'] is None or rows[i]['h_max'] >= deeper['h_max'] - 1e-4:
                 continue
             t0 = time.perf_counter()
-            guesses = np.array([deeper['variables']] + [
-                np.asarray(deeper['variables']) + WARM_PERTURBATION *
-                rng.standard_normal(len(deeper['variables'])) for _ in range(processes - 1)])
-            jobs = [(rows[i]['depth'], chunk.tolist(), settings_dict)
-                    for chunk in np.array_split(guesses, processes) if len(chunk)]
-            found = [r for r in pool.map(_solve, jobs) if r is not None]
-            if found and max(r['h_max'] for r in found) > rows[i]['h_max']:
-                best = max(found, key=lambda r: r['h_max'])
+            best = best_of(pool, rows[i]['depth'], around(deeper['variables']))
+            if best is not None and best['h_max'] > rows[i]['h_max']:
                 best['time_s'] = rows[i]['time_s'] + time.perf_counter() - t0
                 if verbose:
                     print(f'  depth {best["depth"] * 1000:5.0f} mm: h_max '
@@ -161,7 +162,7 @@ def build_database(settings: SolverSettings = SolverSettings(), processes: int =
             'model_hash': urdf_hash(),
             'solver_settings': dataclasses.asdict(settings),
             'date': datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds'),
-            'build_time_s': time.perf_counter() - t0,
+            'build_time_s': time.perf_counter() - build_start,
             'processes': processes,
             'warm_perturbation': WARM_PERTURBATION,
             'feasibility_margin_m': FEASIBILITY_MARGIN,
