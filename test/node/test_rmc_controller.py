@@ -44,6 +44,13 @@ class Recorder:
             if self.wbc else -1.0
 
 
+def _start(graph, scenario='stand', **params):
+    """sim_bridge + rmc_controller processes and a Recorder; returns (recorder, processes)."""
+    sim = graph.start(bridge(scenario, **params))
+    controller = graph.start(CONTROLLER)
+    return Recorder(graph.node), sim, controller
+
+
 def _initial_poses():
     wbc = WholeBodyController()
     wbc.update_kinematics()
@@ -63,9 +70,7 @@ def _wait(graph, rec, seconds, timeout=180):
 
 
 def test_stands_ten_seconds(graph):
-    graph.start(bridge())
-    graph.start(CONTROLLER)
-    rec = Recorder(graph.node)
+    rec, _, _ = _start(graph)
     _wait(graph, rec, 10.0)
     first, last = rec.odom[0].pose.pose.position, rec.odom[-1].pose.pose.position
     drift = np.linalg.norm([last.x - first.x, last.y - first.y, last.z - first.z])
@@ -91,9 +96,7 @@ def _measured_sole(model, data, msg_joints, msg_odom, frame):
 
 
 def test_weight_shift_and_foot_lift_both_sides(graph):
-    graph.start(bridge())
-    graph.start(CONTROLLER)
-    rec = Recorder(graph.node)
+    rec, _, _ = _start(graph)
     _wait(graph, rec, 1.0)
     poses, wbc = _initial_poses()
     model = load_pinocchio_model()
@@ -138,9 +141,7 @@ def test_weight_shift_and_foot_lift_both_sides(graph):
 
 
 def test_bad_plans_are_refused_and_nothing_moves(graph):
-    graph.start(bridge())
-    graph.start(CONTROLLER)
-    rec = Recorder(graph.node)
+    rec, _, _ = _start(graph)
     _wait(graph, rec, 0.5)
     poses, _ = _initial_poses()
     com_ref = _com_reference(rec)
@@ -174,9 +175,7 @@ def test_both_hands_squeeze_a_fixed_box_at_25_newtons(graph):
     from hrp2_description.mujoco_scene import ObjectSpec
     from rmc_controller.balance import polygon_centre
     from rmc_controller.plan_builder import grasp_poses, reach_and_squeeze
-    graph.start(bridge('pivot', object_fixed=True))
-    graph.start(CONTROLLER)
-    rec = Recorder(graph.node)
+    rec, _, _ = _start(graph, 'pivot', object_fixed=True)
     forces = {'l': [], 'r': []}
     for side, sign in (('l', 1.0), ('r', -1.0)):
         graph.node.create_subscription(
@@ -215,9 +214,7 @@ def test_both_hands_squeeze_a_fixed_box_at_25_newtons(graph):
 
 
 def test_plan_aborts_when_state_messages_stop(graph):
-    sim = graph.start(bridge())
-    controller = graph.start(CONTROLLER)
-    rec = Recorder(graph.node)
+    rec, sim, controller = _start(graph)
     _wait(graph, rec, 0.5)
     poses, _ = _initial_poses()
     plan = weight_shift_and_lift(_com_reference(rec), poses['l_sole'], poses['r_sole'],
