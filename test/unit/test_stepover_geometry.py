@@ -52,3 +52,27 @@ def test_equation_one_and_three():
     with pytest.raises(ValueError, match='shorter'):
         obstacle_distance(d1, d2, 0.2, 0.05, 0.1, 0.45)
     assert phase1_waist(0.1, 0.2, 0.6, 0.7) == pytest.approx((0.15, 0.65))
+
+
+@pytest.mark.parametrize('seed', range(10))
+def test_two_quartics_through_a_middle_point(seed):
+    from stepover_planner.foot_trajectory import solve_piecewise
+    rng = np.random.default_rng(100 + seed)
+    times = np.cumsum(rng.uniform(0.3, 1.0, 3))
+    values = rng.uniform(-0.2, 0.2, 3)
+    p = solve_piecewise(times, values, (4, 4))
+    assert np.allclose(p.evaluate(times), values, atol=1e-9)
+    for k in (1, 2):
+        assert np.allclose(p.evaluate(times[[0, 2]], k), 0.0, atol=1e-8)
+        left, right = p.evaluate(times[1] - 1e-7, k), p.evaluate(times[1] + 1e-7, k)
+        assert left == pytest.approx(right, abs=1e-4 * max(1.0, abs(left)))
+
+
+def test_piecewise_refuses_bad_input():
+    from stepover_planner.foot_trajectory import solve_piecewise
+    with pytest.raises(ValueError, match='increase'):
+        solve_434([0.0, 1.0, 1.0, 2.0], [0, 1, 2, 3])
+    with pytest.raises(ValueError, match='finite'):
+        solve_434([0.0, 1.0, 2.0, 3.0], [0, np.nan, 2, 3])
+    with pytest.raises(ValueError, match='square'):
+        solve_piecewise([0.0, 1.0, 2.0], [0, 1, 2], (3, 3))

@@ -143,8 +143,9 @@ def support_leg(m: SagittalModel, ankle_x: float, hip_pitch: float, knee: float)
     return Leg(hip, (hip[0] + dx1, hip[1] + dz1), ankle, hip_pitch, knee, -(hip_pitch + knee))
 
 
-def leg_ik_flat(m: SagittalModel, hip: Point, ankle: Point) -> Leg | None:
-    """Leg reaching ``ankle`` from ``hip`` with the knee bent forward and the foot flat.
+def leg_ik(m: SagittalModel, hip: Point, ankle: Point, foot_angle: float = 0.0) -> Leg | None:
+    """Leg reaching ``ankle`` from ``hip`` with the knee bent forward and the sole pitched
+    by ``foot_angle`` [rad] in the world (0 = flat; > 0 toe down). Joint limits not checked.
 
     Returns:
         The leg, or None when out of reach.
@@ -158,7 +159,19 @@ def leg_ik_flat(m: SagittalModel, hip: Point, ankle: Point) -> Leg | None:
     # direction of hip→ankle measured like a link angle: (dx, dz) = R(phi)(0, -d)
     phi = math.atan2(-dx, -dz)
     hip_pitch = phi - math.atan2(m.shank * math.sin(knee), m.thigh + m.shank * math.cos(knee))
-    return leg_from_hip(m, hip, hip_pitch, knee, -(hip_pitch + knee))
+    return leg_from_hip(m, hip, hip_pitch, knee, foot_angle - (hip_pitch + knee))
+
+
+def leg_ik_flat(m: SagittalModel, hip: Point, ankle: Point) -> Leg | None:
+    """:func:`leg_ik` with the foot flat."""
+    return leg_ik(m, hip, ankle, 0.0)
+
+
+def within_limits(m: SagittalModel, leg: Leg) -> bool:
+    """Are the leg's hip, knee and ankle pitch angles inside the URDF limits?"""
+    return (m.hip_limits[0] <= leg.hip_pitch <= m.hip_limits[1]
+            and m.knee_limits[0] <= leg.knee <= m.knee_limits[1]
+            and m.ankle_limits[0] <= leg.ankle_pitch <= m.ankle_limits[1])
 
 
 def leg_polygons(m: SagittalModel, leg: Leg) -> dict[str, list[Point]]:

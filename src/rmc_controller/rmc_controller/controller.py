@@ -241,9 +241,23 @@ class ControllerCore:
         feet = [n for n in constrained if n.endswith('sole')]
         J = np.vstack([self.wbc.frame_jacobian(n) for n in feet])
         base = J[:, :6]
-        f = base @ np.linalg.solve(base.T @ base, g[:6])  # least-norm contact wrenches
+        # contact wrenches balancing gravity, shared between the feet by where the CoM is
+        # (weighted least norm): a foot that has just landed carries nothing yet
+        shares = self._load_shares(feet)
+        w_inv = np.repeat(shares, 6)
+        f = (w_inv[:, None] * base) @ np.linalg.solve(base.T @ (w_inv[:, None] * base), g[:6])
         tau = g - J.T @ f
         return tau[self.wbc.v_index] / self.config.servo_kp
+
+    def _load_shares(self, feet: list[str]) -> np.ndarray:
+        """Part of the weight on each foot from the reference CoM between the soles."""
+        if len(feet) == 1:
+            return np.ones(1)
+        a = self.wbc.frame_pose(feet[0]).translation[:2]
+        b = self.wbc.frame_pose(feet[1]).translation[:2]
+        d = b - a
+        t = float(np.clip((self.wbc.com[:2] - a) @ d / max(d @ d, 1e-9), 0.05, 0.95))
+        return np.array([1.0 - t, t])
 
     def _limit_impedance(self, hands: dict, targets: Targets) -> None:
         """Keep each impedance offset within reach of where the reference hand really got."""

@@ -8,7 +8,9 @@ times t1 < t2 < t3 < t4:
 with the boundary conditions of §III-B: (a) continuous at f2 and f3, (b) equal first and
 (c) second derivatives there, (d) zero velocity and (e) zero acceleration at f1 and f4. That
 is 14 linear equations for the 14 coefficients; :func:`solve_434` solves them as one system.
-Times inside each segment are local (t − t_start) for conditioning.
+The same conditions give the waist's two quartics through a middle point (§III-B, "(4, 4)"),
+so both come from :func:`solve_piecewise`. Times inside each segment are local
+(t − t_start) for conditioning.
 """
 
 from __future__ import annotations
@@ -19,19 +21,20 @@ import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)
-class Polynomial434:
-    """Coefficients (lowest order first) of the three segments and their time intervals [s]."""
+class PiecewisePolynomial:
+    """Coefficients (lowest order first) of each segment and the segment boundaries [s]."""
 
-    times: tuple[float, float, float, float]
-    segments: tuple[np.ndarray, np.ndarray, np.ndarray]
+    times: tuple[float, ...]
+    segments: tuple[np.ndarray, ...]
 
     def evaluate(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
-        """Value (or derivative 1, 2) at ``t``, clamped to [t1, t4]."""
-        t = np.clip(np.asarray(t, float), self.times[0], self.times[3])
+        """Value (or derivative 1, 2) at ``t``, clamped to [t_first, t_last]."""
+        t = np.clip(np.asarray(t, float), self.times[0], self.times[-1])
         out = np.zeros_like(t)
+        last = len(self.segments) - 1
         for i, coeffs in enumerate(self.segments):
             lo, hi = self.times[i], self.times[i + 1]
-            mask = (t >= lo) & ((t < hi) if i < 2 else (t <= hi))
+            mask = (t >= lo) & ((t < hi) if i < last else (t <= hi))
             poly = np.polynomial.Polynomial(coeffs).deriv(derivative) if derivative else \
                 np.polynomial.Polynomial(coeffs)
             out = np.where(mask, poly(t - lo), out)
@@ -49,49 +52,65 @@ def _row(order: int, tau: float, derivative: int, width: int) -> np.ndarray:
     return row
 
 
-def solve_434(times, values) -> Polynomial434:
-    """Coefficients of the 4-3-4 path through ``values`` (f1..f4) at ``times`` (t1..t4).
+def solve_piecewise(times, values, orders) -> PiecewisePolynomial:
+    """Piecewise polynomial through ``values`` at ``times`` with segment ``orders``.
+
+    Conditions: every segment passes through its two end values; first and second
+    derivatives are continuous at the interior points; velocity and acceleration are zero at
+    both ends. The system is square when sum(order + 1) = 2 * segments + 2 * interior + 4,
+    which holds for (4, 3, 4) (eq. 2) and (4, 4) (the waist's two quartics through a middle
+    point).
 
     Raises:
-        ValueError: times not strictly increasing or values not finite.
+        ValueError: times not strictly increasing, values not finite, or a non-square system.
     """
     t = np.asarray(times, float)
     f = np.asarray(values, float)
-    if t.shape != (4,) or f.shape != (4,):
-        raise ValueError('need four times and four values')
+    orders = tuple(int(o) for o in orders)
+    n_seg = len(orders)
+    if t.shape != (n_seg + 1,) or f.shape != (n_seg + 1,):
+        raise ValueError(f'need {n_seg + 1} times and values for {n_seg} segments')
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(f))):
         raise ValueError('times and values must be finite')
     if np.any(np.diff(t) <= 0):
         raise ValueError(f'times must increase strictly, got {t.tolist()}')
-    d1, d2, d3 = np.diff(t)
-    # unknowns: a1..e1 (5), a2..d2 (4), a3..e3 (5)
-    slices = (slice(0, 5), slice(5, 9), slice(9, 14))
-    orders = (4, 3, 4)
+    widths = [o + 1 for o in orders]
+    offsets = np.concatenate([[0], np.cumsum(widths)])
+    n = int(offsets[-1])
+    if n != 2 * n_seg + 2 * (n_seg - 1) + 4:
+        raise ValueError(f'orders {orders} do not give a square system')
+    durations = np.diff(t)
     rows, rhs = [], []
 
-    def eq(segment: int, tau: float, derivative: int, value: float,
-           minus: tuple[int, float] | None = None) -> None:
-        row = np.zeros(14)
-        row[slices[segment]] = _row(orders[segment], tau, derivative, orders[segment] + 1)
-        if minus is not None:
-            seg2, tau2 = minus
-            row[slices[seg2]] -= _row(orders[seg2], tau2, derivative, orders[seg2] + 1)
+    def eq(terms, value):
+        row = np.zeros(n)
+        for segment, tau, derivative, sign in terms:
+            row[offsets[segment]:offsets[segment + 1]] += sign * _row(
+                orders[segment], tau, derivative, widths[segment])
         rows.append(row)
         rhs.append(value)
-    eq(0, 0.0, 0, f[0])          # F1(t1) = f1
-    eq(0, 0.0, 1, 0.0)           # (d) F1'(t1) = 0
-    eq(0, 0.0, 2, 0.0)           # (e) F1''(t1) = 0
-    eq(0, d1, 0, f[1])           # (a) F1(t2) = f2
-    eq(1, 0.0, 0, f[1])          # (a) F2(t2) = f2
-    eq(0, d1, 1, 0.0, (1, 0.0))  # (b) F1'(t2) = F2'(t2)
-    eq(0, d1, 2, 0.0, (1, 0.0))  # (c) F1''(t2) = F2''(t2)
-    eq(1, d2, 0, f[2])           # (a) F2(t3) = f3
-    eq(2, 0.0, 0, f[2])          # (a) F3(t3) = f3
-    eq(1, d2, 1, 0.0, (2, 0.0))  # (b)
-    eq(1, d2, 2, 0.0, (2, 0.0))  # (c)
-    eq(2, d3, 0, f[3])           # F3(t4) = f4
-    eq(2, d3, 1, 0.0)            # (d)
-    eq(2, d3, 2, 0.0)            # (e)
+    last = n_seg - 1
+    for derivative in (1, 2):                      # (d), (e) at both ends
+        eq([(0, 0.0, derivative, 1.0)], 0.0)
+        eq([(last, durations[last], derivative, 1.0)], 0.0)
+    for i in range(n_seg):                         # (a) through the control points
+        eq([(i, 0.0, 0, 1.0)], f[i])
+        eq([(i, durations[i], 0, 1.0)], f[i + 1])
+    for i in range(n_seg - 1):                     # (b), (c) at the interior points
+        for derivative in (1, 2):
+            eq([(i, durations[i], derivative, 1.0), (i + 1, 0.0, derivative, -1.0)], 0.0)
     coeffs = np.linalg.solve(np.array(rows), np.array(rhs))
-    return Polynomial434(tuple(float(v) for v in t),
-                         tuple(coeffs[s].copy() for s in slices))
+    return PiecewisePolynomial(tuple(float(v) for v in t),
+                               tuple(coeffs[offsets[i]:offsets[i + 1]].copy()
+                                     for i in range(n_seg)))
+
+
+def solve_434(times, values) -> PiecewisePolynomial:
+    """Coefficients of the 4-3-4 path of eq. (2) through ``values`` (f1..f4) at ``times``.
+
+    Raises:
+        ValueError: times not strictly increasing or values not finite.
+    """
+    if np.shape(times) != (4,) or np.shape(values) != (4,):
+        raise ValueError('need four times and four values')
+    return solve_piecewise(times, values, (4, 3, 4))

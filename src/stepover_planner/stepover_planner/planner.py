@@ -1,0 +1,769 @@
+"""The step-over planner (paper §III-B), ROS-free: from an obstacle, the feasibility answer
+and where the robot stands to one whole-body plan with its numbers.
+
+Sequence (feet side by side at the start, the left foot crosses first):
+
+1. ``approach``: feet-together steps (left, then right beside it) until the ankles are x_o
+   behind the obstacle's near face (eq. 1), each step a CoM transfer, a low swing and a
+   transfer back.
+2. ``prepare``: CoM onto the rear (right) foot while the waist lowers to the step-over height.
+3. ``phase1_front_foot``: single support on the right foot; the left foot follows the 4-3-4
+   path of eq. (2) through f1..f4, |f1 f4| = s_l.
+4. ``phase2_transfer``: double support; the CoM moves to the front foot through a middle
+   control point (two quartics), the waist rising in the middle when the legs need it.
+5. ``phase3_rear_foot``: single support on the left foot; the right foot crosses along its
+   own 4-3-4 path and lands s_l further, beside the left foot (this is the closing step that
+   brings the feet together).
+6. ``closing``: CoM back between the feet, waist back to the standing height.
+
+The control points f2, f3 keep the gaps x', z' (before the obstacle) and x'', z'' (after it)
+between the foot outline and the obstacle; the sole angles α2, α3 are chosen among those the
+leg can reach from the waist (sagittal leg inverse kinematics within the joint limits), for
+the largest leg clearance. The waist x follows from the CoM references: at every sample the
+quasi-static CoM of the sagittal model (the one the feasibility analysis uses) is put on its
+reference by moving the waist. The whole motion is then checked: every leg outline (thigh,
+shank, foot, sole) of both legs against the obstacle rectangle; plans whose minimum clearance
+is below the safety margin are rejected, after trying larger vertical gaps.
+
+**Deviation from the database's step length (documented in the README):** the database's s_l
+comes from critical postures (the feasibility analysis) and is ~0.6 m; a quasi-static
+landing with the CoM still over the rear foot reaches less. s_l is therefore capped by the
+landing reach of the legs at the lowest allowed waist height, and the waist is lowered from
+eq. (3)'s height as far as that s_l needs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from feasibility_service.sagittal_model import (
+    Leg, SagittalModel, build_sagittal_model, com, leg_ik, leg_polygons, sole_points,
+    within_limits)
+from feasibility_service.signed_area import polygon_separation, rectangle
+from rmc_controller.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan
+from stepover_planner.foot_trajectory import PiecewisePolynomial, solve_434, solve_piecewise
+from stepover_planner.step_geometry import obstacle_distance, phase1_waist, step_length
+
+
+class PlanningError(ValueError):
+    """The step-over cannot be planned; the message says why, with numbers."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerConfig:
+    """Planner settings (units in the names)."""
+
+    dt: float = 0.005                   # plan sample period [s]
+    gap_x: float = 0.03                 # x', x'': foot to obstacle face at f2 / f3 [m]
+    gap_z: float = 0.04                 # z', z'': foot above the obstacle top at f2 / f3 [m]
+    gap_z_step: float = 0.02            # raise z', z'' by this when the sweep is too close
+    gap_z_tries: int = 4
+    step_length_decrement_m: float = 0.03   # shorter steps tried when a longer one fails
+    safety_margin_m: float = 0.015      # minimum swept clearance of an accepted plan
+    reach_ratio: float = 0.96           # legs never stretch beyond this part of their length
+    min_waist_height_m: float = 0.46    # deepest squat allowed for the step-over
+    max_waist_height_m: float = 0.62    # crossing waist at most this high (knees bent)
+    reach_reserve_m: float = 0.03       # landing reach kept in reserve (path overshoot)
+    com_bias_m: float = 0.06            # single support: CoM this far from the sole centre,
+                                        # towards the swing foot's landing
+    sole_centre_y_m: float = 0.0095     # sole centre outside the ankle (inner 56, outer 75 mm)
+    approach_step_m: float = 0.15       # longest approach step
+    approach_lift_m: float = 0.03
+    max_approach_m: float = 2.0         # obstacles further than this are refused
+    shift_s: float = 1.5                # CoM transfers between the feet
+    approach_swing_s: float = 1.2
+    prepare_s: float = 2.5
+    swing_s: float = 4.0                # phases 1 and 3
+    transfer_s: float = 5.0             # phase 2
+    closing_s: float = 2.5
+    settle_s: float = 1.0               # hold before each single-support phase
+    check_period_s: float = 0.04        # waist solve and clearance check sampling
+    waist_raise_tries: tuple[float, ...] = (0.0, 0.05, 0.10)  # phase-2 waist raise [m]
+    waist_high_offsets_m: tuple[float, ...] = (-0.06, 0.0, 0.05)  # crossing height below eq. 3
+    sole_angles: tuple[float, ...] = tuple(np.round(np.linspace(-0.5, 0.9, 29), 4))  # [rad]
+    feet_aligned_tolerance_m: float = 0.02
+    max_yaw_rad: float = math.radians(5.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Obstacle:
+    """Box on the floor: extents [m] and the centre of its bottom face (world)."""
+
+    depth: float
+    height: float
+    width: float
+    x: float
+    y: float = 0.0
+    yaw: float = 0.0
+
+    @property
+    def near_x(self) -> float:
+        """x of the face the robot meets first."""
+        return self.x - self.depth / 2.0
+
+    @property
+    def far_x(self) -> float:
+        """x of the face behind it."""
+        return self.x + self.depth / 2.0
+
+    def outline(self) -> list:
+        """Sagittal (x, z) rectangle, counter-clockwise."""
+        return rectangle((self.x, self.height / 2.0), self.depth / 2.0, self.height / 2.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Feasibility:
+    """The feasibility service's answer (CheckFeasibility response fields)."""
+
+    feasible: bool
+    max_height_for_depth: float
+    max_depth_for_height: float
+    step_length_vo1: float
+    step_length_vo2: float
+    waist_x_vo1: float
+    waist_z_vo1: float
+    waist_x_vo2: float
+    waist_z_vo2: float
+    message: str = ''
+
+
+@dataclasses.dataclass(frozen=True)
+class StartState:
+    """Where the robot is: CoM (3,), sole poses (7,) and waist pose (7,) in the world."""
+
+    com: np.ndarray
+    left_sole: np.ndarray
+    right_sole: np.ndarray
+    waist: np.ndarray
+
+
+@dataclasses.dataclass
+class SwingPath:
+    """One foot's crossing: control points (ankle x, ankle z, sole angle α) and the paths."""
+
+    foot: str                        # 'left' | 'right'
+    phase: str
+    times: np.ndarray                # t1..t4 from the start of the phase [s]
+    points: np.ndarray               # (4, 3): x, z, α of the ankle at f1..f4
+    x: PiecewisePolynomial
+    z: PiecewisePolynomial
+    alpha: PiecewisePolynomial
+    t_start: float                   # start of the phase in the plan [s]
+
+
+@dataclasses.dataclass
+class StepOverPlan:
+    """A plan and the numbers behind it."""
+
+    plan: Plan
+    obstacle: Obstacle
+    step_length: float               # s_l used [m]
+    step_length_database: float      # (s_vo1 + s_vo2) / 2 [m]
+    obstacle_distance: float         # x_o, eq. (1) [m]
+    waist_eq3: tuple[float, float]   # eq. (3): waist x displacement and height [m]
+    waist_height: float              # crossing height in phases 1 and 3 [m]
+    waist_low: float                 # landing / take-off height for the long reach [m]
+    waist_raise: float               # extra height in the middle of phase 2 [m]
+    gap_z: float                     # z', z'' used [m]
+    swings: list[SwingPath]
+    phases: list[tuple[str, float, float]]  # name, start, end [s]
+    min_clearance: float             # swept legs vs obstacle [m]
+    min_clearance_at: str            # phase and link of the minimum
+    min_floor_clearance: float       # swing soles above the floor after lift-off [m]
+    approach_steps: int
+    attempts: int                    # (step, waist, gap) combinations tried
+    planning_time_s: float
+
+    @property
+    def duration(self) -> float:
+        """Plan length [s]."""
+        return self.plan.duration
+
+    def summary(self) -> dict:
+        """Numbers for reports and service answers."""
+        return {
+            'step_length_m': self.step_length, 'step_length_database_m': self.step_length_database,
+            'obstacle_distance_m': self.obstacle_distance,
+            'waist_eq3_x_m': self.waist_eq3[0], 'waist_eq3_z_m': self.waist_eq3[1],
+            'waist_height_m': self.waist_height, 'waist_low_m': self.waist_low,
+            'waist_raise_m': self.waist_raise, 'attempts': self.attempts,
+            'gap_z_m': self.gap_z, 'planned_min_clearance_m': self.min_clearance,
+            'planned_min_clearance_at': self.min_clearance_at,
+            'min_floor_clearance_m': self.min_floor_clearance,
+            'approach_steps': self.approach_steps, 'duration_s': self.duration,
+            'planning_time_s': self.planning_time_s,
+            'phases': [{'name': n, 'start_s': a, 'end_s': b} for n, a, b in self.phases],
+            'control_points': {s.foot: {'times_s': s.times.tolist(),
+                                        'ankle_x_z_alpha': s.points.tolist()}
+                               for s in self.swings},
+        }
+
+
+def start_state_from_configuration(q: np.ndarray) -> StartState:
+    """CoM, soles and waist of a Pinocchio configuration of the robot model."""
+    import pinocchio as pin
+
+    from hrp2_description.robot_model import frame_id, load_pinocchio_model
+    model = _model_cache.get('model') or _model_cache.setdefault('model', load_pinocchio_model())
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    com = pin.centerOfMass(model, data, q)
+
+    def pose(name):
+        return pin.SE3ToXYZQUAT(data.oMf[frame_id(model, name)])
+    return StartState(com=np.array(com), left_sole=pose('l_sole'), right_sole=pose('r_sole'),
+                      waist=pose('base_link'))
+
+
+_model_cache: dict = {}
+
+
+def _quat_pitch(alpha: np.ndarray) -> np.ndarray:
+    alpha = np.asarray(alpha, float)
+    return np.stack([np.zeros_like(alpha), np.sin(alpha / 2), np.zeros_like(alpha),
+                     np.cos(alpha / 2)], axis=-1)
+
+
+def _smooth(tau: np.ndarray) -> np.ndarray:
+    """Quintic 10τ³ − 15τ⁴ + 6τ⁵: zero velocity and acceleration at both ends."""
+    tau = np.clip(tau, 0.0, 1.0)
+    return tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+
+
+@dataclasses.dataclass
+class _Segment:
+    """Per-sample references of one stretch of the plan (sagittal + lateral)."""
+
+    name: str
+    support: np.ndarray          # (n,)
+    com_xy: np.ndarray           # (n, 2)
+    waist_z: np.ndarray          # (n,)
+    ankles: dict                 # 'left'/'right' -> (n, 3): ankle x, ankle z, α
+
+
+class StepOverPlanner:
+    """Plans step-overs for the robot of ``hrp2_description`` (see module docstring)."""
+
+    def __init__(self, config: PlannerConfig = PlannerConfig()) -> None:
+        self.config = config
+        self.m: SagittalModel = build_sagittal_model()
+        self.reach = config.reach_ratio * (self.m.thigh + self.m.shank)
+        # foot outline (sole and foot boxes) around the ankle, for the gaps at f2, f3
+        self._reach: tuple | None = None
+        self.foot_outline_local = np.array(
+            [p for name in ('sole', 'foot') for p in self._box_corners(name)])
+
+    # -- geometry helpers ----------------------------------------------------------------
+    def _box_corners(self, name: str) -> list:
+        b = self.m.boxes[name]
+        return [(b.cx + sx * b.half_x, b.cz + sz * b.half_z) for sx in (-1, 1) for sz in (-1, 1)]
+
+    def _foot_extent(self, alpha: float) -> tuple[float, float, float]:
+        """min x, max x and min z of the foot outline around the ankle at sole angle α."""
+        c, s = math.cos(alpha), math.sin(alpha)
+        x = self.foot_outline_local[:, 0] * c + self.foot_outline_local[:, 1] * s
+        z = -self.foot_outline_local[:, 0] * s + self.foot_outline_local[:, 1] * c
+        return float(x.min()), float(x.max()), float(z.min())
+
+    def _legs(self, hip, stance, swing) -> tuple[Leg, Leg] | None:
+        """Stance and swing legs from the hip; ankles are (x, z, α)."""
+        a = leg_ik(self.m, hip, (stance[0], stance[1]), stance[2])
+        b = leg_ik(self.m, hip, (swing[0], swing[1]), swing[2])
+        if a is None or b is None:
+            return None
+        return a, b
+
+    def _hip_for_com(self, com_x: float, hip_z: float, a1, a2, guess: float):
+        """Hip x whose quasi-static CoM x is ``com_x`` (secant), the legs and the CoM z."""
+        def f(hx):
+            legs = self._legs((hx, hip_z), a1, a2)
+            if legs is None:
+                return None, None
+            c = com(self.m, legs)
+            return c[0] - com_x, (legs, c[1])
+        x0, x1 = guess, guess + 0.01
+        f0, _ = f(x0)
+        if f0 is None:
+            return None
+        for _ in range(8):
+            f1, extra = f(x1)
+            if f1 is None:
+                return None
+            if abs(f1) < 1e-4 or abs(f1 - f0) < 1e-12:
+                return x1, extra[0], extra[1]
+            x0, x1, f0 = x1, x1 - f1 * (x1 - x0) / (f1 - f0), f1
+        f1, extra = f(x1)
+        return (x1, extra[0], extra[1]) if f1 is not None and abs(f1) < 1e-3 else None
+
+    def _leg_clearance(self, legs, obstacle_outline, links=('thigh', 'shank', 'foot', 'sole')
+                       ) -> tuple[float, str]:
+        best, where = math.inf, ''
+        for i, leg in enumerate(legs):
+            polys = leg_polygons(self.m, leg)
+            for name in links:
+                d = polygon_separation(polys[name], obstacle_outline)
+                if d < best:
+                    best, where = d, f'{("stance", "swing")[i]} {name}'
+        return best, where
+
+    def _limit_margin(self, leg: Leg) -> float:
+        """Smallest distance of the leg's pitch joints to their limits [rad]."""
+        m = self.m
+        return min(leg.hip_pitch - m.hip_limits[0], m.hip_limits[1] - leg.hip_pitch,
+                   leg.knee - m.knee_limits[0], m.knee_limits[1] - leg.knee,
+                   leg.ankle_pitch - m.ankle_limits[0], m.ankle_limits[1] - leg.ankle_pitch)
+
+    def _com_target(self, ankle_x: float, ankle_y: float, side: str, bias: float) -> np.ndarray:
+        sign = 1.0 if side == 'left' else -1.0
+        centre_x = ankle_x + (self.m.foot_front - self.m.foot_back) / 2.0
+        return np.array([centre_x + bias, ankle_y + sign * self.config.sole_centre_y_m])
+
+    # -- step length and waist height ----------------------------------------------------
+    def double_support_reach(self, waist_z: float, bias: float, takeoff: bool) -> float:
+        """Longest step s the legs span in double support with the waist at ``waist_z`` [m]:
+        at the landing (CoM ``bias`` ahead of the rear sole centre) or at the take-off of the
+        rear foot (CoM ``bias`` behind the front sole centre), both legs within
+        ``reach_ratio`` of their length and every pitch joint within its limits."""
+        centre = (self.m.foot_front - self.m.foot_back) / 2.0
+        z0 = self.m.ankle_to_sole
+
+        def ok(s: float) -> bool:
+            com_x, ankles = ((s + centre - bias, (s, 0.0)) if takeoff else
+                             (centre + bias, (0.0, s)))
+            sol = self._hip_for_com(com_x, waist_z, (ankles[0], z0, 0.0),
+                                    (ankles[1], z0, 0.0), com_x)
+            if sol is None:
+                return False
+            hx = sol[0]
+            if not all(math.hypot(ax - hx, waist_z - z0) <= self.reach for ax in ankles):
+                return False
+            return all(within_limits(self.m, g) for g in sol[1])
+        lo, hi = 0.0, 2.0 * self.reach
+        if not ok(lo + 1e-3):
+            return 0.0
+        for _ in range(25):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+        return lo
+
+    def _reach_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Waist heights and the steps they let the legs span at landing and take-off."""
+        if self._reach is None:
+            heights = np.arange(self.config.min_waist_height_m, 0.66, 0.01)
+            bias = self.config.com_bias_m
+            land = np.array([self.double_support_reach(z, bias, False) for z in heights])
+            takeoff = np.array([self.double_support_reach(z, bias, True) for z in heights])
+            self._reach = (heights, land, takeoff)
+        return self._reach
+
+    # -- the plan ------------------------------------------------------------------------
+    def plan(self, obstacle: Obstacle, feasibility: Feasibility, start: StartState,
+             task_id: str = 'stepover') -> StepOverPlan:
+        """Plan the whole step-over (see module docstring).
+
+        Raises:
+            PlanningError: infeasible, out of reach, or below the safety margin; the message
+                gives the numbers.
+        """
+        t0 = time.perf_counter()
+        cfg = self.config
+        self._check_inputs(obstacle, feasibility, start)
+        w, h = obstacle.depth, obstacle.height
+        d1, d2 = self.m.foot_front, self.m.foot_back
+        s_db = step_length(feasibility.step_length_vo1, feasibility.step_length_vo2)
+        waist_x3, waist_z3 = phase1_waist(feasibility.waist_x_vo1, feasibility.waist_x_vo2,
+                                          feasibility.waist_z_vo1, feasibility.waist_z_vo2)
+        s_min = w + d1 + d2 + 2.0 * cfg.gap_x
+        heights, land, takeoff = self._reach_table()
+        reach = np.minimum(land, takeoff)
+        s_cap = float(reach.max()) - cfg.reach_reserve_m
+        s_top = min(s_db, s_cap)
+        if s_top < s_min:
+            raise PlanningError(
+                f'obstacle {w * 1000:.0f} mm deep needs a step of at least {s_min * 1000:.0f} mm '
+                f'(foot {1000 * (d1 + d2):.0f} mm + 2 x {cfg.gap_x * 1000:.0f} mm gaps), but a '
+                f'quasi-static double support spans at most {s_cap * 1000:.0f} mm (waist '
+                f'{heights[reach.argmax()] * 1000:.0f} mm; database step {s_db * 1000:.0f} mm)')
+        # longest step first (the database's choice, capped); shorter steps allow a higher
+        # waist, which leaves the swing leg more room to fold over the obstacle
+        candidates = np.arange(s_top, s_min - 1e-9, -cfg.step_length_decrement_m)
+        errors = []
+        for s_l in candidates:
+            s_l = float(s_l)
+            waist_z = self._waist_height(s_l, waist_z3)
+            x_o = obstacle_distance(d1, d2, s_l, w, h, feasibility.max_height_for_depth)
+            # keep x', x'' on both sides even where eq. (1)'s split would eat one of them
+            x_o = min(max(x_o, d1 + cfg.gap_x), s_l - w - d2 - cfg.gap_x)
+            for high in cfg.waist_high_offsets_m:
+                waist_high = max(waist_z, min(waist_z3 - high, cfg.max_waist_height_m))
+                for raise_m in cfg.waist_raise_tries:
+                    for k in range(cfg.gap_z_tries):
+                        gap_z = cfg.gap_z + k * cfg.gap_z_step
+                        label = (f'step {s_l * 1000:.0f} mm, waist {waist_high * 1000:.0f}/'
+                                 f'{waist_z * 1000:.0f} mm (+{raise_m * 1000:.0f}), gap '
+                                 f'{gap_z * 1000:.0f} mm')
+                        try:
+                            result = self._build(obstacle, start, s_l, x_o, waist_z, gap_z,
+                                                 raise_m, task_id, waist_high)
+                        except PlanningError as exc:
+                            errors.append(f'{label}: {exc}')
+                            break  # a larger gap will not help an unreachable point
+                        (plan, swings, phases, clearance, where, floor, steps) = result
+                        if clearance >= cfg.safety_margin_m:
+                            return StepOverPlan(
+                                plan=plan, obstacle=obstacle, step_length=s_l,
+                                step_length_database=s_db, obstacle_distance=x_o,
+                                waist_eq3=(waist_x3, waist_z3), waist_height=waist_high,
+                                waist_low=waist_z, waist_raise=raise_m, gap_z=gap_z,
+                                swings=swings, phases=phases, min_clearance=clearance,
+                                min_clearance_at=where, min_floor_clearance=floor,
+                                approach_steps=steps, attempts=len(errors) + 1,
+                                planning_time_s=time.perf_counter() - t0)
+                        errors.append(f'{label}: the swept legs come {clearance * 1000:.0f} mm '
+                                      f'from the obstacle ({where}); the safety margin is '
+                                      f'{cfg.safety_margin_m * 1000:.0f} mm')
+        raise PlanningError(f'no safe quasi-static step-over for {w * 1000:.0f} x '
+                            f'{h * 1000:.0f} mm (steps {s_top * 1000:.0f} to '
+                            f'{s_min * 1000:.0f} mm tried); closest attempt: {errors[0]}; '
+                            f'last: {errors[-1]}')
+
+    def _check_inputs(self, obstacle: Obstacle, feasibility: Feasibility,
+                      start: StartState) -> None:
+        cfg = self.config
+        values = (obstacle.depth, obstacle.height, obstacle.width, obstacle.x, obstacle.y,
+                  obstacle.yaw)
+        if not all(math.isfinite(v) for v in values):
+            raise PlanningError(f'obstacle has non-finite values {values}')
+        if obstacle.depth <= 0 or obstacle.height <= 0 or obstacle.width <= 0:
+            raise PlanningError(f'obstacle size must be positive, got depth {obstacle.depth}, '
+                                f'height {obstacle.height}, width {obstacle.width} m')
+        if not feasibility.feasible:
+            raise PlanningError(
+                f'infeasible: {obstacle.depth * 1000:.0f} x {obstacle.height * 1000:.0f} mm '
+                f'(depth x height); h_max for this depth is '
+                f'{feasibility.max_height_for_depth * 1000:.1f} mm, max depth for this height '
+                f'{feasibility.max_depth_for_height * 1000:.1f} mm. {feasibility.message}'.strip())
+        if abs(obstacle.yaw) > cfg.max_yaw_rad:
+            raise PlanningError(f'obstacle yaw {math.degrees(obstacle.yaw):.1f} deg: only '
+                                f'obstacles square to the walking direction (within '
+                                f'{math.degrees(cfg.max_yaw_rad):.0f} deg) are supported')
+        lx, rx = start.left_sole[0], start.right_sole[0]
+        if abs(lx - rx) > cfg.feet_aligned_tolerance_m:
+            raise PlanningError(f'the feet must start side by side; they are '
+                                f'{abs(lx - rx) * 1000:.0f} mm apart in x')
+        for name, pose in (('left', start.left_sole), ('right', start.right_sole)):
+            yaw = 2.0 * math.atan2(pose[5], pose[6])
+            if abs(yaw) > cfg.max_yaw_rad:
+                raise PlanningError(f'the {name} foot faces {math.degrees(yaw):.1f} deg; the '
+                                    f'robot must face +x (the obstacle)')
+        centre_y = 0.5 * (start.left_sole[1] + start.right_sole[1])
+        if abs(obstacle.y - centre_y) > obstacle.width / 2.0:
+            raise PlanningError(f'the obstacle (y = {obstacle.y:.3f} m, width '
+                                f'{obstacle.width:.3f} m) is not in the walking path '
+                                f'(feet centred at y = {centre_y:.3f} m)')
+        distance = obstacle.near_x - max(lx, rx) - self.m.foot_front
+        if distance > cfg.max_approach_m:
+            raise PlanningError(f'the obstacle is {distance:.2f} m ahead of the toes; the '
+                                f'approach is limited to {cfg.max_approach_m:.1f} m')
+        if obstacle.far_x < max(lx, rx) - self.m.foot_back:
+            raise PlanningError('the obstacle is behind the robot')
+
+    def _waist_height(self, s_l: float, waist_z3: float, takeoff: bool = False) -> float:
+        """The highest waist, not above eq. (3)'s for the landing, whose legs span s_l (plus
+        the reserve) at the landing (or at the take-off)."""
+        heights, land, take = self._reach_table()
+        reach = take if takeoff else land
+        need = s_l + self.config.reach_reserve_m - 1e-9
+        cap = self.config.max_waist_height_m if takeoff else max(waist_z3, heights[0])
+        ok = (reach >= need) & (heights <= cap + 1e-9)
+        if not ok.any():
+            ok = reach >= need
+        if not ok.any():
+            raise PlanningError(f'no waist height lets the legs span {s_l * 1000:.0f} mm')
+        return float(heights[ok].max())
+
+    def _control_points(self, obstacle: Obstacle, x_start: float, s_l: float, gap_z: float,
+                        hip_x: float, waist_z: float, stance: tuple, com_x: float,
+                        foot: str) -> np.ndarray:
+        """f1..f4 (ankle x, z, α) of one swing: gaps around the obstacle, α by leg IK."""
+        cfg = self.config
+        outline = obstacle.outline()
+        z0 = self.m.ankle_to_sole
+        points = [(x_start, z0, 0.0)]
+        for where in ('before', 'after'):
+            best = None
+            for alpha in cfg.sole_angles:
+                xmin, xmax, zmin = self._foot_extent(alpha)
+                ax = obstacle.near_x - cfg.gap_x - xmax if where == 'before' else \
+                    obstacle.far_x + cfg.gap_x - xmin
+                az = obstacle.height + gap_z - zmin
+                sol = self._hip_for_com(com_x, waist_z, stance, (ax, az, alpha), hip_x)
+                if sol is None or not all(within_limits(self.m, g) for g in sol[1]):
+                    continue
+                clearance, _ = self._leg_clearance(sol[1][1:], outline, ('thigh', 'shank'))
+                # prefer room to the joint limits (the path between the points needs it),
+                # then leg clearance, then a flatter sole
+                score = (min(clearance, 0.08) + min(self._limit_margin(sol[1][1]), 0.15)
+                         - 0.02 * abs(alpha))
+                if best is None or score > best[0]:
+                    best = (score, (ax, az, alpha))
+            if best is None:
+                raise PlanningError(
+                    f'{foot} foot: no sole angle in [{min(cfg.sole_angles):.2f}, {max(cfg.sole_angles):.2f}] '
+                    f'rad lets the leg reach control point f{2 if where == "before" else 3} '
+                    f'({gap_z * 1000:.0f} mm above the {obstacle.height * 1000:.0f} mm obstacle) '
+                    f'within the joint limits from a waist {waist_z * 1000:.0f} mm high')
+            points.append(best[1])
+        points.append((x_start + s_l, z0, 0.0))
+        return np.array(points)
+
+    def _swing(self, foot: str, phase: str, points: np.ndarray, duration: float,
+               t_start: float) -> SwingPath:
+        """Eq. (2) paths for x, z and α through f1..f4.
+
+        The times t2, t3 of the interior points are not given by the paper; with C2
+        continuity they decide how far the path arches above f2, f3 (and backs up in x). They
+        are chosen on a grid to minimise the overshoot: z above the higher interior point plus
+        x outside [f1, f4], plus three times any dip below the lower interior point.
+        """
+        grid = np.linspace(0.15, 0.45, 7)
+        tt = np.linspace(0.0, duration, 81)
+        z_top, z_low = points[1:3, 1].max(), points[1:3, 1].min()
+        x_lo, x_hi = sorted((points[0, 0], points[3, 0]))
+        best = None
+        for r2 in grid:
+            for r3 in grid:
+                times = np.array([0.0, r2 * duration, (1.0 - r3) * duration, duration])
+                x = solve_434(times, points[:, 0]).evaluate(tt)
+                z = solve_434(times, points[:, 1]).evaluate(tt)
+                middle = (tt > times[1]) & (tt < times[2])
+                cost = (max(0.0, z.max() - z_top) + max(0.0, x_lo - x.min())
+                        + max(0.0, x.max() - x_hi)
+                        + 3.0 * max(0.0, z_low - (z[middle].min() if middle.any() else z_low)))
+                if best is None or cost < best[0]:
+                    best = (cost, times)
+        times = best[1]
+        return SwingPath(foot, phase, times, points, *(solve_434(times, points[:, i])
+                                                       for i in range(3)), t_start=t_start)
+
+    def _build(self, obstacle: Obstacle, start: StartState, s_l: float, x_o: float,
+               waist_z: float, gap_z: float, raise_m: float, task_id: str,
+               waist_high: float):
+        cfg = self.config
+        dt = cfg.dt
+        z0 = self.m.ankle_to_sole
+        ly, ry = float(start.left_sole[1]), float(start.right_sole[1])
+        lx, rx = float(start.left_sole[0]), float(start.right_sole[0])
+        # sole z of the floor and the standing waist (the plan starts where the robot is)
+        floor_z = 0.5 * (start.left_sole[2] + start.right_sole[2])
+        stand_waist_z = float(start.waist[2]) - floor_z
+        target_x = obstacle.near_x - x_o  # both ankles here before phase 1
+        segments: list[_Segment] = []
+        ankles = {'left': np.array([lx, z0, 0.0]), 'right': np.array([rx, z0, 0.0])}
+        com_xy = np.array(start.com[:2], float)
+        waist = stand_waist_z
+
+        def add(name, n, support, com_to=None, waist_to=None, swing=None, com_path=None,
+                waist_path=None):
+            nonlocal com_xy, waist
+            tau = np.arange(1, n + 1) / n
+            s = _smooth(tau)[:, None]
+            c = com_path(tau) if com_path is not None else (
+                com_xy + s * ((com_to if com_to is not None else com_xy) - com_xy))
+            wz = waist_path(tau) if waist_path is not None else (
+                waist + s[:, 0] * ((waist_to if waist_to is not None else waist) - waist))
+            feet = {k: np.tile(v, (n, 1)) for k, v in ankles.items()}
+            if swing is not None:
+                foot, path = swing
+                feet[foot] = path(tau)
+                ankles[foot] = feet[foot][-1].copy()
+            segments.append(_Segment(name, np.full(n, support), c, wz, feet))
+            com_xy, waist = c[-1].copy(), float(wz[-1])
+
+        def samples(seconds):
+            return max(1, int(round(seconds / dt)))
+
+        def low_step(foot, dx):
+            a = ankles[foot].copy()
+
+            def path(tau):
+                out = np.tile(a, (len(tau), 1))
+                out[:, 0] += dx * _smooth(tau)
+                out[:, 1] += cfg.approach_lift_m * np.sin(np.pi * tau) ** 2
+                return out
+            return foot, path
+
+        # 1. approach: feet-together steps
+        distance = target_x - max(lx, rx)
+        steps = int(math.ceil(abs(distance) / cfg.approach_step_m - 1e-9))
+        # align the feet exactly first if they are slightly apart
+        for i in range(steps):
+            for foot, other in (('left', 'right'), ('right', 'left')):
+                dx = (lx + distance * (i + 1) / steps if foot == 'left' else
+                      rx + distance * (i + 1) / steps) - ankles[foot][0]
+                if i == steps - 1:
+                    dx = target_x - ankles[foot][0]
+                oy = ry if other == 'right' else ly
+                add('approach', samples(cfg.shift_s), SUPPORT_DOUBLE,
+                    com_to=self._com_target(ankles[other][0], oy, other, 0.0))
+                add('approach', samples(cfg.approach_swing_s),
+                    SUPPORT_RIGHT if foot == 'left' else SUPPORT_LEFT, swing=low_step(foot, dx))
+            mid = 0.5 * (self._com_target(ankles['left'][0], ly, 'left', 0.0)
+                         + self._com_target(ankles['right'][0], ry, 'right', 0.0))
+            add('approach', samples(cfg.shift_s), SUPPORT_DOUBLE, com_to=mid)
+        # 2. prepare: CoM over the rear (right) foot, waist down
+        x_r = ankles['right'][0]
+        com_p1 = self._com_target(x_r, ry, 'right', cfg.com_bias_m)
+        add('prepare', samples(cfg.prepare_s), SUPPORT_DOUBLE, com_to=com_p1,
+            waist_to=waist_high)
+        add('prepare', samples(cfg.settle_s), SUPPORT_DOUBLE)  # let the measured CoM arrive
+        # 3. phase 1: left foot over
+        hip_guess = com_p1[0] - 0.02
+        stance_r = (x_r, z0, 0.0)
+        pts1 = self._control_points(obstacle, ankles['left'][0], s_l, gap_z, hip_guess,
+                                    waist_high, stance_r, com_p1[0], 'left')
+        t_phase1 = sum(len(s.support) for s in segments) * dt
+        T = cfg.swing_s
+        swing1 = self._swing('left', 'phase1_front_foot', pts1, T, t_phase1)
+        # the waist stays high while the foot crosses and lowers after f3 for the landing
+        t3 = swing1.times[2]
+        add('phase1_front_foot', samples(T), SUPPORT_RIGHT,
+            swing=('left', lambda tau: np.stack(
+                [swing1.x.evaluate(tau * T), swing1.z.evaluate(tau * T),
+                 swing1.alpha.evaluate(tau * T)], axis=1)),
+            waist_path=lambda tau: waist_high + (waist_z - waist_high) * _smooth(
+                (tau * T - t3) / (T - t3)))
+        # 4. phase 2: CoM to the front foot through the middle point, waist raised there
+        x_f = ankles['left'][0]
+        com_p3 = self._com_target(x_f, ly, 'left', -cfg.com_bias_m)
+        mid = np.array([0.5 * (com_p1[0] + com_p3[0]), 0.5 * (ly + ry)])
+        add('phase2_transfer', samples(cfg.settle_s), SUPPORT_DOUBLE)  # touch-down settles
+        T2 = cfg.transfer_s
+        times = (0.0, T2 / 2, T2)
+        cx = solve_piecewise(times, (com_p1[0], mid[0], com_p3[0]), (4, 4))
+        cy = solve_piecewise(times, (com_p1[1], mid[1], com_p3[1]), (4, 4))
+        waist_takeoff = self._waist_height(s_l, 0.0, takeoff=True)
+        wz = solve_piecewise(times, (waist_z, max(waist_z, waist_takeoff) + raise_m,
+                                     waist_takeoff), (4, 4))
+        add('phase2_transfer', samples(T2), SUPPORT_DOUBLE,
+            com_path=lambda tau: np.stack([cx.evaluate(tau * T2), cy.evaluate(tau * T2)],
+                                          axis=1),
+            waist_path=lambda tau: wz.evaluate(tau * T2))
+        add('phase2_transfer', samples(cfg.settle_s), SUPPORT_DOUBLE)
+        # 5. phase 3: right foot over, landing beside the left one
+        t_phase3 = sum(len(s.support) for s in segments) * dt
+        pts3 = self._control_points(obstacle, ankles['right'][0], s_l, gap_z, com_p3[0] + 0.02,
+                                    waist_high, (x_f, z0, 0.0), com_p3[0], 'right')
+        swing3 = self._swing('right', 'phase3_rear_foot', pts3, T, t_phase3)
+        # the waist rises from the low (reaching) height until the foot is at f2
+        t2 = swing3.times[1]
+        add('phase3_rear_foot', samples(T), SUPPORT_LEFT,
+            swing=('right', lambda tau: np.stack(
+                [swing3.x.evaluate(tau * T), swing3.z.evaluate(tau * T),
+                 swing3.alpha.evaluate(tau * T)], axis=1)),
+            waist_path=lambda tau: waist_takeoff + (waist_high - waist_takeoff) * _smooth(
+                tau * T / t2))
+        # 6. closing: CoM between the feet, waist back up
+        centre = 0.5 * (self._com_target(ankles['left'][0], ly, 'left', 0.0)
+                        + self._com_target(ankles['right'][0], ry, 'right', 0.0))
+        add('closing', samples(cfg.closing_s), SUPPORT_DOUBLE, com_to=centre,
+            waist_to=stand_waist_z)
+        return self._assemble(segments, obstacle, start, floor_z, (ly, ry), [swing1, swing3],
+                              task_id, steps)
+
+    def _assemble(self, segments, obstacle, start, floor_z, feet_y, swings, task_id, steps):
+        """Waist x and CoM z from the quasi-static model, clearance check, the Plan."""
+        cfg = self.config
+        dt = cfg.dt
+        support = np.concatenate([s.support for s in segments])
+        com_xy = np.concatenate([s.com_xy for s in segments])
+        waist_z = np.concatenate([s.waist_z for s in segments])
+        feet = {k: np.concatenate([s.ankles[k] for s in segments]) for k in ('left', 'right')}
+        names = sum(([s.name] * len(s.support) for s in segments), [])
+        n = len(support) + 1
+        # sample 0: where the robot is
+        support = np.concatenate([[SUPPORT_DOUBLE], support])
+        com_xy = np.vstack([start.com[:2], com_xy])
+        waist_z = np.concatenate([[float(start.waist[2]) - floor_z], waist_z])
+        for k in feet:
+            first = np.array([start.left_sole[0] if k == 'left' else start.right_sole[0],
+                              self.m.ankle_to_sole, 0.0])
+            feet[k] = np.vstack([first, feet[k]])
+        names = [names[0]] + names
+        # coarse samples: hip x from the CoM references, CoM z, clearance
+        stride = max(1, int(round(cfg.check_period_s / dt)))
+        coarse = np.unique(np.concatenate([np.arange(0, n, stride), [n - 1]]))
+        outline = obstacle.outline()
+        hip_x = np.zeros(len(coarse))
+        com_z = np.zeros(len(coarse))
+        clearance, where, floor = math.inf, '', math.inf
+        guess = float(start.waist[0])
+        for i, k in enumerate(coarse):
+            stance, swing = ('right', 'left') if support[k] == SUPPORT_RIGHT else ('left', 'right')
+            sol = self._hip_for_com(com_xy[k, 0], waist_z[k], feet[stance][k], feet[swing][k],
+                                    guess)
+            if sol is None:
+                raise PlanningError(f'at {k * dt:.2f} s ({names[k]}) no waist position puts the '
+                                    f'CoM on its reference with both legs in reach')
+            hip_x[i], legs, com_z[i] = sol
+            guess = hip_x[i]
+            for leg, side in zip(legs, (stance, swing)):
+                if not within_limits(self.m, leg):
+                    raise PlanningError(
+                        f'at {k * dt:.2f} s ({names[k]}) the {side} leg needs joint angles '
+                        f'outside the limits (hip {leg.hip_pitch:.2f}, knee {leg.knee:.2f}, '
+                        f'ankle {leg.ankle_pitch:.2f} rad)')
+                if math.hypot(leg.ankle[0] - leg.hip[0], leg.ankle[1] - leg.hip[1]) > \
+                        self.reach + 1e-6:
+                    raise PlanningError(f'at {k * dt:.2f} s ({names[k]}) the {side} leg would be '
+                                        f'stretched beyond {cfg.reach_ratio:.0%} of its length')
+            if names[k].startswith('phase'):
+                d, at = self._leg_clearance(legs, outline)
+                if d < clearance:
+                    clearance, where = d, f'{names[k]} {at}'
+                for leg, side in zip(legs, (stance, swing)):
+                    lifted = feet[side][k][1] > self.m.ankle_to_sole + 0.005
+                    if lifted:
+                        floor = min(floor, min(p[1] for p in sole_points(self.m, leg)))
+        t = np.arange(n)
+        hip_x_all = np.interp(t, coarse, hip_x)
+        com_z_all = np.interp(t, coarse, com_z)
+        # the plan starts at the measured CoM: carry the model's offset through
+        sol0 = self._hip_for_com(com_xy[0, 0], waist_z[0], feet['left'][0], feet['right'][0],
+                                 float(start.waist[0]))
+        dx0 = float(start.waist[0]) - sol0[0]
+        dz0 = float(start.com[2]) - (sol0[2] + floor_z)
+        com = np.column_stack([com_xy, com_z_all + floor_z + dz0])
+        waist = np.zeros((n, 7))
+        waist[:, 0] = hip_x_all + dx0
+        waist[:, 1] = com_xy[:, 1] - (start.com[1] - start.waist[1])
+        waist[:, 2] = waist_z + floor_z
+        waist[:, 3:] = start.waist[3:] / np.linalg.norm(start.waist[3:])
+        poses = {}
+        for k, y in zip(('left', 'right'), feet_y):
+            a = feet[k]
+            # sole frame = ankle + R(α) (0, 0, -ankle_to_sole)
+            pose = np.zeros((n, 7))
+            pose[:, 0] = a[:, 0] - np.sin(a[:, 2]) * self.m.ankle_to_sole
+            pose[:, 1] = y
+            pose[:, 2] = a[:, 1] - np.cos(a[:, 2]) * self.m.ankle_to_sole + floor_z
+            pose[:, 3:] = _quat_pitch(a[:, 2])
+            poses[k] = pose
+        # sample 0 exactly where the robot is
+        poses['left'][0], poses['right'][0] = start.left_sole, start.right_sole
+        plan = Plan(task_id=task_id, dt=dt, com=com, waist=waist, left_foot=poses['left'],
+                    right_foot=poses['right'], support=support.astype(int), phase=names)
+        plan.validate()
+        phases, t0 = [], 0.0
+        for s in segments:
+            t1 = t0 + len(s.support) * dt
+            if phases and phases[-1][0] == s.name:
+                phases[-1] = (s.name, phases[-1][1], t1)
+            else:
+                phases.append((s.name, t0, t1))
+            t0 = t1
+        return plan, swings, phases, clearance, where, floor, steps
