@@ -1,37 +1,221 @@
-"""Node ``stepover_planner``: minimal for now (issue #2 foundation); see issue #6
+"""Node ``stepover_planner``: ``/stepover/request`` plans a step-over and hands it to the
+controller; ``/task/status`` follows it through its phases.
 
-It offers its services of DESIGN §6 and answers every request with a refusal that says
-the feature is not implemented yet, so that callers get a clear response instead of a hang.
+A request with an all-zero obstacle uses the last ``/scene/obstacle``. The node asks
+``/feasibility/check``, plans with :class:`stepover_planner.planner.StepOverPlanner` from the
+measured state (``/joint_states`` + ``/odom``), and unless ``dry_run`` sends the plan to
+``/wbc/execute``. Infeasible or unsafe obstacles, bad input and requests while a task runs
+get accepted=false with the reason and numbers; nothing moves.
+
+Service calls made from inside a service callback go through a private helper node with its
+own executor (the node's single-threaded executor is busy running the callback).
+
+``/stepover/cancel`` is not implemented yet: it answers success=false and says so (the
+controller has no interface to stop a plan midway and come back to a balanced stance).
 """
 
 from __future__ import annotations
 
+import itertools
+import math
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Point
+from hrp2_interfaces.msg import Obstacle as ObstacleMsg
+from hrp2_interfaces.msg import TaskStatus, WbcState
+from hrp2_interfaces.srv import CheckFeasibility, ExecutePlan, RequestStepOver
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-
-from hrp2_interfaces.srv import RequestStepOver
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.node_main import run_node
+from hrp2_description.robot_model import configuration, load_pinocchio_model
+from rmc_controller.plan import plan_to_msg
+from stepover_planner.planner import (
+    Feasibility, Obstacle, PlanningError, StepOverPlanner, start_state_from_configuration)
 
-NOT_IMPLEMENTED = 'stepover_planner: not implemented yet (see issue #6)'
+CANCEL_NOT_IMPLEMENTED = ('stepover_planner: cancel is not implemented yet; the controller '
+                          'finishes or aborts the plan itself')
 
 
-class StepOverPlanner(Node):
-    """Placeholder node that refuses every request with a clear message."""
+class StepOverPlannerNode(Node):
+    """See the module docstring."""
 
     def __init__(self) -> None:
         super().__init__('stepover_planner')
-        self.create_service(RequestStepOver, '/stepover/request', self._refuse)
-        self.create_service(Trigger, '/stepover/cancel', self._refuse)
-        self.get_logger().warning(NOT_IMPLEMENTED)
+        self.planner = StepOverPlanner()
+        self.model = load_pinocchio_model()
+        self.obstacle: ObstacleMsg | None = None
+        self.joints: JointState | None = None
+        self.odom: Odometry | None = None
+        self.task_id = ''
+        self.state = TaskStatus.PENDING
+        self.running = False
+        self.phase = ''
+        self._ids = itertools.count(1)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(ObstacleMsg, '/scene/obstacle', self._on_obstacle, latched)
+        self.create_subscription(JointState, '/joint_states', self._on_joints, 10)
+        self.create_subscription(Odometry, '/odom', self._on_odom, 10)
+        self.create_subscription(WbcState, '/wbc/state', self._on_wbc, 10)
+        self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
+        self.pub_markers = self.create_publisher(MarkerArray, '/visualization/stepover_plan',
+                                                 latched)
+        self.create_service(RequestStepOver, '/stepover/request', self.request)
+        self.create_service(Trigger, '/stepover/cancel', self.cancel)
+        # private client node + executor for calls made inside a service callback
+        self._client_node = rclpy.create_node('stepover_planner_client')
+        self._client_executor = SingleThreadedExecutor()
+        self._client_executor.add_node(self._client_node)
+        self.cli_feasibility = self._client_node.create_client(CheckFeasibility,
+                                                               '/feasibility/check')
+        self.cli_execute = self._client_node.create_client(ExecutePlan, '/wbc/execute')
 
-    def _refuse(self, request, response):
-        for field in ('accepted', 'success', 'feasible'):
-            if hasattr(response, field):
-                setattr(response, field, False)
-        response.message = NOT_IMPLEMENTED
+    # -- inputs ---------------------------------------------------------------------------
+    def _on_obstacle(self, msg: ObstacleMsg) -> None:
+        self.obstacle = msg
+
+    def _on_joints(self, msg: JointState) -> None:
+        self.joints = msg
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self.odom = msg
+
+    def _on_wbc(self, msg: WbcState) -> None:
+        if not self.running or msg.task_id != self.task_id:
+            if self.running and msg.phase == 'holding':
+                self._finish(TaskStatus.FAILED, 'the controller aborted the plan')
+            elif self.running and msg.phase == 'idle' and self.phase:
+                self._finish(TaskStatus.SUCCEEDED, 'step-over finished')
+            return
+        self.phase = msg.phase
+        self._publish(TaskStatus.RUNNING, msg.phase, msg.plan_progress, '')
+
+    def _finish(self, state: int, message: str) -> None:
+        self.running = False
+        self.state = state
+        self._publish(state, self.phase, 1.0 if state == TaskStatus.SUCCEEDED else 0.0, message)
+
+    def _publish(self, state: int, phase: str, progress: float, message: str) -> None:
+        msg = TaskStatus(task_id=self.task_id, task='stepover', state=state, phase=phase,
+                         progress=float(progress), message=message)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_status.publish(msg)
+
+    # -- services -------------------------------------------------------------------------
+    def _call(self, client, request, timeout_s: float):
+        if not client.wait_for_service(timeout_sec=min(timeout_s, 5.0)):
+            raise PlanningError(f'service {client.srv_name} is not available')
+        future = client.call_async(request)
+        self._client_executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+        if not future.done() or future.result() is None:
+            raise PlanningError(f'service {client.srv_name} did not answer in {timeout_s:.0f} s')
+        return future.result()
+
+    def _obstacle_from(self, msg: ObstacleMsg) -> Obstacle:
+        if msg.depth == 0.0 and msg.height == 0.0 and msg.width == 0.0:
+            if self.obstacle is None:
+                raise PlanningError('the request has no obstacle and none is perceived on '
+                                    '/scene/obstacle')
+            msg = self.obstacle
+        q = msg.pose.orientation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        return Obstacle(float(msg.depth), float(msg.height), float(msg.width),
+                        float(msg.pose.position.x), float(msg.pose.position.y), yaw)
+
+    def request(self, request: RequestStepOver.Request,
+                response: RequestStepOver.Response) -> RequestStepOver.Response:
+        """Plan (and unless dry_run, start) a step-over; see the module docstring."""
+        response.accepted = False
+        try:
+            if self.running:
+                raise PlanningError(f'busy: task {self.task_id!r} is running (phase '
+                                    f'{self.phase!r}); wait for it or cancel it')
+            obstacle = self._obstacle_from(request.obstacle)
+            if not all(math.isfinite(v) for v in (obstacle.depth, obstacle.height)) or \
+                    obstacle.depth <= 0.0 or obstacle.height <= 0.0:
+                raise PlanningError(f'obstacle depth and height must be positive numbers, got '
+                                    f'{obstacle.depth} and {obstacle.height} m')
+            if self.joints is None or self.odom is None:
+                raise PlanningError('no /joint_states or /odom received yet')
+            check = self._call(self.cli_feasibility, CheckFeasibility.Request(
+                depth=obstacle.depth, height=obstacle.height), 10.0)
+            feasibility = Feasibility(
+                check.feasible, check.max_height_for_depth, check.max_depth_for_height,
+                check.step_length_vo1, check.step_length_vo2, check.waist_x_vo1,
+                check.waist_z_vo1, check.waist_x_vo2, check.waist_z_vo2, check.message)
+            result = self.planner.plan(obstacle, feasibility, self._start_state(),
+                                       task_id=f'stepover-{next(self._ids)}')
+        except PlanningError as exc:
+            response.message = str(exc)
+            self.get_logger().warning(f'step-over refused: {exc}')
+            return response
+        response.task_id = result.plan.task_id
+        response.step_length = result.step_length
+        response.obstacle_distance = result.obstacle_distance
+        response.min_clearance = result.min_clearance
+        response.duration = result.duration
+        summary = (f'step {result.step_length * 1000:.0f} mm (database '
+                   f'{result.step_length_database * 1000:.0f} mm), x_o '
+                   f'{result.obstacle_distance * 1000:.0f} mm, waist '
+                   f'{result.waist_height * 1000:.0f}/{result.waist_low * 1000:.0f} mm, min '
+                   f'clearance {result.min_clearance * 1000:.1f} mm ({result.min_clearance_at}), '
+                   f'{result.duration:.1f} s, planned in {result.planning_time_s:.2f} s')
+        self._publish_markers(result)
+        if request.dry_run:
+            response.accepted = True
+            response.message = f'dry run: {summary}'
+            return response
+        try:
+            answer = self._call(self.cli_execute, ExecutePlan.Request(
+                plan=plan_to_msg(result.plan)), 10.0)
+        except PlanningError as exc:
+            response.message = str(exc)
+            return response
+        if not answer.accepted:
+            response.message = f'the controller refused the plan: {answer.message}'
+            return response
+        self.task_id, self.running, self.phase = result.plan.task_id, True, ''
+        self._publish(TaskStatus.RUNNING, 'approach', 0.0, summary)
+        response.accepted = True
+        response.message = f'executing: {summary}'
+        self.get_logger().info(response.message)
         return response
+
+    def cancel(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """Not implemented yet (see the module docstring)."""
+        response.success = False
+        response.message = CANCEL_NOT_IMPLEMENTED
+        return response
+
+    def _start_state(self):
+        index = {n: i for i, n in enumerate(self.joints.name)}
+        joints = np.array([self.joints.position[index[n]] for n in JOINT_NAMES])
+        p, o = self.odom.pose.pose.position, self.odom.pose.pose.orientation
+        q = configuration(self.model, joints, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
+        return start_state_from_configuration(q)
+
+    def _publish_markers(self, result) -> None:
+        markers = MarkerArray()
+        plan = result.plan
+        for i, (name, arr) in enumerate((('left', plan.left_foot), ('right', plan.right_foot))):
+            m = Marker(ns='stepover_foot_paths', id=i, type=Marker.LINE_STRIP,
+                       action=Marker.ADD)
+            m.header.frame_id = 'world'
+            m.scale.x = 0.01
+            m.color.r, m.color.g, m.color.b, m.color.a = (0.1, 0.4, 1.0, 1.0) if i == 0 else \
+                (1.0, 0.4, 0.1, 1.0)
+            m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in arr[::20]]
+            markers.markers.append(m)
+        self.pub_markers.publish(markers)
 
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run stepover_planner stepover_planner``."""
-    run_node(StepOverPlanner, args)
+    run_node(StepOverPlannerNode, args)

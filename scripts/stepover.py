@@ -1,0 +1,195 @@
+#!/usr/bin/env python3
+"""Step over a box in simulation: the whole graph as separate processes, one request.
+
+Starts sim_bridge (scenario stepover, with the box), feasibility_server, stepover_planner,
+rmc_controller and the recorder; calls /stepover/request; follows /task/status with progress
+output; stops the graph; writes report.json (DESIGN §8) and the MCAP bag into --out.
+Exit code 0 only when the step-over succeeded (no robot–obstacle contact, no fall, both
+feet beyond the box, CoM inside the support polygon).
+
+Example:  scripts/stepover.py --depth 0.05 --height 0.15
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import project_env  # noqa: E402
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    """Command line (see the module docstring)."""
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--depth', type=float, default=0.05, help='box depth (x) [m]')
+    parser.add_argument('--height', type=float, default=0.15, help='box height [m]')
+    parser.add_argument('--width', type=float, default=0.60, help='box width (y) [m]')
+    parser.add_argument('--distance', type=float, default=0.375,
+                        help='x of the box near face; the robot stands at x = 0 [m]')
+    parser.add_argument('--out', default=None,
+                        help='output directory (default runs/<timestamp>-stepover/)')
+    parser.add_argument('--timeout', type=float, default=900.0,
+                        help='wall-clock limit for the whole run [s]')
+    return parser.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    """Run one step-over; see the module docstring."""
+    args = parse_args(argv)
+    for name in ('depth', 'height', 'width', 'distance'):
+        value = getattr(args, name)
+        if not math.isfinite(value) or (name != 'distance' and value <= 0.0):
+            print(f'stepover: --{name} must be a positive number, got {value}', file=sys.stderr)
+            return 2
+    project_env.ensure()
+    import numpy as np
+    from hrp2_interfaces.msg import ContactArray, TaskStatus, WbcState
+    from hrp2_interfaces.msg import Obstacle as ObstacleMsg
+    from hrp2_interfaces.msg import SimStatus
+    from hrp2_interfaces.srv import RequestStepOver
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from hrp2_bringup.graph import Graph, NodeSpec
+
+    out = Path(args.out or project_env.REPO_ROOT / 'runs' /
+               time.strftime('%Y%m%d-%H%M%S-stepover'))
+    out.mkdir(parents=True, exist_ok=True)
+    centre_x = args.distance + args.depth / 2.0
+    wall0 = time.monotonic()
+    report = {'task': 'stepover', 'success': False, 'reason': '',
+              'request': {'depth': args.depth, 'height': args.height, 'width': args.width,
+                          'near_face_x': args.distance},
+              'feasible': False, 'collisions': 0, 'min_clearance_m': None, 'fell': False,
+              'max_com_outside_support_m': 0.0, 'min_com_margin_m': None,
+              'lockstep_misses': 0, 'sim_duration_s': 0.0, 'wall_s': 0.0, 'mcap': ''}
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    with Graph(out / 'logs') as graph:
+        print(f'stepover: starting the graph (ROS_DOMAIN_ID {graph.domain_id})', flush=True)
+        graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
+                             parameters={'output_dir': str(out / 'bag')}))
+        graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={
+            'scenario': 'stepover', 'obstacle_depth': args.depth, 'obstacle_height': args.height,
+            'obstacle_width': args.width, 'obstacle_x': centre_x},
+            wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)))
+        graph.start(NodeSpec('feasibility_service', 'feasibility_server',
+                             wait_for_services=('/feasibility/check',)))
+        graph.start(NodeSpec('rmc_controller', 'rmc_controller',
+                             wait_for_services=('/wbc/execute',)))
+        graph.start(NodeSpec('stepover_planner', 'stepover_planner',
+                             wait_for_services=('/stepover/request',)))
+        state = {'status': None, 'wbc': None, 'odom_z_min': math.inf, 'contacts': 0,
+                 'floor': 0, 'margin_min': math.inf, 'sim': None, 'last_print': 0.0,
+                 'final_odom': None}
+
+        def on_status(msg):
+            state['status'] = msg
+
+        def on_wbc(msg):
+            state['wbc'] = msg
+            if msg.task_id:
+                state['margin_min'] = min(state['margin_min'], msg.com_margin)
+
+        def on_odom(msg):
+            state['odom_z_min'] = min(state['odom_z_min'], msg.pose.pose.position.z)
+            state['final_odom'] = msg
+
+        def on_contacts(msg):
+            kinds = [c.kind for c in msg.contacts]
+            state['contacts'] += kinds.count('robot_obstacle')
+            state['floor'] += kinds.count('robot_floor')
+
+        def on_sim(msg):
+            state['sim'] = msg
+        node = graph.node
+        node.create_subscription(TaskStatus, '/task/status', on_status, qos)
+        node.create_subscription(WbcState, '/wbc/state', on_wbc, qos)
+        node.create_subscription(Odometry, '/odom', on_odom, qos)
+        node.create_subscription(ContactArray, '/sim/contacts', on_contacts, qos)
+        node.create_subscription(SimStatus, '/sim/status', on_sim, qos)
+        graph.spin_until(lambda: state['wbc'] is not None, timeout_s=60)
+        print(f'stepover: requesting {args.depth * 1000:.0f} x {args.height * 1000:.0f} mm box '
+              f'at x = {args.distance:.3f} m', flush=True)
+        obstacle = ObstacleMsg(depth=args.depth, height=args.height, width=args.width)
+        obstacle.header.frame_id = 'world'
+        obstacle.pose.position.x = centre_x
+        obstacle.pose.orientation.w = 1.0
+        response = graph.call(RequestStepOver, '/stepover/request',
+                              RequestStepOver.Request(obstacle=obstacle), timeout_s=120)
+        print(f'stepover: {"accepted" if response.accepted else "refused"}: '
+              f'{response.message}', flush=True)
+        report['planner_message'] = response.message
+        report['step_length_m'] = response.step_length
+        report['obstacle_distance_m'] = response.obstacle_distance
+        report['planned_min_clearance_m'] = response.min_clearance
+        report['planned_duration_s'] = response.duration
+        report['feasible'] = bool(response.accepted)
+        if not response.accepted:
+            report['reason'] = f'refused: {response.message}'
+        else:
+            def done():
+                s = state['status']
+                now = time.monotonic()
+                if now - state['last_print'] > 5.0 and s is not None:
+                    state['last_print'] = now
+                    print(f'stepover: {s.phase:18s} {100 * s.progress:5.1f} %', flush=True)
+                return s is not None and s.state in (TaskStatus.SUCCEEDED, TaskStatus.FAILED,
+                                                     TaskStatus.CANCELED)
+            finished = graph.spin_until(done, timeout_s=args.timeout)
+            graph.spin_until(lambda: False, timeout_s=1.0)  # last messages
+            s = state['status']
+            if not finished:
+                report['reason'] = f'timed out after {args.timeout:.0f} s'
+            elif s.state != TaskStatus.SUCCEEDED:
+                report['reason'] = f'task ended in state {s.state}: {s.message}'
+        sim = state['sim']
+        if sim is not None:
+            report['lockstep_misses'] = int(sim.lockstep_misses)
+        if state['wbc'] is not None:
+            stamp = state['wbc'].header.stamp
+            report['sim_duration_s'] = stamp.sec + 1e-9 * stamp.nanosec
+    report['collisions'] = state['contacts']
+    report['fell'] = bool(state['odom_z_min'] < 0.4 or state['floor'] > 0)
+    if math.isfinite(state['margin_min']):
+        report['min_com_margin_m'] = state['margin_min']
+        report['max_com_outside_support_m'] = max(0.0, -state['margin_min'])
+    final = state['final_odom']
+    if final is not None:
+        report['final_base_x_m'] = final.pose.pose.position.x
+    bags = sorted((out / 'bag').glob('*.mcap'))
+    report['mcap'] = str(bags[0]) if bags else ''
+    report['min_clearance_m'] = report.get('planned_min_clearance_m')
+    report['min_clearance_source'] = 'planned (swept sagittal legs vs the box)'
+    report['wall_s'] = time.monotonic() - wall0
+    if report['feasible'] and not report['reason']:
+        problems = []
+        if report['collisions']:
+            problems.append(f'{report["collisions"]} robot-obstacle contacts')
+        if report['fell']:
+            problems.append('the robot fell')
+        if report['max_com_outside_support_m'] > 0.0:
+            problems.append(f'CoM {report["max_com_outside_support_m"] * 1000:.0f} mm outside '
+                            f'the support polygon')
+        if final is None or final.pose.pose.position.x < args.distance + args.depth:
+            problems.append('the robot did not end beyond the box')
+        report['success'] = not problems
+        report['reason'] = '; '.join(problems) or 'stepped over'
+    report['wall_per_sim'] = report['wall_s'] / report['sim_duration_s'] \
+        if report['sim_duration_s'] else None
+    (out / 'report.json').write_text(json.dumps(report, indent=2, default=float) + '\n')
+    print(f'stepover: {"SUCCESS" if report["success"] else "FAILED"}: {report["reason"]}; '
+          f'contacts {report["collisions"]}, min CoM margin '
+          f'{(report["min_com_margin_m"] or float("nan")) * 1000:.1f} mm, wall '
+          f'{report["wall_s"]:.0f} s for {report["sim_duration_s"]:.1f} s simulated; '
+          f'report {out / "report.json"}', flush=True)
+    return 0 if report['success'] else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
