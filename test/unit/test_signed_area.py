@@ -95,3 +95,16 @@ def test_polygon_separation_matches_sampled_distance():
             assert sep == pytest.approx(d, abs=0.01)
         else:
             assert inside or d < 0.01
+
+
+def test_batch_separation_matches_the_scalar_one():
+    import numpy as np
+    from feasibility_service.signed_area import polygon_separation_batch
+    rng = np.random.default_rng(7)
+    other = rectangle((0.0, 0.1), 0.05, 0.1)
+    polys = [rectangle((rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.4)), rng.uniform(0.01, 0.1),
+                       rng.uniform(0.01, 0.15), rng.uniform(-1.5, 1.5)) for _ in range(300)]
+    batch = polygon_separation_batch(np.array(polys), np.array(other))
+    scalar = np.array([polygon_separation(p, other) for p in polys])
+    assert np.allclose(batch, scalar, atol=1e-9)
+    assert (scalar < 0).sum() > 20 and (scalar > 0).sum() > 20  # both cases exercised

@@ -117,3 +117,41 @@ def rectangle(centre: Point, half_x: float, half_z: float, angle: float = 0.0) -
     if signed_area(pts[0], pts[1], pts[2]) < 0:
         pts.reverse()
     return pts
+
+
+def polygon_separation_batch(polygons, other) -> 'np.ndarray':
+    """:func:`polygon_separation` of many convex CCW polygons against one, vectorised.
+
+    Args:
+        polygons: (N, K, 2) array, N polygons of K vertices (x, z).
+        other: (M, 2) array, one polygon.
+
+    Returns:
+        (N,) signed separations [m]: positive apart, negative overlapping by the smallest
+        separating translation along an edge normal (separating-axis theorem).
+    """
+    import numpy as np
+    p = np.asarray(polygons, float)
+    q = np.asarray(other, float)[None].repeat(len(p), axis=0)
+
+    def normals(poly):
+        edges = np.roll(poly, -1, axis=1) - poly
+        n = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)
+        return n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), EPS)
+    axes = np.concatenate([normals(p), normals(q)], axis=1)        # (N, A, 2)
+    pp = np.einsum('nkd,nad->nak', p, axes)                         # (N, A, K)
+    qq = np.einsum('nkd,nad->nak', q, axes)
+    gap = np.maximum(qq.min(-1) - pp.max(-1), pp.min(-1) - qq.max(-1))  # > 0: axis separates
+    overlapping = np.all(gap <= 0.0, axis=1)
+    depth = np.minimum(pp.max(-1) - qq.min(-1), qq.max(-1) - pp.min(-1)).min(axis=1)
+
+    def vertex_edge(a, b):
+        """Smallest distance of a's vertices to b's edges, (N,)."""
+        start = b[:, None, :, :]
+        edge = (np.roll(b, -1, axis=1) - b)[:, None, :, :]
+        v = a[:, :, None, :] - start
+        t = np.clip(np.sum(v * edge, -1) / np.maximum(np.sum(edge * edge, -1), EPS), 0.0, 1.0)
+        d = np.linalg.norm(v - t[..., None] * edge, axis=-1)
+        return d.min(axis=(1, 2))
+    distance = np.minimum(vertex_edge(p, q), vertex_edge(q, p))
+    return np.where(overlapping, -np.maximum(depth, 0.0), distance)

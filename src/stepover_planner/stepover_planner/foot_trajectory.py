@@ -16,6 +16,7 @@ so both come from :func:`solve_piecewise`. Times inside each segment are local
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -52,6 +53,43 @@ def _row(order: int, tau: float, derivative: int, width: int) -> np.ndarray:
     return row
 
 
+@functools.lru_cache(maxsize=256)
+def _system(durations: tuple[float, ...], orders: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of the boundary-condition matrix and, per equation, which value it needs.
+
+    The right-hand side is zero except for the pass-through rows, so the coefficients are
+    ``inverse[:, value_rows_mask] @ values[value_rows]`` (cached: planners solve the same
+    timing for x, z and α and for many candidate paths).
+    """
+    n_seg = len(orders)
+    widths = [o + 1 for o in orders]
+    offsets = np.concatenate([[0], np.cumsum(widths)])
+    n = int(offsets[-1])
+    rows, value_index = [], []
+
+    def eq(terms, value_i):
+        row = np.zeros(n)
+        for segment, tau, derivative, sign in terms:
+            row[offsets[segment]:offsets[segment + 1]] += sign * _row(
+                orders[segment], tau, derivative, widths[segment])
+        rows.append(row)
+        value_index.append(value_i)
+    last = n_seg - 1
+    for derivative in (1, 2):                      # (d), (e) at both ends
+        eq([(0, 0.0, derivative, 1.0)], -1)
+        eq([(last, durations[last], derivative, 1.0)], -1)
+    for i in range(n_seg):                         # (a) through the control points
+        eq([(i, 0.0, 0, 1.0)], i)
+        eq([(i, durations[i], 0, 1.0)], i + 1)
+    for i in range(n_seg - 1):                     # (b), (c) at the interior points
+        for derivative in (1, 2):
+            eq([(i, durations[i], derivative, 1.0), (i + 1, 0.0, derivative, -1.0)], -1)
+    inverse = np.linalg.inv(np.array(rows))
+    value_index = np.array(value_index)
+    used = value_index >= 0
+    return inverse[:, used], value_index[used]
+
+
 def solve_piecewise(times, values, orders) -> PiecewisePolynomial:
     """Piecewise polynomial through ``values`` at ``times`` with segment ``orders``.
 
@@ -80,26 +118,8 @@ def solve_piecewise(times, values, orders) -> PiecewisePolynomial:
     if n != 2 * n_seg + 2 * (n_seg - 1) + 4:
         raise ValueError(f'orders {orders} do not give a square system')
     durations = np.diff(t)
-    rows, rhs = [], []
-
-    def eq(terms, value):
-        row = np.zeros(n)
-        for segment, tau, derivative, sign in terms:
-            row[offsets[segment]:offsets[segment + 1]] += sign * _row(
-                orders[segment], tau, derivative, widths[segment])
-        rows.append(row)
-        rhs.append(value)
-    last = n_seg - 1
-    for derivative in (1, 2):                      # (d), (e) at both ends
-        eq([(0, 0.0, derivative, 1.0)], 0.0)
-        eq([(last, durations[last], derivative, 1.0)], 0.0)
-    for i in range(n_seg):                         # (a) through the control points
-        eq([(i, 0.0, 0, 1.0)], f[i])
-        eq([(i, durations[i], 0, 1.0)], f[i + 1])
-    for i in range(n_seg - 1):                     # (b), (c) at the interior points
-        for derivative in (1, 2):
-            eq([(i, durations[i], derivative, 1.0), (i + 1, 0.0, derivative, -1.0)], 0.0)
-    coeffs = np.linalg.solve(np.array(rows), np.array(rhs))
+    matrix, value_rows = _system(tuple(float(d) for d in durations), orders)
+    coeffs = matrix @ f[value_rows]
     return PiecewisePolynomial(tuple(float(v) for v in t),
                                tuple(coeffs[offsets[i]:offsets[i + 1]].copy()
                                      for i in range(n_seg)))

@@ -43,7 +43,7 @@ import numpy as np
 from feasibility_service.sagittal_model import (
     Leg, SagittalModel, build_sagittal_model, com, leg_ik, leg_polygons, sole_points,
     within_limits)
-from feasibility_service.signed_area import polygon_separation, rectangle
+from feasibility_service.signed_area import polygon_separation_batch, rectangle
 from rmc_controller.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan
 from stepover_planner.foot_trajectory import PiecewisePolynomial, solve_434, solve_piecewise
 from stepover_planner.step_geometry import obstacle_distance, phase1_waist, step_length
@@ -299,16 +299,26 @@ class StepOverPlanner:
         f1, extra = f(x1)
         return (x1, extra[0], extra[1]) if f1 is not None and abs(f1) < 1e-3 else None
 
-    def _leg_clearance(self, legs, obstacle_outline, links=('thigh', 'shank', 'foot', 'sole')
-                       ) -> tuple[float, str]:
-        best, where = math.inf, ''
-        for i, leg in enumerate(legs):
-            polys = leg_polygons(self.m, leg)
-            for name in links:
-                d = polygon_separation(polys[name], obstacle_outline)
-                if d < best:
-                    best, where = d, f'{("stance", "swing")[i]} {name}'
-        return best, where
+    LINKS = ('thigh', 'shank', 'foot', 'sole')
+
+    def _clearances(self, entries, obstacle_outline, links=LINKS) -> tuple[float, str]:
+        """Smallest separation of many legs' outlines from the obstacle, and where.
+
+        Args:
+            entries: (label, (stance leg, swing leg)) pairs.
+        """
+        polys, labels = [], []
+        for label, legs in entries:
+            for i, leg in enumerate(legs):
+                outline = leg_polygons(self.m, leg)
+                for name in links:
+                    polys.append(outline[name])
+                    labels.append(f'{label} {("stance", "swing")[i]} {name}'.strip())
+        if not polys:
+            return math.inf, ''
+        d = polygon_separation_batch(np.array(polys), np.array(obstacle_outline))
+        k = int(np.argmin(d))
+        return float(d[k]), labels[k]
 
     def _limit_margin(self, leg: Leg) -> float:
         """Smallest distance of the leg's pitch joints to their limits [rad]."""
@@ -400,32 +410,41 @@ class StepOverPlanner:
             x_o = min(max(x_o, d1 + cfg.gap_x), s_l - w - d2 - cfg.gap_x)
             for high in cfg.waist_high_offsets_m:
                 waist_high = max(waist_z, min(waist_z3 - high, cfg.max_waist_height_m))
-                for raise_m in cfg.waist_raise_tries:
-                    for k in range(cfg.gap_z_tries):
-                        gap_z = cfg.gap_z + k * cfg.gap_z_step
-                        label = (f'step {s_l * 1000:.0f} mm, waist {waist_high * 1000:.0f}/'
-                                 f'{waist_z * 1000:.0f} mm (+{raise_m * 1000:.0f}), gap '
-                                 f'{gap_z * 1000:.0f} mm')
-                        try:
-                            result = self._build(obstacle, start, s_l, x_o, waist_z, gap_z,
-                                                 raise_m, task_id, waist_high)
-                        except PlanningError as exc:
-                            errors.append(f'{label}: {exc}')
-                            break  # a larger gap will not help an unreachable point
-                        (plan, swings, phases, clearance, where, floor, steps) = result
-                        if clearance >= cfg.safety_margin_m:
-                            return StepOverPlan(
-                                plan=plan, obstacle=obstacle, step_length=s_l,
-                                step_length_database=s_db, obstacle_distance=x_o,
-                                waist_eq3=(waist_x3, waist_z3), waist_height=waist_high,
-                                waist_low=waist_z, waist_raise=raise_m, gap_z=gap_z,
-                                swings=swings, phases=phases, min_clearance=clearance,
-                                min_clearance_at=where, min_floor_clearance=floor,
-                                approach_steps=steps, attempts=len(errors) + 1,
-                                planning_time_s=time.perf_counter() - t0)
-                        errors.append(f'{label}: the swept legs come {clearance * 1000:.0f} mm '
-                                      f'from the obstacle ({where}); the safety margin is '
-                                      f'{cfg.safety_margin_m * 1000:.0f} mm')
+                raise_i, gap_i = 0, 0
+                while raise_i < len(cfg.waist_raise_tries) and gap_i < cfg.gap_z_tries:
+                    raise_m = cfg.waist_raise_tries[raise_i]
+                    gap_z = cfg.gap_z + gap_i * cfg.gap_z_step
+                    label = (f'step {s_l * 1000:.0f} mm, waist {waist_high * 1000:.0f}/'
+                             f'{waist_z * 1000:.0f} mm (+{raise_m * 1000:.0f}), gap '
+                             f'{gap_z * 1000:.0f} mm')
+                    try:
+                        result = self._build(obstacle, start, s_l, x_o, waist_z, gap_z,
+                                             raise_m, task_id, waist_high)
+                    except PlanningError as exc:
+                        errors.append(f'{label}: {exc}')
+                        break  # unreachable: larger gaps or raises do not help
+                    (plan, swings, phases, clearance, where, floor, steps) = result
+                    if clearance >= cfg.safety_margin_m:
+                        return StepOverPlan(
+                            plan=plan, obstacle=obstacle, step_length=s_l,
+                            step_length_database=s_db, obstacle_distance=x_o,
+                            waist_eq3=(waist_x3, waist_z3), waist_height=waist_high,
+                            waist_low=waist_z, waist_raise=raise_m, gap_z=gap_z,
+                            swings=swings, phases=phases, min_clearance=clearance,
+                            min_clearance_at=where, min_floor_clearance=floor,
+                            approach_steps=steps, attempts=len(errors) + 1,
+                            planning_time_s=time.perf_counter() - t0)
+                    errors.append(f'{label}: the swept legs come {clearance * 1000:.0f} mm '
+                                  f'from the obstacle ({where}); the safety margin is '
+                                  f'{cfg.safety_margin_m * 1000:.0f} mm')
+                    # vary what can help where the legs came too close: the waist raise for
+                    # phase 2, the vertical gap for a swing foot; else the next waist/step
+                    if where.startswith('phase2'):
+                        raise_i += 1
+                    elif 'swing foot' in where or 'swing sole' in where:
+                        gap_i += 1
+                    else:
+                        break
         raise PlanningError(f'no safe quasi-static step-over for {w * 1000:.0f} x '
                             f'{h * 1000:.0f} mm (steps {s_top * 1000:.0f} to '
                             f'{s_min * 1000:.0f} mm tried); closest attempt: {errors[0]}; '
@@ -504,7 +523,8 @@ class StepOverPlanner:
                 sol = self._hip_for_com(com_x, waist_z, stance, (ax, az, alpha), hip_x)
                 if sol is None or not all(within_limits(self.m, g) for g in sol[1]):
                     continue
-                clearance, _ = self._leg_clearance(sol[1][1:], outline, ('thigh', 'shank'))
+                clearance, _ = self._clearances([('', (sol[1][1],))], outline,
+                                                ('thigh', 'shank'))
                 # prefer room to the joint limits (the path between the points needs it),
                 # then leg clearance, then a flatter sole
                 score = (min(clearance, 0.08) + min(self._limit_margin(sol[1][1]), 0.15)
@@ -695,12 +715,18 @@ class StepOverPlanner:
             feet[k] = np.vstack([first, feet[k]])
         names = [names[0]] + names
         # coarse samples: hip x from the CoM references, CoM z, clearance
+        # every check_period_s where the legs pass the obstacle, 2.5 times sparser elsewhere
         stride = max(1, int(round(cfg.check_period_s / dt)))
-        coarse = np.unique(np.concatenate([np.arange(0, n, stride), [n - 1]]))
+        crossing = np.array([name.startswith('phase') for name in names])
+        fine = np.arange(0, n, stride)
+        sparse_ = np.arange(0, n, int(2.5 * stride))
+        coarse = np.unique(np.concatenate([fine[crossing[fine]], sparse_[~crossing[sparse_]],
+                                           [0, n - 1]]))
         outline = obstacle.outline()
         hip_x = np.zeros(len(coarse))
         com_z = np.zeros(len(coarse))
-        clearance, where, floor = math.inf, '', math.inf
+        floor = math.inf
+        checked = []
         guess = float(start.waist[0])
         for i, k in enumerate(coarse):
             stance, swing = ('right', 'left') if support[k] == SUPPORT_RIGHT else ('left', 'right')
@@ -722,13 +748,12 @@ class StepOverPlanner:
                     raise PlanningError(f'at {k * dt:.2f} s ({names[k]}) the {side} leg would be '
                                         f'stretched beyond {cfg.reach_ratio:.0%} of its length')
             if names[k].startswith('phase'):
-                d, at = self._leg_clearance(legs, outline)
-                if d < clearance:
-                    clearance, where = d, f'{names[k]} {at}'
+                checked.append((names[k], legs))
                 for leg, side in zip(legs, (stance, swing)):
                     lifted = feet[side][k][1] > self.m.ankle_to_sole + 0.005
                     if lifted:
                         floor = min(floor, min(p[1] for p in sole_points(self.m, leg)))
+        clearance, where = self._clearances(checked, outline)
         t = np.arange(n)
         hip_x_all = np.interp(t, coarse, hip_x)
         com_z_all = np.interp(t, coarse, com_z)
