@@ -39,6 +39,27 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def _analyse_bag(report: dict, out: Path, far_x: float) -> bool | None:
+    """Measured clearance, final heel positions and figures from the bag; feet beyond?"""
+    from hrp2_description.robot_model import robot_geometry
+    from stepover_planner.report import figures, measured_ankles, measured_clearance, read_bag
+    bag = read_bag(report['mcap'])
+    clearance = measured_clearance(bag)
+    report['min_clearance_m'] = clearance['min_clearance_m']
+    report['min_clearance_at'] = {'time_s': clearance['time_s'], 'geom': clearance['geom'],
+                                  'states_checked': clearance['samples']}
+    report['min_clearance_source'] = ('measured: recorded states in MuJoCo, mj_geomDistance '
+                                      'of every robot geom to the box')
+    report['figures'] = figures(bag, out)
+    ankles = measured_ankles(bag, every=50)
+    if not (len(ankles['left']) and len(ankles['right'])):
+        return None
+    back = robot_geometry().foot_back
+    heels = {k: float(v[-1, 1] - back) for k, v in ankles.items()}
+    report['final_heel_x_m'] = heels
+    return all(h > far_x for h in heels.values())
+
+
 def main(argv=None) -> int:
     """Run one step-over; see the module docstring."""
     args = parse_args(argv)
@@ -120,8 +141,12 @@ def main(argv=None) -> int:
         obstacle.header.frame_id = 'world'
         obstacle.pose.position.x = centre_x
         obstacle.pose.orientation.w = 1.0
-        response = graph.call(RequestStepOver, '/stepover/request',
-                              RequestStepOver.Request(obstacle=obstacle), timeout_s=120)
+        for _ in range(20):  # the planner needs its first /joint_states and /odom
+            response = graph.call(RequestStepOver, '/stepover/request',
+                                  RequestStepOver.Request(obstacle=obstacle), timeout_s=120)
+            if response.accepted or 'received yet' not in response.message:
+                break
+            graph.spin_until(lambda: False, timeout_s=0.5)
         print(f'stepover: {"accepted" if response.accepted else "refused"}: '
               f'{response.message}', flush=True)
         report['planner_message'] = response.message
@@ -164,8 +189,14 @@ def main(argv=None) -> int:
         report['final_base_x_m'] = final.pose.pose.position.x
     bags = sorted((out / 'bag').glob('*.mcap'))
     report['mcap'] = str(bags[0]) if bags else ''
-    report['min_clearance_m'] = report.get('planned_min_clearance_m')
-    report['min_clearance_source'] = 'planned (swept sagittal legs vs the box)'
+    feet_beyond = None
+    if report['mcap'] and report['feasible']:
+        print('stepover: measuring clearance from the bag and drawing figures', flush=True)
+        try:
+            feet_beyond = _analyse_bag(report, out, centre_x + args.depth / 2.0)
+        except Exception as exc:  # noqa: BLE001 - a broken analysis must not lose the report
+            report['analysis_error'] = f'{type(exc).__name__}: {exc}'
+            print(f'stepover: bag analysis failed: {report["analysis_error"]}', file=sys.stderr)
     report['wall_s'] = time.monotonic() - wall0
     if report['feasible'] and not report['reason']:
         problems = []
@@ -176,8 +207,8 @@ def main(argv=None) -> int:
         if report['max_com_outside_support_m'] > 0.0:
             problems.append(f'CoM {report["max_com_outside_support_m"] * 1000:.0f} mm outside '
                             f'the support polygon')
-        if final is None or final.pose.pose.position.x < args.distance + args.depth:
-            problems.append('the robot did not end beyond the box')
+        if not feet_beyond:
+            problems.append('the feet did not both end beyond the box')
         report['success'] = not problems
         report['reason'] = '; '.join(problems) or 'stepped over'
     report['wall_per_sim'] = report['wall_s'] / report['sim_duration_s'] \

@@ -12,6 +12,7 @@
   <exec_depend>feasibility_service</exec_depend>
   <exec_depend>rmc_controller</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

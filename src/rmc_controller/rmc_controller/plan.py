@@ -137,6 +137,13 @@ def plan_to_msg(plan: Plan):
     return msg
 
 
+def _uint8s(values) -> np.ndarray:
+    """uint8[] as ints (rclpy gives a list or array, bag readers may give bytes)."""
+    if isinstance(values, (bytes, bytearray)):
+        return np.frombuffer(values, dtype=np.uint8).astype(int)
+    return np.array(values, dtype=int)
+
+
 def plan_from_msg(msg) -> Plan:
     """A validated :class:`Plan` from a WholeBodyPlan message.
 
@@ -147,7 +154,7 @@ def plan_from_msg(msg) -> Plan:
         task_id=msg.task_id, dt=msg.dt,
         com=np.array([[c.x, c.y, c.z] for c in msg.com]).reshape(-1, 3),
         waist=_poses_from_msg(msg.waist), left_foot=_poses_from_msg(msg.left_foot),
-        right_foot=_poses_from_msg(msg.right_foot), support=np.array(msg.support, dtype=int),
+        right_foot=_poses_from_msg(msg.right_foot), support=_uint8s(msg.support),
         left_hand=_poses_from_msg(msg.left_hand), right_hand=_poses_from_msg(msg.right_hand),
         hands_active=np.array(msg.hands_active, dtype=bool),
         impedance_enabled=np.array(msg.impedance_enabled, dtype=bool),

@@ -16,20 +16,23 @@ controller has no interface to stop a plan midway and come back to a balanced st
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
+import json
 import math
 
 import numpy as np
 import rclpy
 from geometry_msgs.msg import Point
 from hrp2_interfaces.msg import Obstacle as ObstacleMsg
-from hrp2_interfaces.msg import TaskStatus, WbcState
+from hrp2_interfaces.msg import TaskStatus, WbcState, WholeBodyPlan
 from hrp2_interfaces.srv import CheckFeasibility, ExecutePlan, RequestStepOver
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -67,6 +70,10 @@ class StepOverPlannerNode(Node):
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/stepover_plan',
                                                  latched)
+        # the last plan and its numbers (JSON: control points, phases, clearance) for bags,
+        # figures and replay
+        self.pub_plan = self.create_publisher(WholeBodyPlan, '/stepover/plan', latched)
+        self.pub_summary = self.create_publisher(String, '/stepover/plan_summary', latched)
         self.create_service(RequestStepOver, '/stepover/request', self.request)
         self.create_service(Trigger, '/stepover/cancel', self.cancel)
         # private client node + executor for calls made inside a service callback
@@ -168,6 +175,10 @@ class StepOverPlannerNode(Node):
                    f'clearance {result.min_clearance * 1000:.1f} mm ({result.min_clearance_at}), '
                    f'{result.duration:.1f} s, planned in {result.planning_time_s:.2f} s')
         self._publish_markers(result)
+        self.pub_plan.publish(plan_to_msg(result.plan))
+        self.pub_summary.publish(String(data=json.dumps(
+            {'dry_run': bool(request.dry_run), 'obstacle': dataclasses.asdict(obstacle),
+             **result.summary()}, default=float)))
         if request.dry_run:
             response.accepted = True
             response.message = f'dry run: {summary}'
