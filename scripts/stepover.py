@@ -39,6 +39,12 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def _sim_now(state: dict) -> float:
+    """Simulated time of the last controller state [s]."""
+    w = state['wbc']
+    return w.header.stamp.sec + 1e-9 * w.header.stamp.nanosec if w is not None else 0.0
+
+
 def _analyse_bag(report: dict, out: Path, far_x: float) -> bool | None:
     """Measured clearance, final heel positions and figures from the bag; feet beyond?"""
     from hrp2_description.robot_model import robot_geometry
@@ -81,6 +87,10 @@ def main(argv=None) -> int:
 
     out = Path(args.out or project_env.REPO_ROOT / 'runs' /
                time.strftime('%Y%m%d-%H%M%S-stepover'))
+    if (out / 'bag').exists() and any((out / 'bag').iterdir()):
+        print(f'stepover: {out} already holds a run (bag/ is not empty); choose another --out',
+              file=sys.stderr)
+        return 2
     out.mkdir(parents=True, exist_ok=True)
     centre_x = args.distance + args.depth / 2.0
     wall0 = time.monotonic()
@@ -107,7 +117,7 @@ def main(argv=None) -> int:
                              wait_for_services=('/stepover/request',)))
         state = {'status': None, 'wbc': None, 'odom_z_min': math.inf, 'contacts': 0,
                  'floor': 0, 'margin_min': math.inf, 'sim': None, 'last_print': 0.0,
-                 'final_odom': None}
+                 'final_odom': None, 'first_odom': None}
 
         def on_status(msg):
             state['status'] = msg
@@ -120,6 +130,8 @@ def main(argv=None) -> int:
         def on_odom(msg):
             state['odom_z_min'] = min(state['odom_z_min'], msg.pose.pose.position.z)
             state['final_odom'] = msg
+            if state['first_odom'] is None:
+                state['first_odom'] = msg
 
         def on_contacts(msg):
             kinds = [c.kind for c in msg.contacts]
@@ -158,6 +170,8 @@ def main(argv=None) -> int:
         if not response.accepted:
             report['reason'] = f'refused: {response.message}'
         else:
+            accepted_wall, accepted_sim = time.monotonic(), _sim_now(state)
+
             def done():
                 s = state['status']
                 now = time.monotonic()
@@ -167,6 +181,10 @@ def main(argv=None) -> int:
                 return s is not None and s.state in (TaskStatus.SUCCEEDED, TaskStatus.FAILED,
                                                      TaskStatus.CANCELED)
             finished = graph.spin_until(done, timeout_s=args.timeout)
+            sim_span = _sim_now(state) - accepted_sim
+            if finished and sim_span > 0:
+                report['execution_sim_s'] = sim_span
+                report['execution_wall_per_sim'] = (time.monotonic() - accepted_wall) / sim_span
             graph.spin_until(lambda: False, timeout_s=1.0)  # last messages
             s = state['status']
             if not finished:
@@ -184,7 +202,10 @@ def main(argv=None) -> int:
     if math.isfinite(state['margin_min']):
         report['min_com_margin_m'] = state['margin_min']
         report['max_com_outside_support_m'] = max(0.0, -state['margin_min'])
-    final = state['final_odom']
+    final, first = state['final_odom'], state['first_odom']
+    if final is not None and first is not None:
+        a, b = first.pose.pose.position, final.pose.pose.position
+        report['base_displacement_m'] = math.dist((a.x, a.y, a.z), (b.x, b.y, b.z))
     if final is not None:
         report['final_base_x_m'] = final.pose.pose.position.x
     bags = sorted((out / 'bag').glob('*.mcap'))
@@ -207,6 +228,8 @@ def main(argv=None) -> int:
         if report['max_com_outside_support_m'] > 0.0:
             problems.append(f'CoM {report["max_com_outside_support_m"] * 1000:.0f} mm outside '
                             f'the support polygon')
+        if not report['mcap']:
+            problems.append('no bag was recorded')
         if not feet_beyond:
             problems.append('the feet did not both end beyond the box')
         report['success'] = not problems

@@ -1,0 +1,100 @@
+"""stepover_planner with sim_bridge, feasibility_server and rmc_controller as real processes:
+dry runs, refusals with numbers, the perceived obstacle, busy refusal, status."""
+
+import math
+
+import pytest
+from hrp2_bringup.graph import NodeSpec
+from hrp2_interfaces.msg import Obstacle, TaskStatus
+from hrp2_interfaces.srv import RequestStepOver
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _obstacle(depth, height, x=0.40, width=0.6):
+    o = Obstacle(depth=depth, height=height, width=width)
+    o.header.frame_id = 'world'
+    o.pose.position.x = x
+    o.pose.orientation.w = 1.0
+    return o
+
+
+@pytest.fixture
+def stack(graph):
+    graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'stepover'},
+                         wait_for_topics=('/joint_states',)))
+    graph.start(NodeSpec('feasibility_service', 'feasibility_server',
+                         wait_for_services=('/feasibility/check',)))
+    graph.start(NodeSpec('rmc_controller', 'rmc_controller', wait_for_services=('/wbc/execute',)))
+    graph.start(NodeSpec('stepover_planner', 'stepover_planner',
+                         wait_for_services=('/stepover/request',)))
+    seen = {'odom': [], 'status': []}
+    graph.node.create_subscription(Odometry, '/odom', seen['odom'].append, QOS)
+    graph.node.create_subscription(TaskStatus, '/task/status', seen['status'].append, QOS)
+    assert graph.spin_until(lambda: len(seen['odom']) > 5, timeout_s=60)
+
+    def request(obstacle, dry_run=False):
+        for _ in range(20):
+            r = graph.call(RequestStepOver, '/stepover/request',
+                           RequestStepOver.Request(obstacle=obstacle, dry_run=dry_run),
+                           timeout_s=120)
+            if 'received yet' not in r.message:
+                return r
+            graph.spin_until(lambda: False, timeout_s=0.5)
+        return r
+    return graph, request, seen
+
+
+def _base(seen):
+    p = seen['odom'][-1].pose.pose.position
+    return (p.x, p.y, p.z)
+
+
+def test_dry_run_gives_the_numbers_and_nothing_moves(stack):
+    graph, request, seen = stack
+    before = _base(seen)
+    r = request(Obstacle(), dry_run=True)  # all-zero obstacle: the perceived /scene/obstacle
+    assert r.accepted, r.message
+    assert 'dry run' in r.message
+    assert 0.30 < r.step_length < 0.45
+    assert r.obstacle_distance > 0.13 and r.min_clearance >= 0.015 and r.duration > 20.0
+    graph.spin_until(lambda: False, timeout_s=2.0)
+    assert math.dist(before, _base(seen)) < 0.002
+    assert not [s for s in seen['status'] if s.state == TaskStatus.RUNNING]
+
+
+@pytest.mark.parametrize('obstacle, match', [
+    (_obstacle(0.05, 0.60), r'infeasible.*h_max for this depth is 4\d\d'),  # database says no
+    (_obstacle(0.05, 0.30), r'no safe quasi-static step-over for 50 x 300 mm'),  # executor no
+    (_obstacle(float('nan'), 0.15), 'positive numbers'),
+    (_obstacle(-0.05, 0.15), 'positive numbers'),
+    (_obstacle(0.05, 0.15, x=-1.0), 'behind'),
+])
+def test_refusals_say_why_and_nothing_moves(stack, obstacle, match):
+    import re
+    graph, request, seen = stack
+    before = _base(seen)
+    r = request(obstacle)
+    assert not r.accepted
+    assert re.search(match, r.message), r.message
+    graph.spin_until(lambda: False, timeout_s=1.0)
+    assert math.dist(before, _base(seen)) < 0.002
+
+
+def test_busy_refusal_and_status_through_the_phases(stack):
+    graph, request, seen = stack
+    r = request(_obstacle(0.05, 0.15))
+    assert r.accepted, r.message
+    second = request(_obstacle(0.05, 0.15), dry_run=True)
+    assert not second.accepted and 'busy' in second.message
+    cancel = graph.call(Trigger, '/stepover/cancel', Trigger.Request(), timeout_s=10)
+    assert not cancel.success and 'not implemented' in cancel.message
+    assert graph.spin_until(lambda: any(s.phase == 'prepare' for s in seen['status']),
+                            timeout_s=120)
+    running = [s for s in seen['status'] if s.state == TaskStatus.RUNNING]
+    assert running and running[-1].task_id == r.task_id and running[-1].task == 'stepover'
+    progress = [s.progress for s in running]
+    assert progress == sorted(progress) and progress[-1] > 0.2
