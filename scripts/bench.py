@@ -23,6 +23,11 @@ Benchmarks:
                         shift and foot lift on each side; baseline pink_diff_ik.
   pink_diff_ik          a Pink differential-IK step (CoM, both feet, posture tasks) on the
                         same URDF and configurations, fastest of its QP backends here.
+  stepover_plan         the whole step-over plan search for the paper's 50 x 150 mm box;
+                        baseline stepover_plan_attempt (one build-and-check of the accepted
+                        parameters); also stepover_plan_easy (100 x 100 mm).
+  stepover_e2e_wall_per_sim  scripts/stepover.py, paper case, 3 runs: wall / simulated time
+                        while the plan executes in the whole graph.
 """
 
 from __future__ import annotations
@@ -271,6 +276,57 @@ def bench_controller(results: list[dict]) -> None:
     results[-2]['baseline'] = 'pink_diff_ik'
 
 
+def bench_stepover_plan(results: list[dict]) -> None:
+    """Planning the paper's 50 x 150 mm step-over from half-sitting (database answer given),
+    against one build-and-check attempt of the parameters it settles on; and an easy 100 x
+    100 mm box that the first attempt solves."""
+    from feasibility_service.database import FeasibilityDatabase
+    from hrp2_description.robot_model import half_sitting_q, load_pinocchio_model
+    from stepover_planner.planner import Obstacle, StepOverPlanner, start_state_from_configuration
+    db = FeasibilityDatabase.load()
+    planner = StepOverPlanner()
+    planner._reach_table()  # built once per planner (node start), not per request
+    start = start_state_from_configuration(half_sitting_q(load_pinocchio_model()))
+
+    def inputs(depth, height):
+        return Obstacle(depth, height, 0.6, 0.375 + depth / 2), db.query(depth, height)
+    paper = inputs(0.05, 0.15)
+    result = planner.plan(*paper, start)
+    attempt = _timings(lambda: planner._build(
+        paper[0], start, result.step_length, result.obstacle_distance, result.waist_low,
+        result.gap_z, result.waist_raise, 'bench', result.waist_height), 7)
+    results.append(_entry('stepover_plan_attempt', attempt, baseline=None,
+                          note='one build-and-check of the accepted parameters, paper case'))
+    results.append(_entry('stepover_plan', _timings(lambda: planner.plan(*paper, start), 7),
+                          baseline='stepover_plan_attempt', attempts=result.attempts,
+                          note='whole search, paper case 50 x 150 mm'))
+    easy = inputs(0.10, 0.10)
+    results.append(_entry('stepover_plan_easy', _timings(lambda: planner.plan(*easy, start), 7),
+                          baseline='stepover_plan_attempt',
+                          attempts=planner.plan(*easy, start).attempts,
+                          note='100 x 100 mm box'))
+
+
+def bench_stepover_e2e(results: list[dict]) -> None:
+    """scripts/stepover.py on the paper case: wall time / simulated time while the plan
+    executes (whole graph, lockstep), three runs."""
+    import subprocess
+    ratios, walls = [], []
+    for i in range(3):
+        with tempfile.TemporaryDirectory() as tmp:
+            subprocess.run([sys.executable, str(Path(__file__).resolve().parent / 'stepover.py'),
+                            '--out', tmp], check=False, capture_output=True, timeout=900)
+            report = json.loads((Path(tmp) / 'report.json').read_text())
+        if report.get('execution_wall_per_sim'):
+            ratios.append(report['execution_wall_per_sim'])
+            walls.append(report['wall_s'])
+        print(f'[bench]   run {i + 1}: {report.get("execution_wall_per_sim")}', flush=True)
+    results.append(_entry('stepover_e2e_wall_per_sim', ratios, baseline=None,
+                          unit='wall seconds per simulated second during execution',
+                          whole_run_wall_s=walls,
+                          note='target <= 1 (at least as fast as real time)'))
+
+
 BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
     'recorder_msgs_per_s': bench_recorder,
     'mj_step_raw': bench_sim,
@@ -279,6 +335,8 @@ BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
     'feasibility_check_rtt': bench_feasibility_rtt,
     'controller_tick': bench_controller,
     'pink_diff_ik': bench_controller,
+    'stepover_plan': bench_stepover_plan,
+    'stepover_e2e_wall_per_sim': bench_stepover_e2e,
 }
 
 

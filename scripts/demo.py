@@ -2,8 +2,9 @@
 """The demo: the step-over of the paper's 50 x 150 mm box, then the two-sequence pivot.
 
 Each task runs its own graph (sim_bridge, planners, rmc_controller, recorder) and writes
-an MCAP bag, report.json and figures under --out. Until the task scripts exist, the demo
-says what is missing and exits with code 2.
+an MCAP bag, report.json and figures under --out/<task>/. A task whose script does not exist
+yet (the pivot, until its issue lands) is announced and skipped; the exit code is 0 when
+every task that ran succeeded.
 """
 
 from __future__ import annotations
@@ -29,19 +30,20 @@ def main() -> int:
     args = parser.parse_args()
     project_env.ensure()
     scripts_dir = Path(__file__).resolve().parent
-    missing = [(task, issue) for task, script, issue in TASK_SCRIPTS
-               if not (scripts_dir / script).exists()]
-    if missing:
-        for task, issue in missing:
-            print(f'demo: the {task} task is not implemented yet ({issue})', file=sys.stderr)
-        return 2
     out = Path(args.out or project_env.REPO_ROOT / 'runs' / time.strftime('%Y%m%d-%H%M%S-demo'))
-    code = 0
-    for task, script, _ in TASK_SCRIPTS:
-        print(f'demo: running {task}', flush=True)
+    code, skipped = 0, []
+    for task, script, issue in TASK_SCRIPTS:
+        if not (scripts_dir / script).exists():
+            print(f'demo: the {task} task is not implemented yet ({issue}); skipped',
+                  file=sys.stderr, flush=True)
+            skipped.append(task)
+            continue
+        print(f'demo: running {task} into {out / task}', flush=True)
         result = subprocess.run([sys.executable, str(scripts_dir / script),
                                  '--out', str(out / task)])
         code = code or result.returncode
+    print(f'demo: done ({"all tasks succeeded" if code == 0 else "a task failed"}'
+          f'{"; skipped: " + ", ".join(skipped) if skipped else ""}); outputs in {out}')
     return code
 
 

@@ -11,7 +11,7 @@ from feasibility_service.signed_area import polygon_separation
 from hrp2_description.robot_model import half_sitting_q, load_pinocchio_model
 from rmc_controller.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT
 from stepover_planner.planner import (
-    Feasibility, Obstacle, PlanningError, StepOverPlanner, start_state_from_configuration)
+    Obstacle, PlanningError, StepOverPlanner, start_state_from_configuration)
 
 
 @pytest.fixture(scope='module')
@@ -25,10 +25,7 @@ def start():
 
 
 def feasibility(depth, height):
-    a = FeasibilityDatabase.load().query(depth, height)
-    return Feasibility(a.feasible, a.max_height_for_depth, a.max_depth_for_height,
-                       a.step_length_vo1, a.step_length_vo2, a.waist_x_vo1, a.waist_z_vo1,
-                       a.waist_x_vo2, a.waist_z_vo2, a.message)
+    return FeasibilityDatabase.load().query(depth, height)
 
 
 @pytest.fixture(scope='module')

@@ -50,9 +50,9 @@ class FeasibilityAnswer:
     waist_z_vo1: float
     waist_x_vo2: float
     waist_z_vo2: float
-    obstacle_distance_vo1: float
-    obstacle_distance_vo2: float
-    message: str
+    message: str = ''
+    obstacle_distance_vo1: float = math.nan   # not in the CheckFeasibility response
+    obstacle_distance_vo2: float = math.nan
 
 
 def default_path() -> Path:

@@ -40,6 +40,7 @@ import time
 
 import numpy as np
 
+from feasibility_service.database import FeasibilityAnswer as Feasibility
 from feasibility_service.sagittal_model import (
     Leg, SagittalModel, build_sagittal_model, com, leg_ik, leg_polygons, sole_points,
     within_limits)
@@ -116,22 +117,6 @@ class Obstacle:
 
 
 @dataclasses.dataclass(frozen=True)
-class Feasibility:
-    """The feasibility service's answer (CheckFeasibility response fields)."""
-
-    feasible: bool
-    max_height_for_depth: float
-    max_depth_for_height: float
-    step_length_vo1: float
-    step_length_vo2: float
-    waist_x_vo1: float
-    waist_z_vo1: float
-    waist_x_vo2: float
-    waist_z_vo2: float
-    message: str = ''
-
-
-@dataclasses.dataclass(frozen=True)
 class StartState:
     """Where the robot is: CoM (3,), sole poses (7,) and waist pose (7,) in the world."""
 
@@ -153,6 +138,11 @@ class SwingPath:
     z: PiecewisePolynomial
     alpha: PiecewisePolynomial
     t_start: float                   # start of the phase in the plan [s]
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """(len(t), 3): ankle x, z and α at phase times ``t`` [s]."""
+        return np.stack([self.x.evaluate(t), self.z.evaluate(t), self.alpha.evaluate(t)],
+                        axis=1)
 
 
 @dataclasses.dataclass
@@ -652,9 +642,7 @@ class StepOverPlanner:
         # the waist stays high while the foot crosses and lowers after f3 for the landing
         t3 = swing1.times[2]
         add('phase1_front_foot', samples(T), SUPPORT_RIGHT,
-            swing=('left', lambda tau: np.stack(
-                [swing1.x.evaluate(tau * T), swing1.z.evaluate(tau * T),
-                 swing1.alpha.evaluate(tau * T)], axis=1)),
+            swing=('left', lambda tau: swing1.sample(tau * T)),
             waist_path=lambda tau: waist_high + (waist_z - waist_high) * _smooth(
                 (tau * T - t3) / (T - t3)))
         # 4. phase 2: CoM to the front foot through the middle point, waist raised there
@@ -682,9 +670,7 @@ class StepOverPlanner:
         # the waist rises from the low (reaching) height until the foot is at f2
         t2 = swing3.times[1]
         add('phase3_rear_foot', samples(T), SUPPORT_LEFT,
-            swing=('right', lambda tau: np.stack(
-                [swing3.x.evaluate(tau * T), swing3.z.evaluate(tau * T),
-                 swing3.alpha.evaluate(tau * T)], axis=1)),
+            swing=('right', lambda tau: swing3.sample(tau * T)),
             waist_path=lambda tau: waist_takeoff + (waist_high - waist_takeoff) * _smooth(
                 tau * T / t2))
         # 6. closing: CoM between the feet, waist back up
