@@ -5,7 +5,7 @@ import math
 
 import pytest
 from hrp2_bringup.graph import NodeSpec
-from hrp2_interfaces.msg import Obstacle, TaskStatus
+from hrp2_interfaces.msg import Obstacle, TaskStatus, WbcState
 from hrp2_interfaces.srv import RequestStepOver
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -84,17 +84,34 @@ def test_refusals_say_why_and_nothing_moves(stack, obstacle, match):
     assert math.dist(before, _base(seen)) < 0.002
 
 
-def test_busy_refusal_and_status_through_the_phases(stack):
+def test_busy_refusal_status_and_cancel_mid_swing(stack):
+    """Start the paper's step-over; a second request is refused as busy; cancel while the
+    front foot is in the air: the swing finishes, the robot ends balanced on both feet and
+    the task ends CANCELED."""
     graph, request, seen = stack
+    wbc = []
+    graph.node.create_subscription(WbcState, '/wbc/state', wbc.append, QOS)
+    nothing = graph.call(Trigger, '/stepover/cancel', Trigger.Request(), timeout_s=10)
+    assert not nothing.success and 'no step-over' in nothing.message
     r = request(_obstacle(0.05, 0.15))
     assert r.accepted, r.message
     second = request(_obstacle(0.05, 0.15), dry_run=True)
     assert not second.accepted and 'busy' in second.message
-    cancel = graph.call(Trigger, '/stepover/cancel', Trigger.Request(), timeout_s=10)
-    assert not cancel.success and 'not implemented' in cancel.message
-    assert graph.spin_until(lambda: any(s.phase == 'prepare' for s in seen['status']),
-                            timeout_s=120)
+    assert graph.spin_until(lambda: any(s.phase == 'phase1_front_foot' for s in seen['status']),
+                            timeout_s=240)
+    graph.spin_until(lambda: False, timeout_s=1.0)  # well into the swing
     running = [s for s in seen['status'] if s.state == TaskStatus.RUNNING]
-    assert running and running[-1].task_id == r.task_id and running[-1].task == 'stepover'
+    assert running[-1].task_id == r.task_id and running[-1].task == 'stepover'
     progress = [s.progress for s in running]
-    assert progress == sorted(progress) and progress[-1] > 0.2
+    assert progress == sorted(progress) and progress[-1] > 0.3
+    cancel = graph.call(Trigger, '/stepover/cancel', Trigger.Request(), timeout_s=10)
+    assert cancel.success, cancel.message
+    assert 'phase1_front_foot' in cancel.message
+    assert graph.spin_until(lambda: any(s.state == TaskStatus.CANCELED for s in seen['status']),
+                            timeout_s=240)
+    graph.spin_until(lambda: False, timeout_s=1.0)
+    assert not [s for s in seen['status'] if s.state == TaskStatus.FAILED]
+    assert min(o.pose.pose.position.z for o in seen['odom']) > 0.4     # no fall
+    last = wbc[-1]
+    assert last.phase == 'idle' and last.com_margin > 0.05            # balanced, both feet
+    assert len(last.support_polygon) >= 6                               # both soles

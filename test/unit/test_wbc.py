@@ -168,3 +168,37 @@ def test_controller_aborts_when_the_com_leaves_the_support_polygon():
     assert core.mode == 'holding' and core.plan is None
     assert 'CoM left the support polygon' in out.event
     assert out.com_margin < -0.02
+
+
+def test_a_running_plan_is_replaced_where_it_is():
+    """replace + replace_from: the new plan is entered at the running plan's current time;
+    a replacement that does not match there, or no replace flag, is refused."""
+    import copy
+
+    from rmc_controller.controller import ControllerCore
+    core = ControllerCore()
+    core.wbc.update_kinematics()
+    pose = {n: pin.SE3ToXYZQUAT(core.wbc.frame_pose(n)) for n in ('l_sole', 'r_sole',
+                                                                   'base_link')}
+    plan = weight_shift_and_lift(core.wbc.com, pose['l_sole'], pose['r_sole'],
+                                 pose['base_link'])
+    core.start_plan(plan, 0.0)
+    with pytest.raises(PlanError, match='busy'):
+        core.start_plan(plan, 3.0)
+    # the rest of the plan from 2.5 s, handed over at 3.0 s (the request took 0.5 s)
+    k = plan.sample(2.5)
+    rest = copy.deepcopy(plan)
+    for name in ('com', 'waist', 'left_foot', 'right_foot', 'support'):
+        setattr(rest, name, getattr(plan, name)[k:])
+    rest.phase, rest.task_id = plan.phase[k:], 'rest'
+    message = core.start_plan(rest, 3.0, replace=True, replace_from=2.5)
+    assert 'replacing' in message and core.plan.task_id == 'rest'
+    assert core.plan_start == pytest.approx(2.5)   # so plan time 0.5 s is now
+    # a replacement that starts elsewhere (the lifted foot 5 cm off) is refused
+    wrong = copy.deepcopy(rest)
+    wrong.right_foot = wrong.right_foot.copy()
+    wrong.right_foot[:, 1] -= 0.05
+    wrong.task_id = 'wrong'
+    with pytest.raises(PlanError, match='r_sole'):
+        core.start_plan(wrong, 3.5, replace=True, replace_from=3.5)
+    assert core.plan.task_id == 'rest'

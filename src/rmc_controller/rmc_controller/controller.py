@@ -93,23 +93,42 @@ class ControllerCore:
                           for s in 'lr'}
 
     # -- plans ----------------------------------------------------------------------------
-    def start_plan(self, plan: Plan, now: float) -> str:
+    def start_plan(self, plan: Plan, now: float, replace: bool = False,
+                   replace_from: float = 0.0) -> str:
         """Accept a plan if it starts where the robot is and stays reachable.
+
+        With ``replace`` a running plan is swapped for this one (a cancel or a re-plan): the
+        new plan's first sample stands for time ``replace_from`` of the running plan, so it
+        is entered where the running plan is now (the request took time to arrive) and must
+        match the running plan's references there.
 
         Raises:
             PlanError: with the reason; nothing changes.
         """
         plan.validate()
-        if self.mode == 'executing':
+        if self.mode == 'executing' and not replace:
             raise PlanError(f'busy executing plan {self.plan.task_id!r}')
-        com_ref = self._idle_com()
-        d_com = float(np.linalg.norm(plan.com[0][:2] - com_ref[:2]))
+        offset = 0.0
+        if self.mode == 'executing':
+            t_old = now - self.plan_start
+            offset = max(0.0, t_old - replace_from)
+            if offset > plan.duration:
+                raise PlanError(f'the replacement ends {offset - plan.duration:.2f} s before '
+                                f'where the running plan is')
+            k = self.plan.sample(t_old)
+            com_ref = self.plan.com[k]
+            feet = {'l_sole': self.plan.left_foot[k, :3], 'r_sole': self.plan.right_foot[k, :3]}
+        else:
+            com_ref = self._idle_com()
+            feet = {n: self.hold_frames[n].translation for n in ('l_sole', 'r_sole')}
+        k0 = plan.sample(offset)
+        d_com = float(np.linalg.norm(plan.com[k0][:2] - com_ref[:2]))
         if d_com > self.config.start_tolerance_com_m:
             raise PlanError(f'the plan starts with the CoM {d_com * 1000:.0f} mm from the '
                             f'current reference (tolerance '
                             f'{self.config.start_tolerance_com_m * 1000:.0f} mm)')
         for name, arr in (('l_sole', plan.left_foot), ('r_sole', plan.right_foot)):
-            d = float(np.linalg.norm(arr[0, :3] - self.hold_frames[name].translation))
+            d = float(np.linalg.norm(arr[k0, :3] - feet[name]))
             if d > self.config.start_tolerance_foot_m:
                 raise PlanError(f'the plan starts with {name} {d * 1000:.0f} mm from where it '
                                 f'is (tolerance {self.config.start_tolerance_foot_m * 1000:.0f}'
@@ -127,10 +146,13 @@ class ControllerCore:
                         f'sample {k} ({k * plan.dt:.2f} s): the {side} foot is '
                         f'{np.linalg.norm(ankle - hip):.3f} m from its hip, beyond the leg '
                         f'length {reach:.3f} m (unreachable)')
-        self.plan, self.plan_start, self.mode, self.reason = plan, now, 'executing', ''
-        for imp in self.impedance.values():
-            imp.reset()
-        return f'executing {plan.task_id!r}: {plan.n} samples, {plan.duration:.2f} s'
+        replaced = self.plan.task_id if self.mode == 'executing' else ''
+        self.plan, self.plan_start, self.mode, self.reason = plan, now - offset, 'executing', ''
+        if not replaced:
+            for imp in self.impedance.values():
+                imp.reset()
+        return (f'executing {plan.task_id!r}: {plan.n} samples, {plan.duration:.2f} s'
+                + (f' (replacing {replaced!r})' if replaced else ''))
 
     def abort(self, reason: str) -> None:
         """Stop the plan and hold the current reference posture."""

@@ -147,7 +147,9 @@ class RmcControllerNode(Node):
                     response: ExecutePlan.Response) -> ExecutePlan.Response:
         try:
             plan = plan_from_msg(request.plan)
-            response.message = self.core.start_plan(plan, self._last_tick + 0.005)
+            response.message = self.core.start_plan(plan, self._last_tick + 0.005,
+                                                    replace=request.replace,
+                                                    replace_from=request.replace_from)
             response.accepted = True
         except PlanError as exc:
             response.accepted = False

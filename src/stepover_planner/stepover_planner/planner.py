@@ -360,6 +360,48 @@ class StepOverPlanner:
             self._reach = (heights, land, takeoff)
         return self._reach
 
+    # -- cancel --------------------------------------------------------------------------
+    def cancel_plan(self, plan: Plan, k_now: int, task_id: str) -> Plan:
+        """The rest of ``plan`` from sample ``k_now`` to the next moment both feet are down,
+        then the CoM to the centre of the two soles (both feet stay where they are) and a
+        hold: a balanced stance reached without a jump in any reference.
+
+        Raises:
+            PlanningError: ``k_now`` outside the plan.
+        """
+        if not 0 <= k_now < plan.n:
+            raise PlanningError(f'sample {k_now} is outside the plan (0..{plan.n - 1})')
+        floor = min(plan.left_foot[0, 2], plan.right_foot[0, 2])
+        down = ((plan.support == SUPPORT_DOUBLE)
+                & (np.abs(plan.left_foot[:, 2] - floor) < 1e-3)
+                & (np.abs(plan.right_foot[:, 2] - floor) < 1e-3))
+        later = np.nonzero(down[k_now:])[0]
+        k_d = k_now + int(later[0]) if len(later) else plan.n - 1
+        keep = slice(k_now, k_d + 1)
+        centre = 0.5 * (self._com_target(plan.left_foot[k_d, 0], plan.left_foot[k_d, 1], 'left',
+                                         0.0)
+                        + self._com_target(plan.right_foot[k_d, 0], plan.right_foot[k_d, 1],
+                                           'right', 0.0))
+        n = max(1, int(round(self.config.closing_s / plan.dt)))
+        s = _smooth(np.arange(1, n + 1) / n)[:, None]
+        com = plan.com[k_d] + s * np.append(centre - plan.com[k_d, :2], 0.0)
+        waist = np.tile(plan.waist[k_d], (n, 1))
+        waist[:, :2] += com[:, :2] - plan.com[k_d, :2]
+        hold = int(round(self.config.settle_s / plan.dt))
+        com = np.vstack([com, np.tile(com[-1], (hold, 1))])
+        waist = np.vstack([waist, np.tile(waist[-1], (hold, 1))])
+        m = len(com)
+        out = Plan(task_id=task_id, dt=plan.dt,
+                   com=np.vstack([plan.com[keep], com]),
+                   waist=np.vstack([plan.waist[keep], waist]),
+                   left_foot=np.vstack([plan.left_foot[keep], np.tile(plan.left_foot[k_d], (m, 1))]),
+                   right_foot=np.vstack([plan.right_foot[keep],
+                                         np.tile(plan.right_foot[k_d], (m, 1))]),
+                   support=np.concatenate([plan.support[keep], np.full(m, SUPPORT_DOUBLE)]),
+                   phase=list(plan.phase[keep]) + ['cancel'] * m)
+        out.validate()
+        return out
+
     # -- the plan ------------------------------------------------------------------------
     def plan(self, obstacle: Obstacle, feasibility: Feasibility, start: StartState,
              task_id: str = 'stepover') -> StepOverPlan:

@@ -10,8 +10,10 @@ get accepted=false with the reason and numbers; nothing moves.
 Service calls made from inside a service callback go through a private helper node with its
 own executor (the node's single-threaded executor is busy running the callback).
 
-``/stepover/cancel`` is not implemented yet: it answers success=false and says so (the
-controller has no interface to stop a plan midway and come back to a balanced stance).
+``/stepover/cancel`` replaces the running plan (``/wbc/execute`` with ``replace``) by its
+own rest up to the next moment both feet are on the floor, followed by the CoM moving to the
+centre of the two soles and a hold: the robot ends balanced on both feet wherever it was (a
+foot in the air finishes its swing first). The task then ends CANCELED.
 """
 
 from __future__ import annotations
@@ -43,8 +45,6 @@ from rmc_controller.plan import plan_to_msg
 from stepover_planner.planner import (
     Feasibility, Obstacle, PlanningError, StepOverPlanner, start_state_from_configuration)
 
-CANCEL_NOT_IMPLEMENTED = ('stepover_planner: cancel is not implemented yet; the controller '
-                          'finishes or aborts the plan itself')
 
 
 class StepOverPlannerNode(Node):
@@ -61,6 +61,9 @@ class StepOverPlannerNode(Node):
         self.state = TaskStatus.PENDING
         self.running = False
         self.phase = ''
+        self.plan = None          # the running Plan
+        self.progress = 0.0
+        self.canceling = False
         self._ids = itertools.count(1)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(ObstacleMsg, '/scene/obstacle', self._on_obstacle, latched)
@@ -99,9 +102,13 @@ class StepOverPlannerNode(Node):
             if self.running and msg.phase == 'holding':
                 self._finish(TaskStatus.FAILED, 'the controller aborted the plan')
             elif self.running and msg.phase == 'idle' and self.phase:
-                self._finish(TaskStatus.SUCCEEDED, 'step-over finished')
+                if self.canceling:
+                    self._finish(TaskStatus.CANCELED, 'canceled: balanced on both feet')
+                else:
+                    self._finish(TaskStatus.SUCCEEDED, 'step-over finished')
             return
         self.phase = msg.phase
+        self.progress = msg.plan_progress
         self._publish(TaskStatus.RUNNING, msg.phase, msg.plan_progress, '')
 
     def _finish(self, state: int, message: str) -> None:
@@ -193,6 +200,7 @@ class StepOverPlannerNode(Node):
             response.message = f'the controller refused the plan: {answer.message}'
             return response
         self.task_id, self.running, self.phase = result.plan.task_id, True, ''
+        self.plan, self.progress, self.canceling = result.plan, 0.0, False
         self._publish(TaskStatus.RUNNING, 'approach', 0.0, summary)
         response.accepted = True
         response.message = f'executing: {summary}'
@@ -200,9 +208,32 @@ class StepOverPlannerNode(Node):
         return response
 
     def cancel(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        """Not implemented yet (see the module docstring)."""
+        """Bring the robot to a balanced stance on both feet (see the module docstring)."""
         response.success = False
-        response.message = CANCEL_NOT_IMPLEMENTED
+        if not self.running or self.plan is None:
+            response.message = 'no step-over is running'
+            return response
+        if self.canceling:
+            response.message = f'{self.task_id!r} is already being canceled'
+            return response
+        plan = self.plan
+        k_now = int(round(self.progress * (plan.n - 1)))
+        try:
+            recovery = self.planner.cancel_plan(plan, k_now, f'{self.task_id}-cancel')
+            answer = self._call(self.cli_execute, ExecutePlan.Request(
+                plan=plan_to_msg(recovery), replace=True, replace_from=k_now * plan.dt), 10.0)
+        except PlanningError as exc:
+            response.message = f'cancel failed: {exc}'
+            return response
+        if not answer.accepted:
+            response.message = f'the controller refused the cancel plan: {answer.message}'
+            return response
+        self.task_id, self.canceling, self.phase = recovery.task_id, True, ''
+        self._publish(TaskStatus.RUNNING, 'cancel', 0.0, 'canceling')
+        response.success = True
+        response.message = (f'canceling at {k_now * plan.dt:.2f} s ({plan.phase[k_now]}): '
+                            f'{recovery.duration:.1f} s to a balanced stance')
+        self.get_logger().info(response.message)
         return response
 
     def _start_state(self):
