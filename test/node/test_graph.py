@@ -104,7 +104,11 @@ def test_two_graphs_on_one_machine_do_not_cross_talk(tmp_path):
         a_services = {n for n, _ in a.node.get_service_names_and_types()}
         b_services = {n for n, _ in b.node.get_service_names_and_types()}
         assert '/feasibility/check' in a_services and '/stepover/request' not in a_services
-        assert '/stepover/request' in b_services and '/feasibility/check' not in b_services
+        assert '/stepover/request' in b_services
+        # B's stepover_planner has a client of /feasibility/check, so the name is listed in B;
+        # what must not be there is a server
+        from hrp2_interfaces.srv import CheckFeasibility
+        assert not b.node.create_client(CheckFeasibility, '/feasibility/check').service_is_ready()
         assert got_b == []
     finally:
         a.stop()

@@ -41,7 +41,9 @@ def stack(graph):
             r = graph.call(RequestStepOver, '/stepover/request',
                            RequestStepOver.Request(obstacle=obstacle, dry_run=dry_run),
                            timeout_s=120)
-            if 'received yet' not in r.message:
+            # the planner's first /joint_states, /odom and latched /scene/obstacle may still be
+            # on their way right after it comes up
+            if 'received yet' not in r.message and 'none is perceived' not in r.message:
                 return r
             graph.spin_until(lambda: False, timeout_s=0.5)
         return r
