@@ -140,3 +140,35 @@ def test_queries_and_bad_input(db):
 def test_database_for_another_model_is_refused(db):
     with pytest.raises(DatabaseModelMismatch, match='rebuild'):
         FeasibilityDatabase(db.db, expected_model_hash='0' * 64)
+
+
+def test_vectorised_legs_match_the_scalar_model():
+    import numpy as np
+    from feasibility_service.sagittal_model import (
+        build_sagittal_model, com, leg_ik, leg_polygons, legs_com, legs_ik, legs_polygons,
+        legs_within_limits, within_limits)
+    m = build_sagittal_model()
+    rng = np.random.default_rng(3)
+    n = 200
+    hip = np.column_stack([rng.uniform(-0.2, 0.2, n), rng.uniform(0.45, 0.65, n)])
+    a1 = np.column_stack([rng.uniform(-0.3, 0.3, n), rng.uniform(0.105, 0.35, n)])
+    a2 = np.column_stack([rng.uniform(-0.3, 0.3, n), np.full(n, 0.105)])
+    al = rng.uniform(-0.5, 0.9, n)
+    v1, v2 = legs_ik(m, hip, a1, al), legs_ik(m, hip, a2, np.zeros(n))
+    c = legs_com(m, v1, v2)
+    polys = legs_polygons(m, v1, ('thigh', 'shank', 'foot', 'sole'))
+    limits = legs_within_limits(m, v1)
+    checked = 0
+    for i in range(n):
+        s1 = leg_ik(m, tuple(hip[i]), tuple(a1[i]), al[i])
+        s2 = leg_ik(m, tuple(hip[i]), tuple(a2[i]), 0.0)
+        assert (s1 is not None) == bool(v1.reachable[i])
+        if s1 is None or s2 is None:
+            continue
+        checked += 1
+        assert np.allclose(com(m, (s1, s2)), c[i], atol=1e-12)
+        assert within_limits(m, s1) == bool(limits[i])
+        for j, name in enumerate(('thigh', 'shank', 'foot', 'sole')):
+            assert np.allclose(sorted(map(tuple, np.round(polys[i, j], 12))),
+                               sorted(map(tuple, np.round(leg_polygons(m, s1)[name], 12))))
+    assert checked > 100

@@ -108,3 +108,17 @@ def test_batch_separation_matches_the_scalar_one():
     scalar = np.array([polygon_separation(p, other) for p in polys])
     assert np.allclose(batch, scalar, atol=1e-9)
     assert (scalar < 0).sum() > 20 and (scalar > 0).sum() > 20  # both cases exercised
+
+
+def test_min_separation_is_the_batch_minimum():
+    import numpy as np
+    from feasibility_service.signed_area import polygon_min_separation, polygon_separation_batch
+    rng = np.random.default_rng(11)
+    other = np.array(rectangle((0.0, 0.1), 0.05, 0.1))
+    for trial in range(30):
+        polys = np.array([rectangle((rng.uniform(-0.6, 0.6), rng.uniform(-0.2, 0.8)),
+                                    rng.uniform(0.01, 0.1), rng.uniform(0.01, 0.15),
+                                    rng.uniform(-1.5, 1.5)) for _ in range(100)])
+        d = polygon_separation_batch(polys, other)
+        best, i = polygon_min_separation(polys, other)
+        assert best == pytest.approx(d.min(), abs=1e-12) and d[i] == pytest.approx(best)

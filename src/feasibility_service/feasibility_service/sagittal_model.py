@@ -14,6 +14,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from typing import Sequence
+
+import numpy as np
 
 from feasibility_service.signed_area import Point, rectangle
 
@@ -210,3 +213,85 @@ def com(m: SagittalModel, legs: tuple[Leg, Leg]) -> Point:
             mx += pm.mass * (origin[0] + px)
             mz += pm.mass * (origin[1] + pz)
     return (mx / m.total_mass, mz / m.total_mass)
+
+
+# -- vectorised forms (many postures at once; the planner checks whole trajectories) --------
+@dataclasses.dataclass(frozen=True)
+class Legs:
+    """N leg postures as arrays: points (N, 2) [m], angles (N,) [rad], reachable (N,)."""
+
+    hip: np.ndarray
+    knee_point: np.ndarray
+    ankle: np.ndarray
+    hip_pitch: np.ndarray
+    knee: np.ndarray
+    ankle_pitch: np.ndarray
+    reachable: np.ndarray
+
+    @property
+    def foot_angle(self) -> np.ndarray:
+        """Sole pitch in the world [rad]."""
+        return self.hip_pitch + self.knee + self.ankle_pitch
+
+
+def _rotate_v(angle: np.ndarray, x, z) -> tuple[np.ndarray, np.ndarray]:
+    c, s = np.cos(angle), np.sin(angle)
+    return x * c + z * s, -x * s + z * c
+
+
+def legs_ik(m: SagittalModel, hip: np.ndarray, ankle: np.ndarray, foot_angle: np.ndarray
+            ) -> Legs:
+    """:func:`leg_ik` for N postures; unreachable ones are marked (their knee is clipped)."""
+    hip, ankle = np.asarray(hip, float), np.asarray(ankle, float)
+    d = ankle - hip
+    cos_knee = (np.sum(d * d, axis=1) - m.thigh ** 2 - m.shank ** 2) / (2.0 * m.thigh * m.shank)
+    reachable = (cos_knee >= -1.0) & (cos_knee <= 1.0)
+    knee = np.arccos(np.clip(cos_knee, -1.0, 1.0))
+    phi = np.arctan2(-d[:, 0], -d[:, 1])
+    hip_pitch = phi - np.arctan2(m.shank * np.sin(knee), m.thigh + m.shank * np.cos(knee))
+    kx, kz = _rotate_v(hip_pitch, 0.0, -m.thigh)
+    knee_point = hip + np.column_stack([kx, kz])
+    ax, az = _rotate_v(hip_pitch + knee, 0.0, -m.shank)
+    return Legs(hip, knee_point, knee_point + np.column_stack([ax, az]), hip_pitch, knee,
+                np.asarray(foot_angle, float) - (hip_pitch + knee), reachable)
+
+
+def legs_within_limits(m: SagittalModel, legs: Legs) -> np.ndarray:
+    """(N,) bool: every pitch joint inside its limits."""
+    return ((legs.hip_pitch >= m.hip_limits[0]) & (legs.hip_pitch <= m.hip_limits[1])
+            & (legs.knee >= m.knee_limits[0]) & (legs.knee <= m.knee_limits[1])
+            & (legs.ankle_pitch >= m.ankle_limits[0]) & (legs.ankle_pitch <= m.ankle_limits[1]))
+
+
+def legs_com(m: SagittalModel, a: Legs, b: Legs) -> np.ndarray:
+    """:func:`com` for N pairs of legs sharing their hip points, (N, 2)."""
+    u = m.upper_body
+    moment = u.mass * (a.hip + np.array([u.x, u.z]))
+    for leg in (a, b):
+        for name, origin, angle in (('hip', leg.hip, np.zeros(len(leg.hip))),
+                                    ('thigh', leg.hip, leg.hip_pitch),
+                                    ('shank', leg.knee_point, leg.hip_pitch + leg.knee),
+                                    ('foot', leg.ankle, leg.foot_angle)):
+            pm = m.leg_masses[name]
+            px, pz = _rotate_v(angle, pm.x, pm.z)
+            moment = moment + pm.mass * (origin + np.column_stack([px, pz]))
+    return moment / m.total_mass
+
+
+def legs_polygons(m: SagittalModel, legs: Legs, links: Sequence[str]) -> np.ndarray:
+    """(N, len(links), 4, 2) world outlines of the named link boxes (CCW)."""
+    frames = {'thigh': (legs.hip, legs.hip_pitch),
+              'shank': (legs.knee_point, legs.hip_pitch + legs.knee),
+              'foot': (legs.ankle, legs.foot_angle), 'sole': (legs.ankle, legs.foot_angle)}
+    corners = np.array([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)])
+    out = []
+    for name in links:
+        origin, angle = frames[name]
+        b = m.boxes[name]
+        local = np.array([b.cx, b.cz]) + corners * np.array([b.half_x, b.half_z])  # (4, 2)
+        c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+        x = local[None, :, 0] * c + local[None, :, 1] * s
+        z = -local[None, :, 0] * s + local[None, :, 1] * c
+        out.append(np.stack([origin[:, None, 0] + x, origin[:, None, 1] + z], axis=-1))
+    # a rotation keeps the counter-clockwise order of the corners
+    return np.stack(out, axis=1)

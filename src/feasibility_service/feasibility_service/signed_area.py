@@ -155,3 +155,27 @@ def polygon_separation_batch(polygons, other) -> 'np.ndarray':
         return d.min(axis=(1, 2))
     distance = np.minimum(vertex_edge(p, q), vertex_edge(q, p))
     return np.where(overlapping, -np.maximum(depth, 0.0), distance)
+
+
+def polygon_min_separation(polygons, other) -> tuple[float, int]:
+    """The smallest :func:`polygon_separation` of many polygons against one, and its index.
+
+    Exact, but only the polygons whose bounding boxes could beat the best one found so far are
+    measured (a bounding-box distance never exceeds the true distance).
+    """
+    import numpy as np
+    p = np.asarray(polygons, float)
+    q = np.asarray(other, float)
+    lo, hi = p.min(axis=1), p.max(axis=1)
+    gap = np.maximum(np.maximum(q.min(axis=0) - hi, lo - q.max(axis=0)), 0.0)
+    bound = np.hypot(gap[:, 0], gap[:, 1])           # <= true separation (0 if boxes overlap)
+    order = np.argsort(bound)
+    first = order[:8]
+    d = polygon_separation_batch(p[first], q)
+    best = float(d.min())
+    rest = order[8:][bound[order[8:]] <= max(best, 0.0)]
+    if len(rest):
+        d2 = polygon_separation_batch(p[rest], q)
+        if d2.min() < best:
+            return float(d2.min()), int(rest[int(np.argmin(d2))])
+    return best, int(first[int(np.argmin(d))])

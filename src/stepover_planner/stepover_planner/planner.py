@@ -35,6 +35,7 @@ eq. (3)'s height as far as that s_l needs.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 
@@ -42,9 +43,10 @@ import numpy as np
 
 from feasibility_service.database import FeasibilityAnswer as Feasibility
 from feasibility_service.sagittal_model import (
-    Leg, SagittalModel, build_sagittal_model, com, leg_ik, leg_polygons, sole_points,
-    within_limits)
-from feasibility_service.signed_area import polygon_separation_batch, rectangle
+    Leg, Legs, SagittalModel, build_sagittal_model, com, leg_ik, leg_polygons, legs_com, legs_ik,
+    legs_polygons, legs_within_limits, within_limits)
+from feasibility_service.signed_area import (
+    polygon_min_separation, polygon_separation_batch, rectangle)
 from rmc_controller.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan
 from stepover_planner.foot_trajectory import PiecewisePolynomial, solve_434, solve_piecewise
 from stepover_planner.step_geometry import obstacle_distance, phase1_waist, step_length
@@ -212,6 +214,26 @@ def start_state_from_configuration(q: np.ndarray) -> StartState:
 _model_cache: dict = {}
 
 
+@functools.lru_cache(maxsize=8)
+def _path_matrices(duration: float) -> list:
+    """For each candidate (t2, t3): the times, the (81, 4) map from control values to path
+    samples (eq. 2 is linear in f1..f4) and the samples strictly between t2 and t3."""
+    grid = np.linspace(0.15, 0.45, 7)
+    tt = np.linspace(0.0, duration, 81)
+    out = []
+    for r2 in grid:
+        for r3 in grid:
+            times = np.array([0.0, r2 * duration, (1.0 - r3) * duration, duration])
+            E = np.column_stack([solve_434(times, np.eye(4)[j]).evaluate(tt) for j in range(4)])
+            out.append((times, E, (tt > times[1]) & (tt < times[2])))
+    return out
+
+
+def _take(legs: Legs, mask: np.ndarray) -> Legs:
+    """The postures of ``legs`` where ``mask`` is true."""
+    return Legs(*(getattr(legs, f.name)[mask] for f in dataclasses.fields(Legs)))
+
+
 def _quat_pitch(alpha: np.ndarray) -> np.ndarray:
     alpha = np.asarray(alpha, float)
     return np.stack([np.zeros_like(alpha), np.sin(alpha / 2), np.zeros_like(alpha),
@@ -288,6 +310,34 @@ class StepOverPlanner:
             x0, x1, f0 = x1, x1 - f1 * (x1 - x0) / (f1 - f0), f1
         f1, extra = f(x1)
         return (x1, extra[0], extra[1]) if f1 is not None and abs(f1) < 1e-3 else None
+
+    def _hips_for_com(self, com_x, hip_z, stance, swing):
+        """Vectorised :meth:`_hip_for_com` over N samples (secant on all at once).
+
+        Returns:
+            hip x (N,), (stance legs, swing legs), CoM z (N,), converged and reachable (N,).
+        """
+        hip_z = np.asarray(hip_z, float)
+
+        def f(hx):
+            hip = np.column_stack([hx, hip_z])
+            a = legs_ik(self.m, hip, stance[:, :2], stance[:, 2])
+            b = legs_ik(self.m, hip, swing[:, :2], swing[:, 2])
+            c = legs_com(self.m, a, b)
+            return c[:, 0] - com_x, (a, b), c[:, 1]
+        x0 = np.asarray(com_x, float) - 0.02
+        x1 = x0 + 0.01
+        f0, _, _ = f(x0)
+        for _ in range(10):
+            f1, legs, cz = f(x1)
+            step = np.where(np.abs(f1 - f0) > 1e-12, f1 * (x1 - x0) / np.where(
+                np.abs(f1 - f0) > 1e-12, f1 - f0, 1.0), 0.0)
+            x0, f0, x1 = x1, f1, x1 - step
+            if np.all(np.abs(f1) < 1e-5):
+                break
+        f1, legs, cz = f(x1)
+        ok = (np.abs(f1) < 1e-3) & legs[0].reachable & legs[1].reachable
+        return x1, legs, cz, ok
 
     LINKS = ('thigh', 'shank', 'foot', 'sole')
 
@@ -477,6 +527,8 @@ class StepOverPlanner:
                         gap_i += 1
                     else:
                         break
+                if raise_i >= len(cfg.waist_raise_tries):
+                    break  # phase 2 does not depend on the crossing height: next step length
         raise PlanningError(f'no safe quasi-static step-over for {w * 1000:.0f} x '
                             f'{h * 1000:.0f} mm (steps {s_top * 1000:.0f} to '
                             f'{s_min * 1000:.0f} mm tried); closest attempt: {errors[0]}; '
@@ -545,31 +597,37 @@ class StepOverPlanner:
         outline = obstacle.outline()
         z0 = self.m.ankle_to_sole
         points = [(x_start, z0, 0.0)]
+        alphas = np.array(cfg.sole_angles, float)
+        extent = np.array([self._foot_extent(a) for a in alphas])   # xmin, xmax, zmin
+        outline = np.array(outline)
+        m = len(alphas)
         for where in ('before', 'after'):
-            best = None
-            for alpha in cfg.sole_angles:
-                xmin, xmax, zmin = self._foot_extent(alpha)
-                ax = obstacle.near_x - cfg.gap_x - xmax if where == 'before' else \
-                    obstacle.far_x + cfg.gap_x - xmin
-                az = obstacle.height + gap_z - zmin
-                sol = self._hip_for_com(com_x, waist_z, stance, (ax, az, alpha), hip_x)
-                if sol is None or not all(within_limits(self.m, g) for g in sol[1]):
-                    continue
-                clearance, _ = self._clearances([('', (sol[1][1],))], outline,
-                                                ('thigh', 'shank'))
-                # prefer room to the joint limits (the path between the points needs it),
-                # then leg clearance, then a flatter sole
-                score = (min(clearance, 0.08) + min(self._limit_margin(sol[1][1]), 0.15)
-                         - 0.02 * abs(alpha))
-                if best is None or score > best[0]:
-                    best = (score, (ax, az, alpha))
-            if best is None:
+            ax = (obstacle.near_x - cfg.gap_x - extent[:, 1] if where == 'before' else
+                  obstacle.far_x + cfg.gap_x - extent[:, 0])
+            az = obstacle.height + gap_z - extent[:, 2]
+            _, (a, b), _, ok = self._hips_for_com(
+                np.full(m, com_x), np.full(m, waist_z), np.tile(stance, (m, 1)),
+                np.column_stack([ax, az, alphas]))
+            ok &= legs_within_limits(self.m, a) & legs_within_limits(self.m, b)
+            if not ok.any():
                 raise PlanningError(
-                    f'{foot} foot: no sole angle in [{min(cfg.sole_angles):.2f}, {max(cfg.sole_angles):.2f}] '
+                    f'{foot} foot: no sole angle in [{alphas.min():.2f}, {alphas.max():.2f}] '
                     f'rad lets the leg reach control point f{2 if where == "before" else 3} '
                     f'({gap_z * 1000:.0f} mm above the {obstacle.height * 1000:.0f} mm obstacle) '
                     f'within the joint limits from a waist {waist_z * 1000:.0f} mm high')
-            points.append(best[1])
+            polys = legs_polygons(self.m, b, ('thigh', 'shank'))
+            clearance = polygon_separation_batch(polys.reshape(-1, 4, 2), outline).reshape(
+                m, 2).min(axis=1)
+            lm = self.m
+            margin = np.min([b.hip_pitch - lm.hip_limits[0], lm.hip_limits[1] - b.hip_pitch,
+                             b.knee - lm.knee_limits[0], lm.knee_limits[1] - b.knee,
+                             b.ankle_pitch - lm.ankle_limits[0],
+                             lm.ankle_limits[1] - b.ankle_pitch], axis=0)
+            # prefer room to the joint limits (the path between the points needs it), then
+            # leg clearance, then a flatter sole
+            score = np.minimum(clearance, 0.08) + np.minimum(margin, 0.15) - 0.02 * np.abs(alphas)
+            i = int(np.argmax(np.where(ok, score, -np.inf)))
+            points.append((float(ax[i]), float(az[i]), float(alphas[i])))
         points.append((x_start + s_l, z0, 0.0))
         return np.array(points)
 
@@ -582,22 +640,16 @@ class StepOverPlanner:
         are chosen on a grid to minimise the overshoot: z above the higher interior point plus
         x outside [f1, f4], plus three times any dip below the lower interior point.
         """
-        grid = np.linspace(0.15, 0.45, 7)
-        tt = np.linspace(0.0, duration, 81)
         z_top, z_low = points[1:3, 1].max(), points[1:3, 1].min()
         x_lo, x_hi = sorted((points[0, 0], points[3, 0]))
         best = None
-        for r2 in grid:
-            for r3 in grid:
-                times = np.array([0.0, r2 * duration, (1.0 - r3) * duration, duration])
-                x = solve_434(times, points[:, 0]).evaluate(tt)
-                z = solve_434(times, points[:, 1]).evaluate(tt)
-                middle = (tt > times[1]) & (tt < times[2])
-                cost = (max(0.0, z.max() - z_top) + max(0.0, x_lo - x.min())
-                        + max(0.0, x.max() - x_hi)
-                        + 3.0 * max(0.0, z_low - (z[middle].min() if middle.any() else z_low)))
-                if best is None or cost < best[0]:
-                    best = (cost, times)
+        for times, E, middle in _path_matrices(float(duration)):
+            x, z = E @ points[:, 0], E @ points[:, 1]
+            cost = (max(0.0, z.max() - z_top) + max(0.0, x_lo - x.min())
+                    + max(0.0, x.max() - x_hi)
+                    + 3.0 * max(0.0, z_low - (z[middle].min() if middle.any() else z_low)))
+            if best is None or cost < best[0]:
+                best = (cost, times)
         times = best[1]
         return SwingPath(foot, phase, times, points, *(solve_434(times, points[:, i])
                                                        for i in range(3)), t_start=t_start)
@@ -750,38 +802,49 @@ class StepOverPlanner:
         sparse_ = np.arange(0, n, int(2.5 * stride))
         coarse = np.unique(np.concatenate([fine[crossing[fine]], sparse_[~crossing[sparse_]],
                                            [0, n - 1]]))
-        outline = obstacle.outline()
-        hip_x = np.zeros(len(coarse))
-        com_z = np.zeros(len(coarse))
-        floor = math.inf
-        checked = []
-        guess = float(start.waist[0])
-        for i, k in enumerate(coarse):
-            stance, swing = ('right', 'left') if support[k] == SUPPORT_RIGHT else ('left', 'right')
-            sol = self._hip_for_com(com_xy[k, 0], waist_z[k], feet[stance][k], feet[swing][k],
-                                    guess)
-            if sol is None:
-                raise PlanningError(f'at {k * dt:.2f} s ({names[k]}) no waist position puts the '
-                                    f'CoM on its reference with both legs in reach')
-            hip_x[i], legs, com_z[i] = sol
-            guess = hip_x[i]
-            for leg, side in zip(legs, (stance, swing)):
-                if not within_limits(self.m, leg):
-                    raise PlanningError(
-                        f'at {k * dt:.2f} s ({names[k]}) the {side} leg needs joint angles '
-                        f'outside the limits (hip {leg.hip_pitch:.2f}, knee {leg.knee:.2f}, '
-                        f'ankle {leg.ankle_pitch:.2f} rad)')
-                if math.hypot(leg.ankle[0] - leg.hip[0], leg.ankle[1] - leg.hip[1]) > \
-                        self.reach + 1e-6:
-                    raise PlanningError(f'at {k * dt:.2f} s ({names[k]}) the {side} leg would be '
-                                        f'stretched beyond {cfg.reach_ratio:.0%} of its length')
-            if names[k].startswith('phase'):
-                checked.append((names[k], legs))
-                for leg, side in zip(legs, (stance, swing)):
-                    lifted = feet[side][k][1] > self.m.ankle_to_sole + 0.005
-                    if lifted:
-                        floor = min(floor, min(p[1] for p in sole_points(self.m, leg)))
-        clearance, where = self._clearances(checked, outline)
+        outline = np.array(obstacle.outline())
+        right = (support[coarse] == SUPPORT_RIGHT)[:, None]
+        stance = np.where(right, feet['right'][coarse], feet['left'][coarse])
+        swing = np.where(right, feet['left'][coarse], feet['right'][coarse])
+        hip_x, legs, com_z, ok = self._hips_for_com(com_xy[coarse, 0], waist_z[coarse], stance,
+                                                    swing)
+        if not ok.all():
+            k = coarse[np.argmin(ok)]
+            raise PlanningError(f'at {k * dt:.2f} s ({names[k]}) no waist position puts the '
+                                f'CoM on its reference with both legs in reach')
+        for leg, label in zip(legs, ('stance', 'swing')):
+            side = np.where(right[:, 0], *(('right', 'left') if label == 'stance'
+                                           else ('left', 'right')))
+            limits = legs_within_limits(self.m, leg)
+            if not limits.all():
+                i = int(np.argmin(limits))
+                raise PlanningError(
+                    f'at {coarse[i] * dt:.2f} s ({names[coarse[i]]}) the {side[i]} leg needs '
+                    f'joint angles outside the limits (hip {leg.hip_pitch[i]:.2f}, knee '
+                    f'{leg.knee[i]:.2f}, ankle {leg.ankle_pitch[i]:.2f} rad)')
+            stretched = np.linalg.norm(leg.ankle - leg.hip, axis=1) > self.reach + 1e-6
+            if stretched.any():
+                i = int(np.argmax(stretched))
+                raise PlanningError(f'at {coarse[i] * dt:.2f} s ({names[coarse[i]]}) the '
+                                    f'{side[i]} leg would be stretched beyond '
+                                    f'{cfg.reach_ratio:.0%} of its length')
+        # clearance of both legs and the swing sole above the floor where the legs cross
+        check = crossing[coarse]
+        clearance, where, floor = math.inf, '', math.inf
+        if check.any():
+            polys = np.stack([legs_polygons(self.m, _take(leg, check), self.LINKS)
+                              for leg in legs], axis=1)            # (M, 2, links, 4, 2)
+            clearance, flat = polygon_min_separation(polys.reshape(-1, 4, 2), outline)
+            i, j, link = np.unravel_index(flat, polys.shape[:3])
+            where = f'{names[coarse[check][i]]} {("stance", "swing")[j]} {self.LINKS[link]}'
+            swing_leg = _take(legs[1], check)
+            lifted = swing[check][:, 1] > self.m.ankle_to_sole + 0.005
+            if lifted.any():
+                a = swing_leg.foot_angle[lifted]
+                for px in (-self.m.foot_back, self.m.foot_front):
+                    z = swing_leg.ankle[lifted, 1] - px * np.sin(a) - \
+                        self.m.ankle_to_sole * np.cos(a)
+                    floor = min(floor, float(z.min()))
         t = np.arange(n)
         hip_x_all = np.interp(t, coarse, hip_x)
         com_z_all = np.interp(t, coarse, com_z)
