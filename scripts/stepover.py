@@ -39,17 +39,15 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def _sim_now(state: dict) -> float:
-    """Simulated time of the last controller state [s]."""
-    w = state['wbc']
-    return w.header.stamp.sec + 1e-9 * w.header.stamp.nanosec if w is not None else 0.0
+def _stamp_s(msg) -> float:
+    """A message's header stamp [s]."""
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
-def _analyse_bag(report: dict, out: Path, far_x: float) -> bool | None:
+def _analyse_bag(bag: dict, report: dict, out: Path, far_x: float) -> bool | None:
     """Measured clearance, final heel positions and figures from the bag; feet beyond?"""
     from hrp2_description.robot_model import robot_geometry
-    from stepover_planner.report import figures, measured_ankles, measured_clearance, read_bag
-    bag = read_bag(report['mcap'])
+    from stepover_planner.report import figures, measured_ankles, measured_clearance
     clearance = measured_clearance(bag)
     report['min_clearance_m'] = clearance['min_clearance_m']
     report['min_clearance_at'] = {'time_s': clearance['time_s'], 'geom': clearance['geom'],
@@ -75,12 +73,10 @@ def main(argv=None) -> int:
             print(f'stepover: --{name} must be a positive number, got {value}', file=sys.stderr)
             return 2
     project_env.ensure()
-    import numpy as np
-    from hrp2_interfaces.msg import ContactArray, TaskStatus, WbcState
+    from hrp2_interfaces.msg import TaskStatus
     from hrp2_interfaces.msg import Obstacle as ObstacleMsg
     from hrp2_interfaces.msg import SimStatus
     from hrp2_interfaces.srv import RequestStepOver
-    from nav_msgs.msg import Odometry
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from hrp2_bringup.graph import Graph, NodeSpec
@@ -109,44 +105,29 @@ def main(argv=None) -> int:
             'scenario': 'stepover', 'obstacle_depth': args.depth, 'obstacle_height': args.height,
             'obstacle_width': args.width, 'obstacle_x': centre_x},
             wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)))
-        graph.start(NodeSpec('feasibility_service', 'feasibility_server',
+        # no simulated time for the feasibility server: it never reads a clock, and every
+        # use_sim_time node decodes /clock at 200 Hz
+        graph.start(NodeSpec('feasibility_service', 'feasibility_server', use_sim_time=False,
                              wait_for_services=('/feasibility/check',)))
         graph.start(NodeSpec('rmc_controller', 'rmc_controller',
                              wait_for_services=('/wbc/execute',)))
         graph.start(NodeSpec('stepover_planner', 'stepover_planner',
                              wait_for_services=('/stepover/request',)))
-        state = {'status': None, 'wbc': None, 'odom_z_min': math.inf, 'contacts': 0,
-                 'floor': 0, 'margin_min': math.inf, 'sim': None, 'last_print': 0.0,
-                 'final_odom': None, 'first_odom': None}
+        # only the low-rate topics live (the 200 Hz ones cost the lockstep graph ~8 % of its
+        # speed here); everything else comes from the bag afterwards
+        state = {'status': None, 'sim': None, 'last_print': 0.0, 'first_status_s': None}
 
         def on_status(msg):
             state['status'] = msg
-
-        def on_wbc(msg):
-            state['wbc'] = msg
-            if msg.task_id:
-                state['margin_min'] = min(state['margin_min'], msg.com_margin)
-
-        def on_odom(msg):
-            state['odom_z_min'] = min(state['odom_z_min'], msg.pose.pose.position.z)
-            state['final_odom'] = msg
-            if state['first_odom'] is None:
-                state['first_odom'] = msg
-
-        def on_contacts(msg):
-            kinds = [c.kind for c in msg.contacts]
-            state['contacts'] += kinds.count('robot_obstacle')
-            state['floor'] += kinds.count('robot_floor')
+            if state['first_status_s'] is None:
+                state['first_status_s'] = _stamp_s(msg)
 
         def on_sim(msg):
             state['sim'] = msg
         node = graph.node
         node.create_subscription(TaskStatus, '/task/status', on_status, qos)
-        node.create_subscription(WbcState, '/wbc/state', on_wbc, qos)
-        node.create_subscription(Odometry, '/odom', on_odom, qos)
-        node.create_subscription(ContactArray, '/sim/contacts', on_contacts, qos)
         node.create_subscription(SimStatus, '/sim/status', on_sim, qos)
-        graph.spin_until(lambda: state['wbc'] is not None, timeout_s=60)
+        graph.spin_until(lambda: state['sim'] is not None, timeout_s=60)
         print(f'stepover: requesting {args.depth * 1000:.0f} x {args.height * 1000:.0f} mm box '
               f'at x = {args.distance:.3f} m', flush=True)
         obstacle = ObstacleMsg(depth=args.depth, height=args.height, width=args.width)
@@ -170,7 +151,7 @@ def main(argv=None) -> int:
         if not response.accepted:
             report['reason'] = f'refused: {response.message}'
         else:
-            accepted_wall, accepted_sim = time.monotonic(), _sim_now(state)
+            accepted_wall = time.monotonic()
 
             def done():
                 s = state['status']
@@ -181,7 +162,8 @@ def main(argv=None) -> int:
                 return s is not None and s.state in (TaskStatus.SUCCEEDED, TaskStatus.FAILED,
                                                      TaskStatus.CANCELED)
             finished = graph.spin_until(done, timeout_s=args.timeout)
-            sim_span = _sim_now(state) - accepted_sim
+            sim_span = (_stamp_s(state['status']) - state['first_status_s']
+                        if state['status'] is not None else 0.0)
             if finished and sim_span > 0:
                 report['execution_sim_s'] = sim_span
                 report['execution_wall_per_sim'] = (time.monotonic() - accepted_wall) / sim_span
@@ -194,27 +176,17 @@ def main(argv=None) -> int:
         sim = state['sim']
         if sim is not None:
             report['lockstep_misses'] = int(sim.lockstep_misses)
-        if state['wbc'] is not None:
-            stamp = state['wbc'].header.stamp
-            report['sim_duration_s'] = stamp.sec + 1e-9 * stamp.nanosec
-    report['collisions'] = state['contacts']
-    report['fell'] = bool(state['odom_z_min'] < 0.4 or state['floor'] > 0)
-    if math.isfinite(state['margin_min']):
-        report['min_com_margin_m'] = state['margin_min']
-        report['max_com_outside_support_m'] = max(0.0, -state['margin_min'])
-    final, first = state['final_odom'], state['first_odom']
-    if final is not None and first is not None:
-        a, b = first.pose.pose.position, final.pose.pose.position
-        report['base_displacement_m'] = math.dist((a.x, a.y, a.z), (b.x, b.y, b.z))
-    if final is not None:
-        report['final_base_x_m'] = final.pose.pose.position.x
     bags = sorted((out / 'bag').glob('*.mcap'))
     report['mcap'] = str(bags[0]) if bags else ''
+    if report['mcap']:
+        from stepover_planner.report import read_bag, run_statistics
+        bag = read_bag(report['mcap'])
+        report.update(run_statistics(bag))
     feet_beyond = None
     if report['mcap'] and report['feasible']:
         print('stepover: measuring clearance from the bag and drawing figures', flush=True)
         try:
-            feet_beyond = _analyse_bag(report, out, centre_x + args.depth / 2.0)
+            feet_beyond = _analyse_bag(bag, report, out, centre_x + args.depth / 2.0)
         except Exception as exc:  # noqa: BLE001 - a broken analysis must not lose the report
             report['analysis_error'] = f'{type(exc).__name__}: {exc}'
             print(f'stepover: bag analysis failed: {report["analysis_error"]}', file=sys.stderr)

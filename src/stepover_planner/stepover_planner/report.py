@@ -23,7 +23,7 @@ def read_bag(path: str | Path) -> dict:
     """The topics a step-over report needs, as lists of messages (time-ordered)."""
     from mcap_ros2.reader import read_ros2_messages
     topics = ('/joint_states', '/odom', '/wbc/state', '/stepover/plan', '/stepover/plan_summary',
-              '/scene/obstacle')
+              '/scene/obstacle', '/sim/contacts')
     out: dict = {t: [] for t in topics}
     for m in read_ros2_messages(str(path), topics=list(topics)):
         out[m.channel.topic].append(m.ros_msg)
@@ -32,6 +32,30 @@ def read_bag(path: str | Path) -> dict:
 
 def _stamp(msg) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def run_statistics(bag: dict) -> dict:
+    """Contacts, fall, CoM margin and base motion over the whole recorded run.
+
+    ``collisions``: robot–obstacle contacts summed over the ``/sim/contacts`` messages (one
+    per tick); ``fell``: base below 0.4 m or a robot–floor contact (a non-foot link on the
+    floor); CoM margins come from ``/wbc/state`` while a plan runs.
+    """
+    kinds = [c.kind for m in bag['/sim/contacts'] for c in m.contacts]
+    odom = bag['/odom']
+    margins = [s.com_margin for s in bag['/wbc/state'] if s.task_id]
+    out = {'collisions': kinds.count('robot_obstacle'),
+           'floor_contacts': kinds.count('robot_floor'),
+           'min_com_margin_m': min(margins) if margins else None,
+           'max_com_outside_support_m': max(0.0, -min(margins)) if margins else 0.0,
+           'sim_duration_s': _stamp(odom[-1]) if odom else 0.0}
+    if odom:
+        a, b = odom[0].pose.pose.position, odom[-1].pose.pose.position
+        out['base_displacement_m'] = math.dist((a.x, a.y, a.z), (b.x, b.y, b.z))
+        out['final_base_x_m'] = b.x
+        out['min_base_z_m'] = min(m.pose.pose.position.z for m in odom)
+    out['fell'] = bool(out.get('min_base_z_m', 1.0) < 0.4 or out['floor_contacts'] > 0)
+    return out
 
 
 def measured_clearance(bag: dict, every: int = 4) -> dict:

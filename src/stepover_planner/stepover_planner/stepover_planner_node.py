@@ -22,6 +22,7 @@ import dataclasses
 import itertools
 import json
 import math
+import time
 
 import numpy as np
 import rclpy
@@ -33,6 +34,7 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -45,6 +47,10 @@ from rmc_controller.plan import plan_to_msg
 from stepover_planner.planner import (
     Feasibility, Obstacle, PlanningError, StepOverPlanner, start_state_from_configuration)
 
+
+
+STATUS_RATE_HZ = 10.0
+WBC_DECIMATION = 10     # decode every 10th /wbc/state (20 Hz)
 
 
 class StepOverPlannerNode(Node):
@@ -64,12 +70,15 @@ class StepOverPlannerNode(Node):
         self.plan = None          # the running Plan
         self.progress = 0.0
         self.canceling = False
+        self._last_status = -1.0
         self._ids = itertools.count(1)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(ObstacleMsg, '/scene/obstacle', self._on_obstacle, latched)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, 10)
-        self.create_subscription(Odometry, '/odom', self._on_odom, 10)
-        self.create_subscription(WbcState, '/wbc/state', self._on_wbc, 10)
+        # /joint_states and /odom are read only when a request comes (see _fresh_state), and
+        # /wbc/state (200 Hz) arrives raw and is decoded every WBC_DECIMATION-th message:
+        # decoding all three at 200 Hz cost this node a third of a core
+        self.create_subscription(WbcState, '/wbc/state', self._on_wbc_raw, 10, raw=True)
+        self._wbc_count = 0
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/stepover_plan',
                                                  latched)
@@ -91,11 +100,26 @@ class StepOverPlannerNode(Node):
     def _on_obstacle(self, msg: ObstacleMsg) -> None:
         self.obstacle = msg
 
-    def _on_joints(self, msg: JointState) -> None:
-        self.joints = msg
+    def _on_wbc_raw(self, data: bytes) -> None:
+        self._wbc_count += 1
+        if self._wbc_count % WBC_DECIMATION == 0:
+            self._on_wbc(deserialize_message(data, WbcState))
 
-    def _on_odom(self, msg: Odometry) -> None:
-        self.odom = msg
+    def _fresh_state(self, timeout_s: float = 2.0) -> None:
+        """The latest /joint_states and /odom, read through the client node's executor."""
+        got: dict = {}
+        subs = [self._client_node.create_subscription(
+            cls, topic, lambda msg, key=key: got.__setitem__(key, msg), 10)
+            for key, cls, topic in (('joints', JointState, '/joint_states'),
+                                    ('odom', Odometry, '/odom'))]
+        deadline = time.monotonic() + timeout_s
+        try:
+            while len(got) < 2 and time.monotonic() < deadline:
+                self._client_executor.spin_once(timeout_sec=0.05)
+        finally:
+            for sub in subs:
+                self._client_node.destroy_subscription(sub)
+        self.joints, self.odom = got.get('joints'), got.get('odom')
 
     def _on_wbc(self, msg: WbcState) -> None:
         if not self.running or msg.task_id != self.task_id:
@@ -107,9 +131,14 @@ class StepOverPlannerNode(Node):
                 else:
                     self._finish(TaskStatus.SUCCEEDED, 'step-over finished')
             return
+        changed = msg.phase != self.phase
         self.phase = msg.phase
         self.progress = msg.plan_progress
-        self._publish(TaskStatus.RUNNING, msg.phase, msg.plan_progress, '')
+        # /task/status at STATUS_RATE_HZ of simulated time, and at every phase change
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        if changed or stamp - self._last_status >= 1.0 / STATUS_RATE_HZ:
+            self._last_status = stamp
+            self._publish(TaskStatus.RUNNING, msg.phase, msg.plan_progress, '')
 
     def _finish(self, state: int, message: str) -> None:
         self.running = False
@@ -156,6 +185,7 @@ class StepOverPlannerNode(Node):
                     obstacle.depth <= 0.0 or obstacle.height <= 0.0:
                 raise PlanningError(f'obstacle depth and height must be positive numbers, got '
                                     f'{obstacle.depth} and {obstacle.height} m')
+            self._fresh_state()
             if self.joints is None or self.odom is None:
                 raise PlanningError('no /joint_states or /odom received yet')
             check = self._call(self.cli_feasibility, CheckFeasibility.Request(
