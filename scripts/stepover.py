@@ -3,9 +3,12 @@
 
 Starts sim_bridge (scenario stepover, with the box), feasibility_server, stepover_planner,
 rmc_controller and the recorder; calls /stepover/request; follows /task/status with progress
-output; stops the graph; writes report.json (DESIGN §8) and the MCAP bag into --out.
-Exit code 0 only when the step-over succeeded (no robot–obstacle contact, no fall, both
-feet beyond the box, CoM inside the support polygon).
+output; stops the graph; then reads the bag back and writes into --out: report.json (DESIGN
+§8; min_clearance_m measured by putting every recorded state into MuJoCo), bag/bag_0.mcap,
+fig6_foot_paths.png and fig7_components.png (like the paper's Figs. 6 and 7) and
+com_support.png. Exit code 0 only when the step-over succeeded (no robot–obstacle contact,
+no fall, both heels beyond the box, CoM inside the support polygon throughout); 1 when it
+failed or was refused; 2 for bad arguments or a used --out.
 
 Example:  scripts/stepover.py --depth 0.05 --height 0.15
 """
