@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from hrp2_description.mujoco_scene import SERVO_KP, SERVO_KV
+from hrp2_description.quaternion import quat_xyzw_to_matrix
 from hrp2_description.robot_model import configuration, half_sitting_joint_positions, \
     robot_geometry
 from rmc_controller.balance import (
@@ -135,17 +136,19 @@ class ControllerCore:
                                 f' mm)')
         reach = self.geometry.thigh_length + self.geometry.shank_length
         hip_y = self.geometry.hip_offset_y
-        for k in range(plan.n):
-            waist = pin.XYZQUATToSE3(plan.waist[k])
-            for side, arr in (('l', plan.left_foot), ('r', plan.right_foot)):
-                hip = waist.act(np.array([0.0, hip_y if side == 'l' else -hip_y, 0.0]))
-                ankle = pin.XYZQUATToSE3(arr[k]).act(
-                    np.array([0.0, 0.0, self.geometry.ankle_to_sole]))
-                if np.linalg.norm(ankle - hip) > reach:
-                    raise PlanError(
-                        f'sample {k} ({k * plan.dt:.2f} s): the {side} foot is '
-                        f'{np.linalg.norm(ankle - hip):.3f} m from its hip, beyond the leg '
-                        f'length {reach:.3f} m (unreachable)')
+        waist_rot = quat_xyzw_to_matrix(plan.waist[:, 3:])
+        for side, arr in (('l', plan.left_foot), ('r', plan.right_foot)):
+            hip = plan.waist[:, :3] + waist_rot @ np.array(
+                [0.0, hip_y if side == 'l' else -hip_y, 0.0])
+            ankle = arr[:, :3] + quat_xyzw_to_matrix(arr[:, 3:]) @ np.array(
+                [0.0, 0.0, self.geometry.ankle_to_sole])
+            distance = np.linalg.norm(ankle - hip, axis=1)
+            if np.any(distance > reach):
+                k = int(np.argmax(distance > reach))
+                raise PlanError(
+                    f'sample {k} ({k * plan.dt:.2f} s): the {side} foot is '
+                    f'{distance[k]:.3f} m from its hip, beyond the leg '
+                    f'length {reach:.3f} m (unreachable)')
         replaced = self.plan.task_id if self.mode == 'executing' else ''
         self.plan, self.plan_start, self.mode, self.reason = plan, now - offset, 'executing', ''
         if not replaced:

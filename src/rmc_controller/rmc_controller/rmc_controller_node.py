@@ -155,6 +155,9 @@ class RmcControllerNode(Node):
             response.accepted = False
             response.message = f'plan refused: {exc}'
             self.get_logger().warning(response.message)
+        # decoding and checking a long plan keeps this executor busy for a while (≈0.5 s for
+        # 7000 samples here); the state messages queued meanwhile are not a stalled sim
+        self._last_state_wall = self._wall.now()
         return response
 
     def _watchdog(self) -> None:
