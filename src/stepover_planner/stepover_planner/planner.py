@@ -490,6 +490,11 @@ class StepOverPlanner:
             x_o = obstacle_distance(d1, d2, s_l, w, h, feasibility.max_height_for_depth)
             # keep x', x'' on both sides even where eq. (1)'s split would eat one of them
             x_o = min(max(x_o, d1 + cfg.gap_x), s_l - w - d2 - cfg.gap_x)
+            blocked = self._double_support_blocked(obstacle, s_l, x_o, waist_z)
+            if blocked:
+                errors.append(f'step {s_l * 1000:.0f} mm, waist {waist_z * 1000:.0f} mm: '
+                              f'{blocked}')
+                continue
             for high in cfg.waist_high_offsets_m:
                 waist_high = max(waist_z, min(waist_z3 - high, cfg.max_waist_height_m))
                 raise_i, gap_i = 0, 0
@@ -574,6 +579,31 @@ class StepOverPlanner:
                                 f'approach is limited to {cfg.max_approach_m:.1f} m')
         if obstacle.far_x < max(lx, rx) - self.m.foot_back:
             raise PlanningError('the obstacle is behind the robot')
+
+    def _double_support_blocked(self, obstacle: Obstacle, s_l: float, x_o: float,
+                                waist_z: float) -> str:
+        """Why the two fixed double-support postures of a step fail (landing and take-off:
+        both feet flat around the box), or '' when both keep the safety margin. These do not
+        depend on the crossing height, the waist raise or the gaps, so a failing step length
+        is skipped without building whole plans."""
+        cfg = self.config
+        z0 = self.m.ankle_to_sole
+        x_r = obstacle.near_x - x_o
+        centre = (self.m.foot_front - self.m.foot_back) / 2.0
+        takeoff = self._waist_height(s_l, 0.0, takeoff=True)
+        com_x = np.array([x_r + centre + cfg.com_bias_m, x_r + s_l + centre - cfg.com_bias_m])
+        rear = np.array([[x_r, z0, 0.0]] * 2)
+        front = np.array([[x_r + s_l, z0, 0.0]] * 2)
+        _, legs, _, ok = self._hips_for_com(com_x, np.array([waist_z, takeoff]), front, rear)
+        if not ok.all():
+            return 'the legs cannot hold the CoM over a foot in double support'
+        polys = np.concatenate([legs_polygons(self.m, leg, self.LINKS) for leg in legs], axis=1)
+        d = polygon_separation_batch(polys.reshape(-1, 4, 2), np.array(obstacle.outline()))
+        if d.min() < cfg.safety_margin_m:
+            return (f'in double support the legs come {d.min() * 1000:.0f} mm from the '
+                    f'obstacle (landing or take-off); the safety margin is '
+                    f'{cfg.safety_margin_m * 1000:.0f} mm')
+        return ''
 
     def _waist_height(self, s_l: float, waist_z3: float, takeoff: bool = False) -> float:
         """The highest waist, not above eq. (3)'s for the landing, whose legs span s_l (plus
