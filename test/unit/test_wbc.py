@@ -150,8 +150,8 @@ def test_plan_round_trip_and_validation():
         plan_from_msg(msg)
 
 
-def test_controller_aborts_when_the_com_leaves_the_support_polygon():
-    from hrp2_description.robot_model import half_sitting_joint_positions
+def _core_running_a_lift():
+    """A ControllerCore that has just started a weight shift and foot lift, and the plan."""
     from rmc_controller.controller import ControllerCore
     core = ControllerCore()
     core.wbc.update_kinematics()
@@ -160,6 +160,12 @@ def test_controller_aborts_when_the_com_leaves_the_support_polygon():
     plan = weight_shift_and_lift(core.wbc.com, pose['l_sole'], pose['r_sole'],
                                  pose['base_link'])
     core.start_plan(plan, 0.0)
+    return core, plan
+
+
+def test_controller_aborts_when_the_com_leaves_the_support_polygon():
+    from hrp2_description.robot_model import half_sitting_joint_positions
+    core, plan = _core_running_a_lift()
     wrenches = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
     # the measured robot has slid 0.3 m to the side of its feet
     q = core.measured_configuration(half_sitting_joint_positions(), (0.0, 0.3, 0.6487),
@@ -175,14 +181,7 @@ def test_a_running_plan_is_replaced_where_it_is():
     a replacement that does not match there, or no replace flag, is refused."""
     import copy
 
-    from rmc_controller.controller import ControllerCore
-    core = ControllerCore()
-    core.wbc.update_kinematics()
-    pose = {n: pin.SE3ToXYZQUAT(core.wbc.frame_pose(n)) for n in ('l_sole', 'r_sole',
-                                                                   'base_link')}
-    plan = weight_shift_and_lift(core.wbc.com, pose['l_sole'], pose['r_sole'],
-                                 pose['base_link'])
-    core.start_plan(plan, 0.0)
+    core, plan = _core_running_a_lift()
     with pytest.raises(PlanError, match='busy'):
         core.start_plan(plan, 3.0)
     # the rest of the plan from 2.5 s, handed over at 3.0 s (the request took 0.5 s)
