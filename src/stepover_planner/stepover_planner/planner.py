@@ -43,8 +43,8 @@ import numpy as np
 
 from feasibility_service.database import FeasibilityAnswer as Feasibility
 from feasibility_service.sagittal_model import (
-    Leg, Legs, SagittalModel, build_sagittal_model, com, leg_ik, leg_polygons, legs_com, legs_ik,
-    legs_polygons, legs_within_limits, within_limits)
+    Legs, SagittalModel, build_sagittal_model, legs_com, legs_ik, legs_polygons,
+    legs_within_limits)
 from feasibility_service.signed_area import (
     polygon_min_separation, polygon_separation_batch, rectangle)
 from rmc_controller.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan
@@ -281,38 +281,8 @@ class StepOverPlanner:
         z = -self.foot_outline_local[:, 0] * s + self.foot_outline_local[:, 1] * c
         return float(x.min()), float(x.max()), float(z.min())
 
-    def _legs(self, hip, stance, swing) -> tuple[Leg, Leg] | None:
-        """Stance and swing legs from the hip; ankles are (x, z, α)."""
-        a = leg_ik(self.m, hip, (stance[0], stance[1]), stance[2])
-        b = leg_ik(self.m, hip, (swing[0], swing[1]), swing[2])
-        if a is None or b is None:
-            return None
-        return a, b
-
-    def _hip_for_com(self, com_x: float, hip_z: float, a1, a2, guess: float):
-        """Hip x whose quasi-static CoM x is ``com_x`` (secant), the legs and the CoM z."""
-        def f(hx):
-            legs = self._legs((hx, hip_z), a1, a2)
-            if legs is None:
-                return None, None
-            c = com(self.m, legs)
-            return c[0] - com_x, (legs, c[1])
-        x0, x1 = guess, guess + 0.01
-        f0, _ = f(x0)
-        if f0 is None:
-            return None
-        for _ in range(8):
-            f1, extra = f(x1)
-            if f1 is None:
-                return None
-            if abs(f1) < 1e-4 or abs(f1 - f0) < 1e-12:
-                return x1, extra[0], extra[1]
-            x0, x1, f0 = x1, x1 - f1 * (x1 - x0) / (f1 - f0), f1
-        f1, extra = f(x1)
-        return (x1, extra[0], extra[1]) if f1 is not None and abs(f1) < 1e-3 else None
-
     def _hips_for_com(self, com_x, hip_z, stance, swing):
-        """Vectorised :meth:`_hip_for_com` over N samples (secant on all at once).
+        """Waist (hip) x whose quasi-static CoM x is ``com_x``, for N samples at once (secant).
 
         Returns:
             hip x (N,), (stance legs, swing legs), CoM z (N,), converged and reachable (N,).
@@ -341,31 +311,13 @@ class StepOverPlanner:
 
     LINKS = ('thigh', 'shank', 'foot', 'sole')
 
-    def _clearances(self, entries, obstacle_outline, links=LINKS) -> tuple[float, str]:
-        """Smallest separation of many legs' outlines from the obstacle, and where.
-
-        Args:
-            entries: (label, (stance leg, swing leg)) pairs.
-        """
-        polys, labels = [], []
-        for label, legs in entries:
-            for i, leg in enumerate(legs):
-                outline = leg_polygons(self.m, leg)
-                for name in links:
-                    polys.append(outline[name])
-                    labels.append(f'{label} {("stance", "swing")[i]} {name}'.strip())
-        if not polys:
-            return math.inf, ''
-        d = polygon_separation_batch(np.array(polys), np.array(obstacle_outline))
-        k = int(np.argmin(d))
-        return float(d[k]), labels[k]
-
-    def _limit_margin(self, leg: Leg) -> float:
-        """Smallest distance of the leg's pitch joints to their limits [rad]."""
+    def _limit_margin(self, legs: Legs) -> np.ndarray:
+        """Smallest distance of each posture's pitch joints to their limits [rad], (N,)."""
         m = self.m
-        return min(leg.hip_pitch - m.hip_limits[0], m.hip_limits[1] - leg.hip_pitch,
-                   leg.knee - m.knee_limits[0], m.knee_limits[1] - leg.knee,
-                   leg.ankle_pitch - m.ankle_limits[0], m.ankle_limits[1] - leg.ankle_pitch)
+        return np.min([legs.hip_pitch - m.hip_limits[0], m.hip_limits[1] - legs.hip_pitch,
+                       legs.knee - m.knee_limits[0], m.knee_limits[1] - legs.knee,
+                       legs.ankle_pitch - m.ankle_limits[0], m.ankle_limits[1] - legs.ankle_pitch],
+                      axis=0)
 
     def _com_target(self, ankle_x: float, ankle_y: float, side: str, bias: float) -> np.ndarray:
         sign = 1.0 if side == 'left' else -1.0
@@ -373,41 +325,42 @@ class StepOverPlanner:
         return np.array([centre_x + bias, ankle_y + sign * self.config.sole_centre_y_m])
 
     # -- step length and waist height ----------------------------------------------------
-    def double_support_reach(self, waist_z: float, bias: float, takeoff: bool) -> float:
-        """Longest step s the legs span in double support with the waist at ``waist_z`` [m]:
-        at the landing (CoM ``bias`` ahead of the rear sole centre) or at the take-off of the
-        rear foot (CoM ``bias`` behind the front sole centre), both legs within
-        ``reach_ratio`` of their length and every pitch joint within its limits."""
+    def double_support_reach(self, waist_z, bias: float, takeoff: bool) -> np.ndarray:
+        """Longest step s the legs span in double support with the waist at each height of
+        ``waist_z`` [m]: at the landing (CoM ``bias`` ahead of the rear sole centre) or at the
+        take-off of the rear foot (CoM ``bias`` behind the front sole centre), both legs within
+        ``reach_ratio`` of their length and every pitch joint within its limits (bisection
+        on s for all heights at once; 0 where not even a tiny step works)."""
+        waist_z = np.atleast_1d(np.asarray(waist_z, float))
         centre = (self.m.foot_front - self.m.foot_back) / 2.0
         z0 = self.m.ankle_to_sole
+        n = len(waist_z)
 
-        def ok(s: float) -> bool:
-            com_x, ankles = ((s + centre - bias, (s, 0.0)) if takeoff else
-                             (centre + bias, (0.0, s)))
-            sol = self._hip_for_com(com_x, waist_z, (ankles[0], z0, 0.0),
-                                    (ankles[1], z0, 0.0), com_x)
-            if sol is None:
-                return False
-            hx = sol[0]
-            if not all(math.hypot(ax - hx, waist_z - z0) <= self.reach for ax in ankles):
-                return False
-            return all(within_limits(self.m, g) for g in sol[1])
-        lo, hi = 0.0, 2.0 * self.reach
-        if not ok(lo + 1e-3):
-            return 0.0
+        def ok(step: np.ndarray) -> np.ndarray:
+            front, rear = np.column_stack([step, np.full(n, z0), np.zeros(n)]), \
+                np.column_stack([np.zeros(n), np.full(n, z0), np.zeros(n)])
+            com_x = step + centre - bias if takeoff else np.full(n, centre + bias)
+            stance, swing = (front, rear) if takeoff else (rear, front)
+            hip_x, legs, _, good = self._hips_for_com(com_x, waist_z, stance, swing)
+            for leg in legs:
+                good &= legs_within_limits(self.m, leg)
+                good &= np.linalg.norm(leg.ankle - leg.hip, axis=1) <= self.reach
+            return good
+        lo, hi = np.zeros(n), np.full(n, 2.0 * self.reach)
+        possible = ok(np.full(n, 1e-3))
         for _ in range(25):
             mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-        return lo
+            good = ok(mid)
+            lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
+        return np.where(possible, lo, 0.0)
 
     def _reach_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Waist heights and the steps they let the legs span at landing and take-off."""
         if self._reach is None:
             heights = np.arange(self.config.min_waist_height_m, 0.66, 0.01)
             bias = self.config.com_bias_m
-            land = np.array([self.double_support_reach(z, bias, False) for z in heights])
-            takeoff = np.array([self.double_support_reach(z, bias, True) for z in heights])
-            self._reach = (heights, land, takeoff)
+            self._reach = (heights, self.double_support_reach(heights, bias, False),
+                           self.double_support_reach(heights, bias, True))
         return self._reach
 
     # -- cancel --------------------------------------------------------------------------
@@ -648,11 +601,7 @@ class StepOverPlanner:
             polys = legs_polygons(self.m, b, ('thigh', 'shank'))
             clearance = polygon_separation_batch(polys.reshape(-1, 4, 2), outline).reshape(
                 m, 2).min(axis=1)
-            lm = self.m
-            margin = np.min([b.hip_pitch - lm.hip_limits[0], lm.hip_limits[1] - b.hip_pitch,
-                             b.knee - lm.knee_limits[0], lm.knee_limits[1] - b.knee,
-                             b.ankle_pitch - lm.ankle_limits[0],
-                             lm.ankle_limits[1] - b.ankle_pitch], axis=0)
+            margin = self._limit_margin(b)
             # prefer room to the joint limits (the path between the points needs it), then
             # leg clearance, then a flatter sole
             score = np.minimum(clearance, 0.08) + np.minimum(margin, 0.15) - 0.02 * np.abs(alphas)
@@ -879,10 +828,9 @@ class StepOverPlanner:
         hip_x_all = np.interp(t, coarse, hip_x)
         com_z_all = np.interp(t, coarse, com_z)
         # the plan starts at the measured CoM: carry the model's offset through
-        sol0 = self._hip_for_com(com_xy[0, 0], waist_z[0], feet['left'][0], feet['right'][0],
-                                 float(start.waist[0]))
-        dx0 = float(start.waist[0]) - sol0[0]
-        dz0 = float(start.com[2]) - (sol0[2] + floor_z)
+        # coarse[0] is sample 0, where the robot stands
+        dx0 = float(start.waist[0]) - hip_x[0]
+        dz0 = float(start.com[2]) - (com_z[0] + floor_z)
         com = np.column_stack([com_xy, com_z_all + floor_z + dz0])
         waist = np.zeros((n, 7))
         waist[:, 0] = hip_x_all + dx0
