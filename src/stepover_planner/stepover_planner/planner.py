@@ -264,6 +264,7 @@ class StepOverPlanner:
         self.config = config
         self.m: SagittalModel = build_sagittal_model()
         self.reach = config.reach_ratio * (self.m.thigh + self.m.shank)
+        self.sole_centre_x = (self.m.foot_front - self.m.foot_back) / 2.0  # ahead of the ankle
         # foot outline (sole and foot boxes) around the ankle, for the gaps at f2, f3
         self._reach: tuple | None = None
         self.foot_outline_local = np.array(
@@ -320,9 +321,15 @@ class StepOverPlanner:
                       axis=0)
 
     def _com_target(self, ankle_x: float, ankle_y: float, side: str, bias: float) -> np.ndarray:
+        """CoM (x, y) over the centre of one sole, ``bias`` ahead of it [m]."""
         sign = 1.0 if side == 'left' else -1.0
-        centre_x = ankle_x + (self.m.foot_front - self.m.foot_back) / 2.0
-        return np.array([centre_x + bias, ankle_y + sign * self.config.sole_centre_y_m])
+        return np.array([ankle_x + self.sole_centre_x + bias,
+                         ankle_y + sign * self.config.sole_centre_y_m])
+
+    def _soles_centre(self, lx: float, ly: float, rx: float, ry: float) -> np.ndarray:
+        """(x, y) midway between the two sole centres (ankle positions given)."""
+        return 0.5 * (self._com_target(lx, ly, 'left', 0.0) + self._com_target(rx, ry, 'right',
+                                                                               0.0))
 
     # -- step length and waist height ----------------------------------------------------
     def double_support_reach(self, waist_z, bias: float, takeoff: bool) -> np.ndarray:
@@ -332,7 +339,7 @@ class StepOverPlanner:
         ``reach_ratio`` of their length and every pitch joint within its limits (bisection
         on s for all heights at once; 0 where not even a tiny step works)."""
         waist_z = np.atleast_1d(np.asarray(waist_z, float))
-        centre = (self.m.foot_front - self.m.foot_back) / 2.0
+        centre = self.sole_centre_x
         z0 = self.m.ankle_to_sole
         n = len(waist_z)
 
@@ -381,10 +388,8 @@ class StepOverPlanner:
         later = np.nonzero(down[k_now:])[0]
         k_d = k_now + int(later[0]) if len(later) else plan.n - 1
         keep = slice(k_now, k_d + 1)
-        centre = 0.5 * (self._com_target(plan.left_foot[k_d, 0], plan.left_foot[k_d, 1], 'left',
-                                         0.0)
-                        + self._com_target(plan.right_foot[k_d, 0], plan.right_foot[k_d, 1],
-                                           'right', 0.0))
+        centre = self._soles_centre(plan.left_foot[k_d, 0], plan.left_foot[k_d, 1],
+                                    plan.right_foot[k_d, 0], plan.right_foot[k_d, 1])
         n = max(1, int(round(self.config.closing_s / plan.dt)))
         s = _smooth(np.arange(1, n + 1) / n)[:, None]
         com = plan.com[k_d] + s * np.append(centre - plan.com[k_d, :2], 0.0)
@@ -542,7 +547,7 @@ class StepOverPlanner:
         cfg = self.config
         z0 = self.m.ankle_to_sole
         x_r = obstacle.near_x - x_o
-        centre = (self.m.foot_front - self.m.foot_back) / 2.0
+        centre = self.sole_centre_x
         takeoff = self._waist_height(s_l, 0.0, takeoff=True)
         com_x = np.array([x_r + centre + cfg.com_bias_m, x_r + s_l + centre - cfg.com_bias_m])
         rear = np.array([[x_r, z0, 0.0]] * 2)
@@ -683,21 +688,18 @@ class StepOverPlanner:
         # 1. approach: feet-together steps
         distance = target_x - max(lx, rx)
         steps = int(math.ceil(abs(distance) / cfg.approach_step_m - 1e-9))
-        # align the feet exactly first if they are slightly apart
+        first_x = {'left': lx, 'right': rx}
         for i in range(steps):
             for foot, other in (('left', 'right'), ('right', 'left')):
-                dx = (lx + distance * (i + 1) / steps if foot == 'left' else
-                      rx + distance * (i + 1) / steps) - ankles[foot][0]
-                if i == steps - 1:
-                    dx = target_x - ankles[foot][0]
+                goal = target_x if i == steps - 1 else first_x[foot] + distance * (i + 1) / steps
+                dx = goal - ankles[foot][0]
                 oy = ry if other == 'right' else ly
                 add('approach', samples(cfg.shift_s), SUPPORT_DOUBLE,
                     com_to=self._com_target(ankles[other][0], oy, other, 0.0))
                 add('approach', samples(cfg.approach_swing_s),
                     SUPPORT_RIGHT if foot == 'left' else SUPPORT_LEFT, swing=low_step(foot, dx))
-            mid = 0.5 * (self._com_target(ankles['left'][0], ly, 'left', 0.0)
-                         + self._com_target(ankles['right'][0], ry, 'right', 0.0))
-            add('approach', samples(cfg.shift_s), SUPPORT_DOUBLE, com_to=mid)
+            add('approach', samples(cfg.shift_s), SUPPORT_DOUBLE,
+                com_to=self._soles_centre(ankles['left'][0], ly, ankles['right'][0], ry))
         # 2. prepare: CoM over the rear (right) foot, waist down
         x_r = ankles['right'][0]
         com_p1 = self._com_target(x_r, ry, 'right', cfg.com_bias_m)
@@ -747,8 +749,7 @@ class StepOverPlanner:
             waist_path=lambda tau: waist_takeoff + (waist_high - waist_takeoff) * _smooth(
                 tau * T / t2))
         # 6. closing: CoM between the feet, waist back up
-        centre = 0.5 * (self._com_target(ankles['left'][0], ly, 'left', 0.0)
-                        + self._com_target(ankles['right'][0], ry, 'right', 0.0))
+        centre = self._soles_centre(ankles['left'][0], ly, ankles['right'][0], ry)
         add('closing', samples(cfg.closing_s), SUPPORT_DOUBLE, com_to=centre,
             waist_to=stand_waist_z)
         return self._assemble(segments, obstacle, start, floor_z, (ly, ry), [swing1, swing3],

@@ -104,11 +104,6 @@ def measured_clearance(bag: dict, every: int = 4) -> dict:
             'geom': best[2], 'samples': samples}
 
 
-def _plan_arrays(plan_msg):
-    from rmc_controller.plan import plan_from_msg
-    return plan_from_msg(plan_msg)
-
-
 def _sole_alpha(quat: np.ndarray) -> np.ndarray:
     """Pitch [rad] of sole quaternions (x, y, z, w) that only pitch."""
     return 2.0 * np.arctan2(quat[:, 1], quat[:, 3])
@@ -122,12 +117,13 @@ def figures(bag: dict, out_dir: str | Path) -> list[str]:
     from matplotlib.patches import Polygon, Rectangle
 
     from feasibility_service.sagittal_model import build_sagittal_model
+    from rmc_controller.plan import plan_from_msg
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     if not bag['/stepover/plan'] or not bag['/stepover/plan_summary']:
         return written
-    plan = _plan_arrays(bag['/stepover/plan'][-1])
+    plan = plan_from_msg(bag['/stepover/plan'][-1])
     summary = json.loads(bag['/stepover/plan_summary'][-1].data)
     obstacle = summary['obstacle']
     m = build_sagittal_model()
