@@ -219,7 +219,7 @@ def bench_controller(results: list[dict]) -> None:
     from hrp2_description.mujoco_scene import default_scene
     from hrp2_sim_bridge.simulation import Simulation
     from rmc_controller.controller import ControllerCore
-    from rmc_controller.plan_builder import weight_shift_and_lift
+    from hrp2_tasks.plan_builder import weight_shift_and_lift
     core = ControllerCore()
     sim = Simulation(default_scene('stand'))
     samples, configurations = [], []
@@ -282,7 +282,8 @@ def bench_stepover_plan(results: list[dict]) -> None:
     100 mm box that the first attempt solves."""
     from feasibility_service.database import FeasibilityDatabase
     from hrp2_description.robot_model import half_sitting_q, load_pinocchio_model
-    from stepover_planner.planner import Obstacle, StepOverPlanner, start_state_from_configuration
+    from hrp2_tasks.start_state import start_state_from_configuration
+    from stepover_planner.planner import Obstacle, StepOverPlanner
     db = FeasibilityDatabase.load()
     planner = StepOverPlanner()
     planner._reach_table()  # built once per planner (node start), not per request

@@ -42,11 +42,6 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def _stamp_s(msg) -> float:
-    """A message's header stamp [s]."""
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-
-
 def _analyse_bag(bag: dict, report: dict, out: Path, far_x: float) -> bool | None:
     """Measured clearance, final heel positions and figures from the bag; feet beyond?"""
     from hrp2_description.robot_model import robot_geometry
@@ -83,6 +78,7 @@ def main(argv=None) -> int:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from hrp2_bringup.graph import Graph, NodeSpec
+    from hrp2_tasks.stamps import header_seconds
 
     out = Path(args.out or project_env.REPO_ROOT / 'runs' /
                time.strftime('%Y%m%d-%H%M%S-stepover'))
@@ -123,7 +119,7 @@ def main(argv=None) -> int:
         def on_status(msg):
             state['status'] = msg
             if state['first_status_s'] is None:
-                state['first_status_s'] = _stamp_s(msg)
+                state['first_status_s'] = header_seconds(msg)
 
         def on_sim(msg):
             state['sim'] = msg
@@ -165,7 +161,7 @@ def main(argv=None) -> int:
                 return s is not None and s.state in (TaskStatus.SUCCEEDED, TaskStatus.FAILED,
                                                      TaskStatus.CANCELED)
             finished = graph.spin_until(done, timeout_s=args.timeout)
-            sim_span = (_stamp_s(state['status']) - state['first_status_s']
+            sim_span = (header_seconds(state['status']) - state['first_status_s']
                         if state['status'] is not None else 0.0)
             if finished and sim_span > 0:
                 report['execution_sim_s'] = sim_span
@@ -182,7 +178,8 @@ def main(argv=None) -> int:
     bags = sorted((out / 'bag').glob('*.mcap'))
     report['mcap'] = str(bags[0]) if bags else ''
     if report['mcap']:
-        from stepover_planner.report import read_bag, run_statistics
+        from hrp2_tasks.run_statistics import run_statistics
+        from stepover_planner.report import read_bag
         bag = read_bag(report['mcap'])
         report.update(run_statistics(bag))
     feet_beyond = None

@@ -9,6 +9,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>hrp2_interfaces</exec_depend>
   <exec_depend>hrp2_description</exec_depend>
+  <exec_depend>hrp2_tasks</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

@@ -9,10 +9,13 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>hrp2_interfaces</exec_depend>
   <exec_depend>hrp2_description</exec_depend>
+  <exec_depend>hrp2_tasks</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

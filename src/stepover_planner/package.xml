@@ -10,7 +10,7 @@
   <exec_depend>hrp2_interfaces</exec_depend>
   <exec_depend>hrp2_description</exec_depend>
   <exec_depend>feasibility_service</exec_depend>
-  <exec_depend>rmc_controller</exec_depend>
+  <exec_depend>hrp2_tasks</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>

@@ -12,8 +12,8 @@ from sensor_msgs.msg import JointState
 
 from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.robot_model import configuration, load_pinocchio_model
-from rmc_controller.plan import plan_to_msg
-from rmc_controller.plan_builder import weight_shift_and_lift
+from hrp2_tasks.plan import plan_to_msg
+from hrp2_tasks.plan_builder import weight_shift_and_lift
 from rmc_controller.wbc import WholeBodyController
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -77,7 +77,7 @@ def test_stands_ten_seconds(graph):
     assert drift < 0.005, drift
     late = [s for s in rec.wbc if s.header.stamp.sec >= 2]
     polygon = np.array([[p.x, p.y] for p in late[-1].support_polygon])
-    from rmc_controller.balance import polygon_centre
+    from hrp2_tasks.balance import polygon_centre
     centre = polygon_centre(polygon)
     worst = max(np.linalg.norm([s.com.x - centre[0], s.com.y - centre[1]]) for s in late)
     assert worst < 0.005, worst
@@ -173,8 +173,8 @@ def test_bad_plans_are_refused_and_nothing_moves(graph):
 def test_both_hands_squeeze_a_fixed_box_at_25_newtons(graph):
     from geometry_msgs.msg import WrenchStamped
     from hrp2_description.mujoco_scene import ObjectSpec
-    from rmc_controller.balance import polygon_centre
-    from rmc_controller.plan_builder import grasp_poses, reach_and_squeeze
+    from hrp2_tasks.balance import polygon_centre
+    from hrp2_tasks.plan_builder import grasp_poses, reach_and_squeeze
     rec, _, _ = _start(graph, 'pivot', object_fixed=True)
     forces = {'l': [], 'r': []}
     for side, sign in (('l', 1.0), ('r', -1.0)):

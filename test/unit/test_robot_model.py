@@ -79,7 +79,7 @@ def test_unknown_frame_lists_valid_names(model):
 
 def test_hands_reach_the_sides_of_a_box():
     """Both grippers on the side faces of a 0.35 m wide box at 0.62 m, palms facing it."""
-    from rmc_controller.plan_builder import grasp_poses
+    from hrp2_tasks.plan_builder import grasp_poses
     box_x = 0.36  # the pivot scenario's box centre
     left, right = grasp_poses(box_x, 0.35, 0.62)  # least squares within the joint limits
     assert np.allclose(left[:3], [box_x, 0.175, 0.62], atol=0.005), left

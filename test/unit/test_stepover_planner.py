@@ -9,9 +9,9 @@ from feasibility_service.database import FeasibilityDatabase
 from feasibility_service.sagittal_model import leg_ik, leg_polygons
 from feasibility_service.signed_area import polygon_separation
 from hrp2_description.robot_model import half_sitting_q, load_pinocchio_model
-from rmc_controller.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT
-from stepover_planner.planner import (
-    Obstacle, PlanningError, StepOverPlanner, start_state_from_configuration)
+from hrp2_tasks.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT
+from hrp2_tasks.start_state import start_state_from_configuration
+from stepover_planner.planner import Obstacle, PlanningError, StepOverPlanner
 
 
 @pytest.fixture(scope='module')

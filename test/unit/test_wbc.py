@@ -5,12 +5,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rmc_controller.balance import (
+from hrp2_tasks.balance import (
     com_for_balancing_point, convex_hull, polygon_centre, polygon_margin,
     static_balancing_point)
 from rmc_controller.impedance import HandImpedance
-from rmc_controller.plan import PlanError, plan_from_msg, plan_to_msg
-from rmc_controller.plan_builder import weight_shift_and_lift
+from hrp2_tasks.plan import PlanError, plan_from_msg, plan_to_msg
+from hrp2_tasks.plan_builder import weight_shift_and_lift
 from rmc_controller.wbc import CONTACT_FRAMES, Targets, WholeBodyController
 
 EPS = 1e-6

@@ -57,7 +57,7 @@ class ObjectSpec:
     depth: float = 0.20     # along x
     height: float = 1.20
     mass: float = 3.0
-    x: float = 0.36
+    x: float = 0.32
     y: float = 0.0
     yaw: float = 0.0
     fixed: bool = False     # welded to the world (controller tests)

@@ -54,3 +54,15 @@ def matrix_to_quat_xyzw(rotation) -> np.ndarray:
 def yaw_quat_xyzw(yaw: float) -> np.ndarray:
     """Rotation about world z by ``yaw`` [rad] as (x, y, z, w)."""
     return np.array([0.0, 0.0, np.sin(yaw / 2.0), np.cos(yaw / 2.0)])
+
+
+def quat_xyzw_yaw(q_xyzw) -> float:
+    """Heading [rad] (rotation about world z) of a quaternion (x, y, z, w)."""
+    x, y, z, w = (float(v) for v in q_xyzw)
+    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+def quat_xyzw_pitch(q_xyzw) -> np.ndarray:
+    """Pitch [rad] of quaternions (x, y, z, w) that only pitch (about y); (N, 4) -> (N,)."""
+    q = np.asarray(q_xyzw, dtype=float)
+    return 2.0 * np.arctan2(q[..., 1], q[..., 3])

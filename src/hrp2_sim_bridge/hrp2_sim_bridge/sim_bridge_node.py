@@ -21,7 +21,6 @@ import time
 from array import array
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Vector3, WrenchStamped
 from hrp2_interfaces.msg import Contact, ContactArray, Obstacle, SimStatus
 from hrp2_interfaces.srv import ResetSim
@@ -38,8 +37,10 @@ from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
 from hrp2_description.mujoco_scene import (
     ObjectSpec, ObstacleSpec, SceneError, SceneSpec, default_scene, validate_scene)
 from hrp2_description.node_main import run_node
-from hrp2_description.quaternion import matrix_to_quat_xyzw, quat_xyzw_to_matrix, yaw_quat_xyzw
+from hrp2_description.quaternion import (
+    matrix_to_quat_xyzw, quat_xyzw_to_matrix, quat_xyzw_yaw, yaw_quat_xyzw)
 from hrp2_description.robot_model import urdf_text
+from hrp2_tasks.stamps import header_seconds, seconds_to_stamp
 from hrp2_sim_bridge.simulation import CommandError, Simulation, SimulationDiverged
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -61,14 +62,8 @@ class BridgeConfig:
     object: ObjectSpec
 
 
-def _stamp(t: float) -> Time:
-    sec = int(np.floor(t + 1e-9))
-    return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
-
-
-def stamp_to_seconds(stamp: Time) -> float:
-    """ROS time to seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
+def _xyzw(q) -> tuple[float, float, float, float]:
+    return (q.x, q.y, q.z, q.w)
 
 
 def _pose(position, quat_xyzw) -> Pose:
@@ -104,14 +99,14 @@ def scene_from_request(request: ResetSim.Request) -> SceneSpec:
     spec = default_scene(request.scenario)
     o = request.obstacle
     if spec.obstacle is not None and (o.depth or o.height or o.width):
-        yaw = 2.0 * np.arctan2(o.pose.orientation.z, o.pose.orientation.w)
+        yaw = quat_xyzw_yaw(_xyzw(o.pose.orientation))
         spec = dataclasses.replace(spec, obstacle=ObstacleSpec(
             depth=o.depth, height=o.height, width=o.width or ObstacleSpec.width,
             x=o.pose.position.x if o.pose.position.x else ObstacleSpec.x,
             y=o.pose.position.y, yaw=float(yaw)))
     if spec.object is not None:
         size, pose, base = request.object_size, request.object_pose, spec.object
-        yaw = 2.0 * np.arctan2(pose.orientation.z, pose.orientation.w)
+        yaw = quat_xyzw_yaw(_xyzw(pose.orientation))
         spec = dataclasses.replace(spec, object=ObjectSpec(
             width=size.y or base.width, depth=size.x or base.depth, height=size.z or base.height,
             mass=request.object_mass or base.mass, x=pose.position.x or base.x,
@@ -196,7 +191,7 @@ class SimBridge(Node):
 
     # -- commands and reset ---------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
-        stamp = stamp_to_seconds(msg.header.stamp)
+        stamp = header_seconds(msg)
         with self._lock:
             try:
                 result = self.sim.set_command(msg.name, msg.position)
@@ -305,7 +300,7 @@ class SimBridge(Node):
         ``/sim/contacts`` is published every tick while there are contacts to report and
         once when they end (an empty array), not on every contact-free tick.
         """
-        stamp = _stamp(s.time)
+        stamp = seconds_to_stamp(s.time)
         self.pub_clock.publish(Clock(clock=stamp))
         js = self._js
         js.header.stamp = stamp
@@ -356,14 +351,14 @@ class SimBridge(Node):
                             rejected_commands=self.rejected_commands,
                             clamped_commands=self.clamped_commands,
                             message=self._status_message)
-            msg.header.stamp = _stamp(self.sim.time)
+            msg.header.stamp = seconds_to_stamp(self.sim.time)
         self.pub_status.publish(msg)
 
     def _publish_scene_obstacle(self) -> None:
         o = self.sim.scene.obstacle
         msg = Obstacle()
         msg.header.frame_id = WORLD_FRAME
-        msg.header.stamp = _stamp(self.sim.time)
+        msg.header.stamp = seconds_to_stamp(self.sim.time)
         if o is not None:
             msg.depth, msg.height, msg.width = o.depth, o.height, o.width
             msg.pose = _pose((o.x, o.y, 0.0), yaw_quat_xyzw(o.yaw))
@@ -373,7 +368,7 @@ class SimBridge(Node):
         """Boxes of every geom (robot links, obstacle, object) in frame world."""
         with self._lock:
             boxes = self.sim.geom_boxes()
-            stamp = _stamp(self.sim.time)
+            stamp = seconds_to_stamp(self.sim.time)
         array = MarkerArray()
         for i, (name, pos, rot, size) in enumerate(boxes):
             m = Marker(ns=name, id=i, type=Marker.CUBE, action=Marker.ADD)

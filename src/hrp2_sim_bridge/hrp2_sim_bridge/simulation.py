@@ -17,11 +17,11 @@ from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.mujoco_scene import (
     FT_SITES, PHYSICS_DT, SOLE_GEOMS, SceneSpec, build_mujoco_scene, default_scene)
 from hrp2_description.quaternion import wxyz_to_xyzw
+from hrp2_description.world_constants import CONTROL_PERIOD_S
 from hrp2_description.robot_model import half_sitting_joint_positions, load_pinocchio_model, \
     half_sitting_q
 
-CONTROL_PERIOD = 0.005      # [s] (DESIGN §6)
-GRAVITY = 9.81              # [m/s^2]
+CONTROL_PERIOD = CONTROL_PERIOD_S
 
 
 class CommandError(ValueError):

@@ -1,37 +1,261 @@
-"""Node ``pivot_manager``: minimal for now (issue #2 foundation); the pivot issue is not filed yet
+"""Node ``pivot_manager``: ``/pivot/request`` pivots the box in front of the robot (paper §IV).
 
-It offers its services of DESIGN §6 and answers every request with a refusal that says
-the feature is not implemented yet, so that callers get a clear response instead of a hang.
+A request (zeros mean the paper's values) is checked against the perceived box
+(``/scene/object``, the box centre pose; its size comes from the ``object_*`` parameters) and
+the robot's state, planned open loop for its numbers (``dry_run`` answers them without
+moving), then executed piece by piece through ``/wbc/execute``: the grasp (reach, approach,
+squeeze), one piece per sequence, each planned on the box *as measured* when the previous
+piece holds it still (so slip and lag do not accumulate), the robot motion phase when the box
+has moved more than D, and the release. Each next piece replaces the running one inside its
+final ``hold`` (``replace`` + ``replace_from``). ``/task/status`` follows the phases.
+
+``/pivot/cancel`` lets the current sequence finish (the box flat on the floor), then releases
+the box and ends in a balanced stance; the task ends CANCELED.
 """
 
 from __future__ import annotations
 
+import itertools
+import json
+import math
+
+import numpy as np
+from geometry_msgs.msg import Point, PoseStamped
+from hrp2_interfaces.msg import TaskStatus, WbcState
+from hrp2_interfaces.srv import ExecutePlan, RequestPivot
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
-
-from hrp2_interfaces.srv import RequestPivot
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.node_main import run_node
+from hrp2_description.quaternion import quat_xyzw_to_matrix
+from hrp2_description.robot_model import configuration, load_pinocchio_model
+from hrp2_tasks.plan import plan_to_msg
+from hrp2_tasks.side_client import SideClient, SideClientError
+from hrp2_tasks.start_state import start_state_from_configuration
+from hrp2_tasks.stamps import header_seconds
+from hrp2_tasks.task_tracker import CANCELED, FAILED, TaskTracker
+from pivot_manager.pivot_geometry import Box
+from pivot_manager.pivot_plan import PivotError, PivotParameters, PivotPlanner, hold_start
 
-NOT_IMPLEMENTED = 'pivot_manager: not implemented yet (the pivot issue is not filed yet)'
+WBC_DECIMATION = 10     # decode every 10th /wbc/state (20 Hz)
+HOLD_MARGIN_S = 0.2     # the next piece is sent this long into the running piece's hold [s]
 
 
-class PivotManager(Node):
-    """Placeholder node that refuses every request with a clear message."""
+class PivotManagerNode(Node):
+    """See the module docstring."""
 
     def __init__(self) -> None:
         super().__init__('pivot_manager')
-        self.create_service(RequestPivot, '/pivot/request', self._refuse)
-        self.create_service(Trigger, '/pivot/cancel', self._refuse)
-        self.get_logger().warning(NOT_IMPLEMENTED)
+        p = self.declare_parameter
+        self.box_size = (float(p('object_width', 0.35).value),
+                         float(p('object_depth', 0.20).value),
+                         float(p('object_height', 1.20).value))
+        self.planner = PivotPlanner()
+        self.model = load_pinocchio_model()
+        self.tracker = TaskTracker('pivot')
+        self._ids = itertools.count(1)
+        self._object_raw: bytes | None = None
+        self._wbc_count = 0
+        self._task: dict | None = None   # the running task's pieces and builder state
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        # /scene/object and /wbc/state arrive at 200 Hz: raw, decoded only when needed
+        self.create_subscription(PoseStamped, '/scene/object', self._on_object, 10, raw=True)
+        self.create_subscription(WbcState, '/wbc/state', self._on_wbc_raw, 10, raw=True)
+        self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
+        self.pub_markers = self.create_publisher(MarkerArray, '/visualization/pivot_plan',
+                                                 latched)
+        self.pub_summary = self.create_publisher(String, '/pivot/plan_summary', latched)
+        self.create_service(RequestPivot, '/pivot/request', self.request)
+        self.create_service(Trigger, '/pivot/cancel', self.cancel)
+        self.side = SideClient('pivot_manager_client')
+        self.cli_execute = self.side.client(ExecutePlan, '/wbc/execute')
 
-    def _refuse(self, request, response):
-        for field in ('accepted', 'success', 'feasible'):
-            if hasattr(response, field):
-                setattr(response, field, False)
-        response.message = NOT_IMPLEMENTED
+    # -- inputs ---------------------------------------------------------------------------
+    def _on_object(self, data: bytes) -> None:
+        self._object_raw = data
+
+    def _box(self) -> Box:
+        """The perceived box (size from parameters, pose from /scene/object)."""
+        if self._object_raw is None:
+            raise PivotError('no box is perceived on /scene/object (is the sim in the pivot '
+                             'scenario?)')
+        msg = deserialize_message(self._object_raw, PoseStamped)
+        p, o = msg.pose.position, msg.pose.orientation
+        width, depth, height = self.box_size
+        return Box(width, depth, height, quat_xyzw_to_matrix([o.x, o.y, o.z, o.w]),
+                   np.array([p.x, p.y, p.z]))
+
+    def _start_state(self):
+        got = self.side.latest({'joints': (JointState, '/joint_states'),
+                                'odom': (Odometry, '/odom')})
+        if len(got) < 2:
+            raise PivotError('no /joint_states or /odom received yet')
+        js, od = got['joints'], got['odom']
+        index = {n: i for i, n in enumerate(js.name)}
+        joints = np.array([js.position[index[n]] for n in JOINT_NAMES])
+        p, o = od.pose.pose.position, od.pose.pose.orientation
+        q = configuration(self.model, joints, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
+        return start_state_from_configuration(q)
+
+    def _on_wbc_raw(self, data: bytes) -> None:
+        self._wbc_count += 1
+        if self._wbc_count % WBC_DECIMATION == 0 and self.tracker.running:
+            self._on_wbc(deserialize_message(data, WbcState))
+
+    def _on_wbc(self, msg: WbcState) -> None:
+        task = self._task
+        if task is not None and msg.task_id == task['plan'].task_id and msg.phase == 'hold':
+            piece_time = msg.plan_progress * task['plan'].duration
+            if piece_time >= hold_start(task['plan']) + HOLD_MARGIN_S:
+                self._next_piece()
+        if task is not None:
+            done = task['done_s'] + msg.plan_progress * task['plan'].duration
+            progress = min(1.0, done / max(task['total_s'], 1e-9))
+        else:
+            progress = msg.plan_progress
+        status = self.tracker.observe(msg.task_id, msg.phase, progress, header_seconds(msg))
+        if status is not None:
+            self._publish(status)
+            if not self.tracker.running:
+                self._task = None
+
+    def _publish(self, status) -> None:
+        msg = TaskStatus(task_id=status.task_id, task='pivot', state=status.state,
+                         phase=status.phase, progress=float(status.progress),
+                         message=status.message)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_status.publish(msg)
+
+    # -- execution ------------------------------------------------------------------------
+    def _execute(self, plan, replace_from: float | None = None):
+        """Send a plan (replacing the running piece at ``replace_from`` when given)."""
+        request = ExecutePlan.Request(plan=plan_to_msg(plan))
+        if replace_from is not None:
+            request.replace, request.replace_from = True, float(replace_from)
+        return self.side.call(self.cli_execute, request, 10.0)
+
+    def _next_piece(self) -> None:
+        """The running piece holds the box still: plan and send what comes next."""
+        task = self._task
+        running = task['plan']
+        task['done_s'] += hold_start(running)
+        builder = task['builder']
+        try:
+            if task['sequences_left'] > 0 and not task['cancel']:
+                piece = self.planner.sequence(builder, self._box(),
+                                              f'{task["id"]}-seq{builder.sequences_done + 1}')
+                task['sequences_left'] -= 1
+            else:
+                piece = self.planner.finish(builder, f'{task["id"]}-release')
+                task['sequences_left'] = -1
+            answer = self._execute(piece, hold_start(running))
+        except (PivotError, SideClientError) as exc:
+            answer = None
+            reason = str(exc)
+        else:
+            reason = answer.message
+        if answer is None or not answer.accepted:
+            self._task = None
+            self._publish(self.tracker.finish(FAILED, f'next piece refused: {reason}'))
+            self.get_logger().error(f'pivot failed: {reason}')
+            return
+        task['plan'] = piece
+        self.tracker.follow(piece.task_id, canceling=task['cancel'])
+        self.get_logger().info(f'{piece.task_id}: {piece.duration:.1f} s')
+
+    # -- services -------------------------------------------------------------------------
+    def request(self, request: RequestPivot.Request,
+                response: RequestPivot.Response) -> RequestPivot.Response:
+        """Plan (and unless dry_run, start) a pivot; see the module docstring."""
+        response.accepted = False
+        task_id = f'pivot-{next(self._ids)}'
+        try:
+            if self.tracker.running:
+                raise PivotError(self.tracker.busy_message())
+            params = PivotParameters.from_request(
+                request.sequences, request.rotation_angle, request.inclination_angle,
+                request.axis_angle, request.step_trigger_distance, request.grasp_height,
+                request.grasp_force)
+            box = self._box()
+            start = self._start_state()
+            whole = self.planner.plan(box, start, params, task_id)
+        except PivotError as exc:
+            response.message = str(exc)
+            self.get_logger().warning(f'pivot refused: {exc}')
+            return response
+        d = whole.predicted_displacement
+        response.task_id = task_id
+        response.predicted_displacement = d['x']
+        response.duration = whole.plan.duration
+        summary = (f'{params.sequences} sequences of {math.degrees(params.rotation):.1f} deg, '
+                   f'predicted displacement x {d["x"] * 1000:.0f} mm, y {d["y"] * 1000:.0f} mm, '
+                   f'yaw {math.degrees(d["yaw"]):.1f} deg; {len(whole.steps)} robot motion '
+                   f'phases; {whole.plan.duration:.1f} s')
+        self._publish_markers(whole)
+        self.pub_summary.publish(String(data=json.dumps(
+            {'dry_run': bool(request.dry_run), 'task_id': task_id, **whole.summary()},
+            default=float)))
+        if request.dry_run:
+            response.accepted = True
+            response.message = f'dry run: {summary}'
+            return response
+        try:
+            first, builder = self.planner.begin(box, start, params, f'{task_id}-grasp')
+            answer = self._execute(first)
+        except (PivotError, SideClientError) as exc:
+            response.message = str(exc)
+            return response
+        if not answer.accepted:
+            response.message = f'the controller refused the plan: {answer.message}'
+            return response
+        self._task = {'id': task_id, 'plan': first, 'builder': builder, 'cancel': False,
+                      'sequences_left': params.sequences, 'done_s': 0.0,
+                      'total_s': whole.plan.duration}
+        self._publish(self.tracker.start(task_id, first.task_id, 'reach', summary))
+        response.accepted = True
+        response.message = f'executing: {summary}'
+        self.get_logger().info(response.message)
         return response
+
+    def cancel(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """Finish the current sequence (box flat), release, balanced stance."""
+        response.success = False
+        if not self.tracker.running or self._task is None:
+            response.message = 'no pivot is running'
+            return response
+        if self._task['cancel']:
+            response.message = f'{self.tracker.task_id!r} is already being canceled'
+            return response
+        self._task['cancel'] = True
+        self.tracker.follow(self.tracker.plan_id, canceling=True)
+        response.success = True
+        response.message = (f'canceling {self.tracker.task_id!r}: the current segment ends '
+                            f'with the box flat, then the hands release it')
+        self.get_logger().info(response.message)
+        return response
+
+    def _publish_markers(self, whole) -> None:
+        markers = MarkerArray()
+        for i, box in enumerate(whole.boxes):
+            m = Marker(ns='pivot_box_footprints', id=i, type=Marker.LINE_STRIP,
+                       action=Marker.ADD)
+            m.header.frame_id = 'world'
+            m.scale.x = 0.005
+            m.color.r, m.color.g, m.color.b, m.color.a = 0.2, 0.6 + 0.4 * (i == 0), 0.2, 1.0
+            corners = box.bottom_corners()
+            m.points = [Point(x=float(c[0]), y=float(c[1]), z=0.002)
+                        for c in list(corners) + [corners[0]]]
+            markers.markers.append(m)
+        self.pub_markers.publish(markers)
 
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run pivot_manager pivot_manager``."""
-    run_node(PivotManager, args)
+    run_node(PivotManagerNode, args)

@@ -21,11 +21,11 @@ from hrp2_description.mujoco_scene import SERVO_KP, SERVO_KV
 from hrp2_description.quaternion import quat_xyzw_to_matrix
 from hrp2_description.robot_model import configuration, half_sitting_joint_positions, \
     robot_geometry
-from rmc_controller.balance import (
+from hrp2_tasks.balance import (
     GRAVITY, com_for_balancing_point, convex_hull, polygon_centre, polygon_margin, sole_corners,
     static_balancing_point)
 from rmc_controller.impedance import PAPER_WINDOW, HandImpedance
-from rmc_controller.plan import SUPPORT_LEFT, SUPPORT_RIGHT, Plan, PlanError
+from hrp2_tasks.plan import SUPPORT_LEFT, SUPPORT_RIGHT, Plan, PlanError
 from rmc_controller.wbc import QpResult, Targets, WbcGains, WholeBodyController
 
 @dataclasses.dataclass(frozen=True)
@@ -82,8 +82,11 @@ class ControllerCore:
         self.plan_start = 0.0
         self.mode = 'idle'
         self.reason = ''
-        self.impedance = {'l': HandImpedance(dt=config.gains.dt),
-                          'r': HandImpedance(dt=config.gains.dt)}
+        # one impedance for the internal (grip) force: both palms move by the same x_H along
+        # their inward normals, driven by the mean of the two pressing forces. Per-hand
+        # force regulation would cancel every net push the manipulation needs (a box tilted
+        # on its vertex needs ~7 N more on one side), integrating it into a common drift.
+        self.grip = HandImpedance(dt=config.gains.dt)
         self.balance_shift = np.zeros(2)
         self._polygon_cache: tuple = (None, None, None)  # key, polygon, centre
         self.swing_correction = {'l_sole': np.zeros(3), 'r_sole': np.zeros(3)}
@@ -152,8 +155,7 @@ class ControllerCore:
         replaced = self.plan.task_id if self.mode == 'executing' else ''
         self.plan, self.plan_start, self.mode, self.reason = plan, now - offset, 'executing', ''
         if not replaced:
-            for imp in self.impedance.values():
-                imp.reset()
+            self.grip.reset()
         return (f'executing {plan.task_id!r}: {plan.n} samples, {plan.duration:.2f} s'
                 + (f' (replacing {replaced!r})' if replaced else ''))
 
@@ -284,23 +286,27 @@ class ControllerCore:
         t = float(np.clip((self.wbc.com[:2] - a) @ d / max(d @ d, 1e-9), 0.05, 0.95))
         return np.array([1.0 - t, t])
 
-    def _limit_impedance(self, hands: dict, targets: Targets) -> None:
-        """Keep each impedance offset within reach of where the reference hand really got."""
-        if not hands or self.plan is None:
+    def _grip_on(self, hands: dict) -> bool:
+        """Whether this tick's plan sample holds both hands under impedance control."""
+        if len(hands) < 2 or self.plan is None or not self.plan.impedance_enabled.size:
+            return False
+        return bool(self.plan.impedance_enabled[hands['l']])
+
+    def _inward(self, frame: pin.SE3, side: str) -> np.ndarray:
+        """Inward grasp normal of a gripper frame (world): -y of the left, +y of the right."""
+        return frame.rotation @ np.array([0.0, -1.0 if side == 'l' else 1.0, 0.0])
+
+    def _limit_impedance(self, hands: dict) -> None:
+        """Keep x_H within reach of where the reference hands really got (anti-windup)."""
+        if not self._grip_on(hands):
             return
         self.wbc.update_kinematics()
-        for side, sign in (('l', 1.0), ('r', -1.0)):
-            if side not in hands:
-                continue
-            k = hands[side]
-            if not (self.plan.impedance_enabled.size and self.plan.impedance_enabled[k]):
-                continue
-            planned = pin.XYZQUATToSE3((self.plan.left_hand if side == 'l'
-                                        else self.plan.right_hand)[k])
-            inward = planned.rotation @ np.array([0.0, -sign, 0.0])
-            achieved = float(inward @ (self.wbc.frame_pose(f'{side}_gripper').translation
-                                       - planned.translation))
-            self.impedance[side].limit_to(achieved)
+        achieved = []
+        for side, arr in (('l', self.plan.left_hand), ('r', self.plan.right_hand)):
+            planned = pin.XYZQUATToSE3(arr[hands[side]])
+            achieved.append(float(self._inward(planned, side) @ (
+                self.wbc.frame_pose(f'{side}_gripper').translation - planned.translation)))
+        self.grip.limit_to(float(np.mean(achieved)))
 
     def tick(self, now: float, q_meas: np.ndarray, wrenches: dict) -> TickOutput:
         """One control period: returns the joint commands (JOINT_NAMES order)."""
@@ -336,22 +342,19 @@ class ControllerCore:
             self.balance_shift *= 1.0 - self.config.balance_filter
         targets.com = targets.com.copy()
         targets.com[:2] += self.balance_shift
-        # hand impedance: offsets along the inward grasp normal
-        for side, sign in (('l', 1.0), ('r', -1.0)):
-            imp = self.impedance[side]
-            if side in hands and self.plan.impedance_enabled.size and \
-                    self.plan.impedance_enabled[hands[side]]:
-                k = hands[side]
-                imp.desired_force = float(self.plan.impedance_force[k])
-                imp.mass = float(self.plan.impedance_mass[k])
-                imp.damping = float(self.plan.impedance_damping[k])
-                offset = imp.update(normal[0 if side == 'l' else 1])
+        # grip impedance (eq. 4) on the internal force: x_H inward on both palms
+        if self._grip_on(hands):
+            k = hands['l']
+            self.grip.desired_force = float(self.plan.impedance_force[k])
+            self.grip.mass = float(self.plan.impedance_mass[k])
+            self.grip.damping = float(self.plan.impedance_damping[k])
+            offset = self.grip.update(float(np.mean(normal)))
+            for side in 'lr':
                 frame = targets.frames[f'{side}_gripper']
-                inward = frame.rotation @ np.array([0.0, -sign, 0.0])
                 targets.frames[f'{side}_gripper'] = pin.SE3(
-                    frame.rotation, frame.translation + offset * inward)
-            else:
-                imp.reset()
+                    frame.rotation, frame.translation + offset * self._inward(frame, side))
+        else:
+            self.grip.reset()
         # swing feet: integrate the measured position error into the reference target
         for name in ('l_sole', 'r_sole'):
             if name in targets.tracked:
@@ -366,7 +369,7 @@ class ControllerCore:
             else:
                 self.swing_correction[name] = np.zeros(3)
         qp = self.wbc.step(targets)
-        self._limit_impedance(hands, targets)
+        self._limit_impedance(hands)
         margin = polygon_margin(com_meas[:2], polygon)
         if not qp.ok:
             self.abort(f'QP failed ({qp.status}) at t = {now:.3f} s')

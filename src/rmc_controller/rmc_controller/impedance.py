@@ -10,6 +10,8 @@ from __future__ import annotations
 import collections
 import dataclasses
 
+from hrp2_description.world_constants import CONTROL_PERIOD_S
+
 PAPER_MASS = 10.0        # m [kg]
 PAPER_DAMPING = 300.0    # c [N*s/m]
 PAPER_FORCE = 25.0       # f_xd [N]
@@ -23,7 +25,7 @@ class HandImpedance:
     mass: float = PAPER_MASS
     damping: float = PAPER_DAMPING
     desired_force: float = PAPER_FORCE
-    dt: float = 0.005
+    dt: float = CONTROL_PERIOD_S
     window: int = PAPER_WINDOW
     max_offset: float = 0.08   # [m] the hand never moves further than this from the plan
 

@@ -26,8 +26,10 @@ from sensor_msgs.msg import JointState
 
 from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.node_main import run_node
+from hrp2_description.world_constants import CONTROL_PERIOD_S
 from rmc_controller.controller import ControllerConfig, ControllerCore
-from rmc_controller.plan import PlanError, plan_from_msg
+from hrp2_tasks.plan import PlanError, plan_from_msg
+from hrp2_tasks.stamps import header_seconds
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 FT_TOPICS = ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')
@@ -40,10 +42,6 @@ class NodeConfig:
     state_timeout_s: float    # wall time without state before an executing plan aborts [s]
     com_abort_margin_m: float  # CoM outside the support polygon by more than this aborts [m]
     gravity_feedforward: bool
-
-
-def _seconds(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def _point(v) -> Point:
@@ -83,15 +81,15 @@ class RmcControllerNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_joints(self, msg: JointState) -> None:
-        self._joints[_seconds(msg.header.stamp)] = msg
+        self._joints[header_seconds(msg)] = msg
         self._try_tick()
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._odom[_seconds(msg.header.stamp)] = msg
+        self._odom[header_seconds(msg)] = msg
         self._try_tick()
 
     def _on_ft(self, name: str, msg: WrenchStamped) -> None:
-        self._ft[name][_seconds(msg.header.stamp)] = msg
+        self._ft[name][header_seconds(msg)] = msg
         self._try_tick()
 
     def _try_tick(self) -> None:
@@ -147,7 +145,7 @@ class RmcControllerNode(Node):
                     response: ExecutePlan.Response) -> ExecutePlan.Response:
         try:
             plan = plan_from_msg(request.plan)
-            response.message = self.core.start_plan(plan, self._last_tick + 0.005,
+            response.message = self.core.start_plan(plan, self._last_tick + CONTROL_PERIOD_S,
                                                     replace=request.replace,
                                                     replace_from=request.replace_from)
             response.accepted = True

@@ -28,6 +28,7 @@ import pinocchio as pin
 from scipy import sparse
 
 from hrp2_description.joint_names import JOINT_NAMES
+from hrp2_description.world_constants import CONTROL_PERIOD_S
 from hrp2_description.robot_model import (
     frame_id, half_sitting_q, joint_q_indices, joint_v_indices, load_pinocchio_model)
 
@@ -41,7 +42,7 @@ POSTURE_JOINTS = tuple(n for n in JOINT_NAMES if not any(
 class WbcGains:
     """Gains and weights (units in the names)."""
 
-    dt: float = 0.005                 # control period [s]
+    dt: float = CONTROL_PERIOD_S      # control period [s]
     com_gain: float = 8.0             # k of P = k m (r̃ − r) [1/s]
     frame_gain: float = 40.0          # pose tasks [1/s]
     posture_gain: float = 4.0         # [1/s]
@@ -49,6 +50,9 @@ class WbcGains:
     w_angular_momentum: float = 0.05
     w_frame: float = 10.0
     w_hand: float = 30.0
+    hand_rotation_scale: float = 0.2  # hand task rows of the rotation error scaled by this:
+                                      # the 2-DoF wrists cannot follow a tilting box face
+                                      # exactly; palm position matters more than its angle
     w_waist: float = 10.0
     w_posture: float = 0.5
     w_regularisation: float = 1e-4
@@ -179,7 +183,8 @@ class WholeBodyController:
         if busy not in self._posture_weight_cache:
             self._posture_weight_cache[busy] = np.array([
                 0.05 if n[0] in busy and n[:2] in ('l_', 'r_') else
-                (0.0 if n == 'chest_pitch' and busy else 1.0) for n in POSTURE_JOINTS])
+                (0.0 if n == 'chest_yaw' and busy else 1.0)
+                for n in POSTURE_JOINTS])
         return self._posture_weight_cache[busy]
 
     # -- one tick ------------------------------------------------------------------------
@@ -213,8 +218,12 @@ class WholeBodyController:
         # tracked frames
         for name in t.tracked:
             twist, error = self._frame_twist(name, t)
-            weight = g.w_hand if 'gripper' in name else g.w_frame
-            add(self.frame_jacobian(name), twist, weight, name, error)
+            J = self.frame_jacobian(name)
+            if 'gripper' in name:
+                scale = np.array([1.0, 1.0, 1.0] + [g.hand_rotation_scale] * 3)
+                add(scale[:, None] * J, scale * twist, g.w_hand, name, error)
+            else:
+                add(J, twist, g.w_frame, name, error)
         # waist orientation
         J_base = pin.getFrameJacobian(self.model, self.data, self.base_frame,
                                       pin.LOCAL_WORLD_ALIGNED)[3:]

@@ -41,13 +41,16 @@ import time
 
 import numpy as np
 
+from hrp2_description.quaternion import quat_xyzw_yaw
 from feasibility_service.database import FeasibilityAnswer as Feasibility
 from feasibility_service.sagittal_model import (
     Legs, SagittalModel, build_sagittal_model, legs_com, legs_ik, legs_polygons,
     legs_within_limits)
 from feasibility_service.signed_area import (
     polygon_min_separation, polygon_separation_batch, rectangle)
-from rmc_controller.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan
+from hrp2_description.world_constants import CONTROL_PERIOD_S
+from hrp2_tasks.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan
+from hrp2_tasks.start_state import StartState
 from stepover_planner.foot_trajectory import PiecewisePolynomial, solve_434, solve_piecewise
 from stepover_planner.step_geometry import obstacle_distance, phase1_waist, step_length
 
@@ -60,7 +63,7 @@ class PlanningError(ValueError):
 class PlannerConfig:
     """Planner settings (units in the names)."""
 
-    dt: float = 0.005                   # plan sample period [s]
+    dt: float = CONTROL_PERIOD_S        # plan sample period [s]
     gap_x: float = 0.03                 # x', x'': foot to obstacle face at f2 / f3 [m]
     gap_z: float = 0.04                 # z', z'': foot above the obstacle top at f2 / f3 [m]
     gap_z_step: float = 0.02            # raise z', z'' by this when the sweep is too close
@@ -116,16 +119,6 @@ class Obstacle:
     def outline(self) -> list:
         """Sagittal (x, z) rectangle, counter-clockwise."""
         return rectangle((self.x, self.height / 2.0), self.depth / 2.0, self.height / 2.0)
-
-
-@dataclasses.dataclass(frozen=True)
-class StartState:
-    """Where the robot is: CoM (3,), sole poses (7,) and waist pose (7,) in the world."""
-
-    com: np.ndarray
-    left_sole: np.ndarray
-    right_sole: np.ndarray
-    waist: np.ndarray
 
 
 @dataclasses.dataclass
@@ -193,25 +186,6 @@ class StepOverPlan:
                                         'ankle_x_z_alpha': s.points.tolist()}
                                for s in self.swings},
         }
-
-
-def start_state_from_configuration(q: np.ndarray) -> StartState:
-    """CoM, soles and waist of a Pinocchio configuration of the robot model."""
-    import pinocchio as pin
-
-    from hrp2_description.robot_model import frame_id, load_pinocchio_model
-    model = _model_cache.get('model') or _model_cache.setdefault('model', load_pinocchio_model())
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, q)
-    com = pin.centerOfMass(model, data, q)
-
-    def pose(name):
-        return pin.SE3ToXYZQUAT(data.oMf[frame_id(model, name)])
-    return StartState(com=np.array(com), left_sole=pose('l_sole'), right_sole=pose('r_sole'),
-                      waist=pose('base_link'))
-
-
-_model_cache: dict = {}
 
 
 @functools.lru_cache(maxsize=8)
@@ -522,7 +496,7 @@ class StepOverPlanner:
             raise PlanningError(f'the feet must start side by side; they are '
                                 f'{abs(lx - rx) * 1000:.0f} mm apart in x')
         for name, pose in (('left', start.left_sole), ('right', start.right_sole)):
-            yaw = 2.0 * math.atan2(pose[5], pose[6])
+            yaw = quat_xyzw_yaw(pose[3:])
             if abs(yaw) > cfg.max_yaw_rad:
                 raise PlanningError(f'the {name} foot faces {math.degrees(yaw):.1f} deg; the '
                                     f'robot must face +x (the obstacle)')

@@ -18,6 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from hrp2_description.quaternion import quat_xyzw_pitch, quat_xyzw_yaw
+from hrp2_tasks.stamps import header_seconds
+
 
 def read_bag(path: str | Path) -> dict:
     """The topics a step-over report needs, as lists of messages (time-ordered)."""
@@ -27,34 +30,6 @@ def read_bag(path: str | Path) -> dict:
     out: dict = {t: [] for t in topics}
     for m in read_ros2_messages(str(path), topics=list(topics)):
         out[m.channel.topic].append(m.ros_msg)
-    return out
-
-
-def _stamp(msg) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-
-
-def run_statistics(bag: dict) -> dict:
-    """Contacts, fall, CoM margin and base motion over the whole recorded run.
-
-    ``collisions``: robot–obstacle contacts summed over the ``/sim/contacts`` messages (one
-    per tick); ``fell``: base below 0.4 m or a robot–floor contact (a non-foot link on the
-    floor); CoM margins come from ``/wbc/state`` while a plan runs.
-    """
-    kinds = [c.kind for m in bag['/sim/contacts'] for c in m.contacts]
-    odom = bag['/odom']
-    margins = [s.com_margin for s in bag['/wbc/state'] if s.task_id]
-    out = {'collisions': kinds.count('robot_obstacle'),
-           'floor_contacts': kinds.count('robot_floor'),
-           'min_com_margin_m': min(margins) if margins else None,
-           'max_com_outside_support_m': max(0.0, -min(margins)) if margins else 0.0,
-           'sim_duration_s': _stamp(odom[-1]) if odom else 0.0}
-    if odom:
-        a, b = odom[0].pose.pose.position, odom[-1].pose.pose.position
-        out['base_displacement_m'] = math.dist((a.x, a.y, a.z), (b.x, b.y, b.z))
-        out['final_base_x_m'] = b.x
-        out['min_base_z_m'] = min(m.pose.pose.position.z for m in odom)
-    out['fell'] = bool(out.get('min_base_z_m', 1.0) < 0.4 or out['floor_contacts'] > 0)
     return out
 
 
@@ -73,7 +48,7 @@ def measured_clearance(bag: dict, every: int = 4) -> dict:
         return {'min_clearance_m': None, 'time_s': None, 'geom': '', 'samples': 0}
     o = bag['/scene/obstacle'][-1]
     q = o.pose.orientation
-    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    yaw = quat_xyzw_yaw((q.x, q.y, q.z, q.w))
     model = build_mujoco_scene(SceneSpec('stepover', obstacle=ObstacleSpec(
         depth=o.depth, height=o.height, width=o.width, x=o.pose.position.x,
         y=o.pose.position.y, yaw=yaw)))
@@ -99,14 +74,14 @@ def measured_clearance(bag: dict, every: int = 4) -> dict:
         for g in robot:
             d = mujoco.mj_geomDistance(model, data, g, obstacle, 0.3, None)
             if d < best[0]:
-                best = (d, _stamp(js), model.geom(g).name)
+                best = (d, header_seconds(js), model.geom(g).name)
     return {'min_clearance_m': float(best[0]) if samples else None, 'time_s': best[1],
             'geom': best[2], 'samples': samples}
 
 
 def _sole_alpha(quat: np.ndarray) -> np.ndarray:
     """Pitch [rad] of sole quaternions (x, y, z, w) that only pitch."""
-    return 2.0 * np.arctan2(quat[:, 1], quat[:, 3])
+    return quat_xyzw_pitch(quat)
 
 
 def figures(bag: dict, out_dir: str | Path) -> list[str]:
@@ -117,7 +92,7 @@ def figures(bag: dict, out_dir: str | Path) -> list[str]:
     from matplotlib.patches import Polygon, Rectangle
 
     from feasibility_service.sagittal_model import build_sagittal_model
-    from rmc_controller.plan import plan_from_msg
+    from hrp2_tasks.plan import plan_from_msg
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
@@ -201,7 +176,7 @@ def figures(bag: dict, out_dir: str | Path) -> list[str]:
     # CoM vs support polygon over time (measured, controller state)
     states = [s for s in bag['/wbc/state'] if s.task_id]
     if states:
-        ts = np.array([_stamp(s) for s in states])
+        ts = np.array([header_seconds(s) for s in states])
         com = np.array([[s.com.x, s.com.y] for s in states])
         lo = np.array([[min(p.x for p in s.support_polygon), min(p.y for p in s.support_polygon)]
                        for s in states])
@@ -250,5 +225,5 @@ def measured_ankles(bag: dict, every: int = 10) -> dict:
         pin.framesForwardKinematics(model, data, q)
         for name, frame in (('left', 'l_ankle'), ('right', 'r_ankle')):
             a = data.oMf[frame_id(model, frame)].translation
-            out[name].append((_stamp(js), a[0], a[2]))
+            out[name].append((header_seconds(js), a[0], a[2]))
     return {k: np.array(v).reshape(-1, 3) for k, v in out.items()}

@@ -22,16 +22,13 @@ import dataclasses
 import itertools
 import json
 import math
-import time
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import Point
 from hrp2_interfaces.msg import Obstacle as ObstacleMsg
 from hrp2_interfaces.msg import TaskStatus, WbcState, WholeBodyPlan
 from hrp2_interfaces.srv import CheckFeasibility, ExecutePlan, RequestStepOver
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
@@ -42,10 +39,14 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.node_main import run_node
+from hrp2_description.quaternion import quat_xyzw_yaw
 from hrp2_description.robot_model import configuration, load_pinocchio_model
-from rmc_controller.plan import plan_to_msg
-from stepover_planner.planner import (
-    Feasibility, Obstacle, PlanningError, StepOverPlanner, start_state_from_configuration)
+from hrp2_tasks.plan import plan_to_msg
+from hrp2_tasks.side_client import SideClient, SideClientError
+from hrp2_tasks.stamps import header_seconds
+from hrp2_tasks.task_tracker import RUNNING, Status, TaskTracker
+from hrp2_tasks.start_state import start_state_from_configuration
+from stepover_planner.planner import Feasibility, Obstacle, PlanningError, StepOverPlanner
 
 
 
@@ -63,14 +64,8 @@ class StepOverPlannerNode(Node):
         self.obstacle: ObstacleMsg | None = None
         self.joints: JointState | None = None
         self.odom: Odometry | None = None
-        self.task_id = ''
-        self.state = TaskStatus.PENDING
-        self.running = False
-        self.phase = ''
+        self.tracker = TaskTracker('stepover', status_period_s=1.0 / STATUS_RATE_HZ)
         self.plan = None          # the running Plan
-        self.progress = 0.0
-        self.canceling = False
-        self._last_status = -1.0
         self._ids = itertools.count(1)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(ObstacleMsg, '/scene/obstacle', self._on_obstacle, latched)
@@ -89,12 +84,9 @@ class StepOverPlannerNode(Node):
         self.create_service(RequestStepOver, '/stepover/request', self.request)
         self.create_service(Trigger, '/stepover/cancel', self.cancel)
         # private client node + executor for calls made inside a service callback
-        self._client_node = rclpy.create_node('stepover_planner_client')
-        self._client_executor = SingleThreadedExecutor()
-        self._client_executor.add_node(self._client_node)
-        self.cli_feasibility = self._client_node.create_client(CheckFeasibility,
-                                                               '/feasibility/check')
-        self.cli_execute = self._client_node.create_client(ExecutePlan, '/wbc/execute')
+        self.side = SideClient('stepover_planner_client')
+        self.cli_feasibility = self.side.client(CheckFeasibility, '/feasibility/check')
+        self.cli_execute = self.side.client(ExecutePlan, '/wbc/execute')
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_obstacle(self, msg: ObstacleMsg) -> None:
@@ -105,61 +97,31 @@ class StepOverPlannerNode(Node):
         if self._wbc_count % WBC_DECIMATION == 0:
             self._on_wbc(deserialize_message(data, WbcState))
 
-    def _fresh_state(self, timeout_s: float = 2.0) -> None:
-        """The latest /joint_states and /odom, read through the client node's executor."""
-        got: dict = {}
-        subs = [self._client_node.create_subscription(
-            cls, topic, lambda msg, key=key: got.__setitem__(key, msg), 10)
-            for key, cls, topic in (('joints', JointState, '/joint_states'),
-                                    ('odom', Odometry, '/odom'))]
-        deadline = time.monotonic() + timeout_s
-        try:
-            while len(got) < 2 and time.monotonic() < deadline:
-                self._client_executor.spin_once(timeout_sec=0.05)
-        finally:
-            for sub in subs:
-                self._client_node.destroy_subscription(sub)
+    def _fresh_state(self) -> None:
+        """The latest /joint_states and /odom, read through the side client."""
+        got = self.side.latest({'joints': (JointState, '/joint_states'),
+                                'odom': (Odometry, '/odom')})
         self.joints, self.odom = got.get('joints'), got.get('odom')
 
     def _on_wbc(self, msg: WbcState) -> None:
-        if not self.running or msg.task_id != self.task_id:
-            if self.running and msg.phase == 'holding':
-                self._finish(TaskStatus.FAILED, 'the controller aborted the plan')
-            elif self.running and msg.phase == 'idle' and self.phase:
-                if self.canceling:
-                    self._finish(TaskStatus.CANCELED, 'canceled: balanced on both feet')
-                else:
-                    self._finish(TaskStatus.SUCCEEDED, 'step-over finished')
-            return
-        changed = msg.phase != self.phase
-        self.phase = msg.phase
-        self.progress = msg.plan_progress
-        # /task/status at STATUS_RATE_HZ of simulated time, and at every phase change
-        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        if changed or stamp - self._last_status >= 1.0 / STATUS_RATE_HZ:
-            self._last_status = stamp
-            self._publish(TaskStatus.RUNNING, msg.phase, msg.plan_progress, '')
+        status = self.tracker.observe(msg.task_id, msg.phase, msg.plan_progress,
+                                      header_seconds(msg))
+        if status is not None:
+            self._publish(status)
 
-    def _finish(self, state: int, message: str) -> None:
-        self.running = False
-        self.state = state
-        self._publish(state, self.phase, 1.0 if state == TaskStatus.SUCCEEDED else 0.0, message)
-
-    def _publish(self, state: int, phase: str, progress: float, message: str) -> None:
-        msg = TaskStatus(task_id=self.task_id, task='stepover', state=state, phase=phase,
-                         progress=float(progress), message=message)
+    def _publish(self, status) -> None:
+        msg = TaskStatus(task_id=status.task_id, task='stepover', state=status.state,
+                         phase=status.phase, progress=float(status.progress),
+                         message=status.message)
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_status.publish(msg)
 
     # -- services -------------------------------------------------------------------------
     def _call(self, client, request, timeout_s: float):
-        if not client.wait_for_service(timeout_sec=min(timeout_s, 5.0)):
-            raise PlanningError(f'service {client.srv_name} is not available')
-        future = client.call_async(request)
-        self._client_executor.spin_until_future_complete(future, timeout_sec=timeout_s)
-        if not future.done() or future.result() is None:
-            raise PlanningError(f'service {client.srv_name} did not answer in {timeout_s:.0f} s')
-        return future.result()
+        try:
+            return self.side.call(client, request, timeout_s)
+        except SideClientError as exc:
+            raise PlanningError(str(exc)) from exc
 
     def _obstacle_from(self, msg: ObstacleMsg) -> Obstacle:
         if msg.depth == 0.0 and msg.height == 0.0 and msg.width == 0.0:
@@ -168,7 +130,7 @@ class StepOverPlannerNode(Node):
                                     '/scene/obstacle')
             msg = self.obstacle
         q = msg.pose.orientation
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        yaw = quat_xyzw_yaw((q.x, q.y, q.z, q.w))
         return Obstacle(float(msg.depth), float(msg.height), float(msg.width),
                         float(msg.pose.position.x), float(msg.pose.position.y), yaw)
 
@@ -177,9 +139,8 @@ class StepOverPlannerNode(Node):
         """Plan (and unless dry_run, start) a step-over; see the module docstring."""
         response.accepted = False
         try:
-            if self.running:
-                raise PlanningError(f'busy: task {self.task_id!r} is running (phase '
-                                    f'{self.phase!r}); wait for it or cancel it')
+            if self.tracker.running:
+                raise PlanningError(self.tracker.busy_message())
             obstacle = self._obstacle_from(request.obstacle)
             if not all(math.isfinite(v) for v in (obstacle.depth, obstacle.height)) or \
                     obstacle.depth <= 0.0 or obstacle.height <= 0.0:
@@ -229,9 +190,9 @@ class StepOverPlannerNode(Node):
         if not answer.accepted:
             response.message = f'the controller refused the plan: {answer.message}'
             return response
-        self.task_id, self.running, self.phase = result.plan.task_id, True, ''
-        self.plan, self.progress, self.canceling = result.plan, 0.0, False
-        self._publish(TaskStatus.RUNNING, 'approach', 0.0, summary)
+        self.plan = result.plan
+        self._publish(self.tracker.start(result.plan.task_id, result.plan.task_id, 'approach',
+                                         summary))
         response.accepted = True
         response.message = f'executing: {summary}'
         self.get_logger().info(response.message)
@@ -240,16 +201,16 @@ class StepOverPlannerNode(Node):
     def cancel(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         """Bring the robot to a balanced stance on both feet (see the module docstring)."""
         response.success = False
-        if not self.running or self.plan is None:
+        if not self.tracker.running or self.plan is None:
             response.message = 'no step-over is running'
             return response
-        if self.canceling:
-            response.message = f'{self.task_id!r} is already being canceled'
+        if self.tracker.canceling:
+            response.message = f'{self.tracker.task_id!r} is already being canceled'
             return response
         plan = self.plan
-        k_now = int(round(self.progress * (plan.n - 1)))
+        k_now = int(round(self.tracker.progress * (plan.n - 1)))
         try:
-            recovery = self.planner.cancel_plan(plan, k_now, f'{self.task_id}-cancel')
+            recovery = self.planner.cancel_plan(plan, k_now, f'{self.tracker.task_id}-cancel')
             answer = self._call(self.cli_execute, ExecutePlan.Request(
                 plan=plan_to_msg(recovery), replace=True, replace_from=k_now * plan.dt), 10.0)
         except PlanningError as exc:
@@ -258,8 +219,9 @@ class StepOverPlannerNode(Node):
         if not answer.accepted:
             response.message = f'the controller refused the cancel plan: {answer.message}'
             return response
-        self.task_id, self.canceling, self.phase = recovery.task_id, True, ''
-        self._publish(TaskStatus.RUNNING, 'cancel', 0.0, 'canceling')
+        self.tracker.follow(recovery.task_id, canceling=True)
+        self._publish(Status(self.tracker.task_id, 'stepover', RUNNING, 'cancel',
+                             self.tracker.progress, 'canceling'))
         response.success = True
         response.message = (f'canceling at {k_now * plan.dt:.2f} s ({plan.phase[k_now]}): '
                             f'{recovery.duration:.1f} s to a balanced stance')

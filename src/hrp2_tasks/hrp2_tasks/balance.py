@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-GRAVITY = 9.81  # [m/s^2]
+from hrp2_description.world_constants import GRAVITY
 
 
 def sole_corners(position, rotation, front: float, back: float, inner: float, outer: float,

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from rmc_controller.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan
+from hrp2_description.world_constants import CONTROL_PERIOD_S
+from hrp2_tasks.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan
 
 
 def smoothstep(tau: np.ndarray) -> np.ndarray:
@@ -22,7 +23,7 @@ def _pose(position, quat=(0.0, 0.0, 0.0, 1.0)) -> np.ndarray:
 
 def weight_shift_and_lift(start_com, left_sole, right_sole, waist, stance: str = 'left',
                           lift: float = 0.05, shift_s: float = 2.0, lift_s: float = 1.0,
-                          hold_s: float = 2.0, dt: float = 0.005, task_id: str = 'lift',
+                          hold_s: float = 2.0, dt: float = CONTROL_PERIOD_S, task_id: str = 'lift',
                           com_offset=(0.015, 0.0)) -> Plan:
     """CoM over one foot, lift the other ``lift`` metres, hold, put it down, CoM back.
 
@@ -76,7 +77,7 @@ def reach_and_squeeze(com, left_sole, right_sole, waist, left_hand, right_hand,
                       left_contact, right_contact, standoff: float = 0.03,
                       reach_s: float = 2.0, approach_s: float = 1.0, squeeze_s: float = 3.0,
                       force: float = 25.0, mass: float = 10.0, damping: float = 300.0,
-                      dt: float = 0.005, task_id: str = 'squeeze') -> Plan:
+                      dt: float = CONTROL_PERIOD_S, task_id: str = 'squeeze') -> Plan:
     """Hands from where they are to ``standoff`` outside the contact poses, onto them, then
     hold there with impedance control of the grip force (eq. 4) for ``squeeze_s``.
 

@@ -1,0 +1,230 @@
+#!/usr/bin/env python3
+"""Pivot the paper's box in simulation: the whole graph as separate processes, one request.
+
+Starts sim_bridge (scenario pivot: the 0.35 x 0.20 x 1.20 m, 3 kg box on the floor in front
+of the robot, held by friction only), rmc_controller, pivot_manager and the recorder; calls
+/pivot/request; follows /task/status; stops the graph; then reads the bag back and writes
+into --out: report.json (DESIGN §8 pivot fields: object_displacement_m measured from the
+simulated box pose, the rigid prediction, grasp force statistics from the sim's wrist
+sensors, CoM margin from the recorded state, balancing-point error, steps taken),
+bag/bag_0.mcap and the figures pivot_footprints.png (box from above, cf. paper Fig. 5),
+pivot_grasp_forces.png and pivot_balance.png. The rotation alternates: -R at the near-right
+vertex, +R at the near-left one. Exit code 0 only when the pivot succeeded (task SUCCEEDED,
+no fall, box standing, both hands held it); 1 when it failed or was refused; 2 for bad
+arguments or a used --out.
+
+Example:  scripts/pivot.py --sequences 2 --rotation-deg 15
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import project_env  # noqa: E402
+
+MIN_HELD_FORCE_N = 5.0     # a hand below this (20-sample mean) while held has let go [N]
+MAX_BOX_TILT_DEG = 15.0    # beyond this the box has tipped over [deg]
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    """Command line (see the module docstring); zeros mean the paper's values."""
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--sequences', type=int, default=2, help='pivot sequences (paper: 2)')
+    parser.add_argument('--rotation-deg', type=float, default=15.0,
+                        help='|phi| per sequence [deg] (paper: 15)')
+    parser.add_argument('--inclination-deg', type=float, default=5.0,
+                        help='theta [deg] (paper: 5)')
+    parser.add_argument('--axis-deg', type=float, default=18.4,
+                        help='angle of the axis a to the side edge [deg] (paper: 18.4)')
+    parser.add_argument('--grasp-force', type=float, default=25.0,
+                        help='f_xd of eq. (4) [N] (paper: 25)')
+    parser.add_argument('--step-trigger', type=float, default=0.05,
+                        help='D: step when the box moved this far [m] (paper: 0.05)')
+    parser.add_argument('--out', default=None,
+                        help='output directory (default runs/<timestamp>-pivot/)')
+    parser.add_argument('--timeout', type=float, default=900.0,
+                        help='wall-clock limit for the whole run [s]')
+    return parser.parse_args(argv)
+
+
+def check_args(args) -> str:
+    """A message for the first bad argument, '' when all are usable (ranges: the node)."""
+    for name in ('rotation_deg', 'inclination_deg', 'axis_deg', 'grasp_force', 'step_trigger',
+                 'timeout'):
+        value = getattr(args, name)
+        if not math.isfinite(value) or value <= 0.0:
+            return f'--{name.replace("_", "-")} must be a positive number, got {value}'
+    if args.sequences < 1:
+        return f'--sequences must be at least 1, got {args.sequences}'
+    return ''
+
+
+def analyse(bag_path: str, report: dict, out: Path) -> None:
+    """Measured numbers and figures from the bag into ``report``."""
+    from hrp2_tasks.run_statistics import run_statistics
+    from pivot_manager.report import (box_measurements, figures, grasp_forces,
+                                      measured_balance, read_bag, steps_taken)
+    bag = read_bag(bag_path)
+    report.update(run_statistics(bag, 'robot_object', allowed_geoms=(
+        'l_hand_link_collision', 'r_hand_link_collision')))
+    box = box_measurements(bag)
+    report['object_displacement_m'] = box.get('displacement')
+    report['object_after_each_sequence'] = box.get('after_each_sequence')
+    report['object_max_tilt_deg'] = box.get('max_tilt_deg')
+    report['object_final_tilt_deg'] = box.get('final_tilt_deg')
+    report['object_min_centre_z_m'] = box.get('min_centre_z_m')
+    forces = grasp_forces(bag, report['request']['grasp_force'])
+    report['grasp_force'] = forces
+    held = [f for f in forces.values() if f]
+    report['grasp_force_mean_n'] = sum(f['mean_n'] for f in held) / len(held) if held else None
+    report['grasp_force_rms_error_n'] = max(f['rms_error_n'] for f in held) if held else None
+    report['grasp_force_min_n'] = min(f['min_n'] for f in held) if held else None
+    balance = measured_balance(bag)
+    report['min_com_margin_m'] = balance['min_com_margin_m']
+    report['min_com_margin_source'] = ('measured: CoM of the recorded joint states and base '
+                                       'pose vs the soles on the floor')
+    if balance['min_com_margin_m'] is not None:
+        report['max_com_outside_support_m'] = max(0.0, -balance['min_com_margin_m'])
+    report['sbp_error_max_m'] = balance['sbp_error_max_m']
+    report['sbp_error_mean_m'] = balance['sbp_error_mean_m']
+    report['steps_taken'] = steps_taken(bag)
+    if bag['/pivot/plan_summary']:
+        summary = json.loads(bag['/pivot/plan_summary'][-1].data)
+        report['predicted_displacement_m'] = summary['predicted_displacement']
+        report['predicted_after_each_sequence'] = summary['predicted_after_each_sequence']
+    report['figures'] = figures(bag, out, balance, report['request']['grasp_force'])
+
+
+def main(argv=None) -> int:
+    """Run one pivot; see the module docstring."""
+    args = parse_args(argv)
+    problem = check_args(args)
+    if problem:
+        print(f'pivot: {problem}', file=sys.stderr)
+        return 2
+    out = Path(args.out or project_env.REPO_ROOT / 'runs' /
+               time.strftime('%Y%m%d-%H%M%S-pivot'))
+    if (out / 'bag').exists() and any((out / 'bag').iterdir()):
+        print(f'pivot: {out} already holds a run (bag/ is not empty); choose another --out',
+              file=sys.stderr)
+        return 2
+    project_env.ensure()
+    from hrp2_interfaces.msg import SimStatus, TaskStatus
+    from hrp2_interfaces.srv import RequestPivot
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from hrp2_bringup.graph import Graph, NodeSpec
+    from hrp2_tasks.stamps import header_seconds
+
+    out.mkdir(parents=True, exist_ok=True)
+    wall0 = time.monotonic()
+    request = {'sequences': args.sequences, 'rotation_deg': args.rotation_deg,
+               'inclination_deg': args.inclination_deg, 'axis_deg': args.axis_deg,
+               'grasp_force': args.grasp_force, 'step_trigger_m': args.step_trigger}
+    report = {'task': 'pivot', 'success': False, 'reason': '', 'request': request,
+              'feasible': False, 'planned': False, 'collisions': 0, 'min_clearance_m': None,
+              'fell': False, 'max_com_outside_support_m': 0.0, 'lockstep_misses': 0,
+              'sim_duration_s': 0.0, 'wall_s': 0.0, 'mcap': ''}
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    with Graph(out / 'logs') as graph:
+        print(f'pivot: starting the graph (ROS_DOMAIN_ID {graph.domain_id})', flush=True)
+        graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
+                             parameters={'output_dir': str(out / 'bag')}))
+        graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'pivot'},
+                             wait_for_topics=('/joint_states',),
+                             wait_for_services=('/sim/reset',)))
+        graph.start(NodeSpec('rmc_controller', 'rmc_controller',
+                             wait_for_services=('/wbc/execute',)))
+        graph.start(NodeSpec('pivot_manager', 'pivot_manager',
+                             wait_for_services=('/pivot/request',)))
+        state = {'status': None, 'sim': None, 'last_print': 0.0, 'phase': ''}
+
+        def on_status(msg):
+            state['status'] = msg
+            if msg.phase != state['phase']:
+                state['phase'] = msg.phase
+                print(f'pivot: {header_seconds(msg):7.2f} s  {msg.phase:9s} '
+                      f'{100 * msg.progress:5.1f} %', flush=True)
+
+        graph.node.create_subscription(TaskStatus, '/task/status', on_status, qos)
+        graph.node.create_subscription(SimStatus, '/sim/status',
+                                       lambda m: state.__setitem__('sim', m), qos)
+        graph.spin_until(lambda: state['sim'] is not None, timeout_s=60)
+        deg = math.radians
+        req = RequestPivot.Request(
+            sequences=args.sequences, rotation_angle=deg(args.rotation_deg),
+            inclination_angle=deg(args.inclination_deg), axis_angle=deg(args.axis_deg),
+            step_trigger_distance=args.step_trigger, grasp_force=args.grasp_force)
+        for _ in range(20):  # the manager needs its first /scene/object, /joint_states
+            response = graph.call(RequestPivot, '/pivot/request', req, timeout_s=120)
+            if response.accepted or 'received yet' not in response.message and \
+                    'no box is perceived' not in response.message:
+                break
+            graph.spin_until(lambda: False, timeout_s=0.5)
+        print(f'pivot: {"accepted" if response.accepted else "refused"}: {response.message}',
+              flush=True)
+        report['manager_message'] = response.message
+        report['planned'] = report['feasible'] = bool(response.accepted)
+        report['planned_duration_s'] = response.duration
+        if not response.accepted:
+            report['reason'] = f'refused: {response.message}'
+        else:
+            finished = graph.spin_until(
+                lambda: state['status'] is not None and state['status'].state in (
+                    TaskStatus.SUCCEEDED, TaskStatus.FAILED, TaskStatus.CANCELED),
+                timeout_s=args.timeout)
+            graph.spin_until(lambda: False, timeout_s=1.0)  # last messages
+            s = state['status']
+            if not finished:
+                report['reason'] = f'timed out after {args.timeout:.0f} s'
+            elif s.state != TaskStatus.SUCCEEDED:
+                report['reason'] = f'task ended in state {s.state}: {s.message}'
+        if state['sim'] is not None:
+            report['lockstep_misses'] = int(state['sim'].lockstep_misses)
+    bags = sorted((out / 'bag').glob('*.mcap'))
+    report['mcap'] = str(bags[0]) if bags else ''
+    if report['mcap'] and report['planned']:
+        print('pivot: measuring from the bag and drawing figures', flush=True)
+        try:
+            analyse(report['mcap'], report, out)
+        except Exception as exc:  # noqa: BLE001 - a broken analysis must not lose the report
+            report['analysis_error'] = f'{type(exc).__name__}: {exc}'
+            print(f'pivot: bag analysis failed: {report["analysis_error"]}', file=sys.stderr)
+    report['wall_s'] = time.monotonic() - wall0
+    if report['planned'] and not report['reason']:
+        problems = []
+        if report['fell']:
+            problems.append('the robot fell')
+        if report['max_com_outside_support_m'] > 0.0:
+            problems.append(f'CoM {report["max_com_outside_support_m"] * 1000:.0f} mm outside '
+                            f'the support polygon')
+        if (report.get('object_max_tilt_deg') or 0.0) > MAX_BOX_TILT_DEG:
+            problems.append(f'the box tipped ({report["object_max_tilt_deg"]:.0f} deg)')
+        if report.get('grasp_force_min_n') is None or \
+                report['grasp_force_min_n'] < MIN_HELD_FORCE_N:
+            problems.append(f'a hand let go of the box (min grip force '
+                            f'{report.get("grasp_force_min_n")} N)')
+        if not report['mcap']:
+            problems.append('no bag was recorded')
+        report['success'] = not problems
+        report['reason'] = '; '.join(problems) or 'pivoted'
+    (out / 'report.json').write_text(json.dumps(report, indent=2, default=float) + '\n')
+    d = report.get('object_displacement_m') or {}
+    p = report.get('predicted_displacement_m') or {}
+    print(f'pivot: {"SUCCESS" if report["success"] else "FAILED"}: {report["reason"]}; box moved '
+          f'x {d.get("x", float("nan")) * 1000:.0f} mm (rigid prediction '
+          f'{p.get("x", float("nan")) * 1000:.0f}), grip mean '
+          f'{report.get("grasp_force_mean_n") or float("nan"):.1f} N; report '
+          f'{out / "report.json"}', flush=True)
+    return 0 if report['success'] else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,103 @@
+"""Task state of a step-over or pivot as seen from the controller (ROS-free).
+
+A task node starts a task when the controller accepts its plan, then feeds every
+``/wbc/state`` it reads to :meth:`TaskTracker.observe`: while the controller runs one of the
+task's plans the tracker reports RUNNING with the phase; when the controller is back to
+``idle`` the task SUCCEEDED (or CANCELED after a cancel); ``holding`` means the controller
+aborted the plan (FAILED). Busy checks, cancel bookkeeping and the status rate live here once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+PENDING, RUNNING, SUCCEEDED, FAILED, CANCELED = 0, 1, 2, 3, 4   # TaskStatus constants
+STATE_NAMES = {PENDING: 'PENDING', RUNNING: 'RUNNING', SUCCEEDED: 'SUCCEEDED',
+               FAILED: 'FAILED', CANCELED: 'CANCELED'}
+
+
+@dataclasses.dataclass(frozen=True)
+class Status:
+    """One /task/status message's content."""
+
+    task_id: str
+    task: str
+    state: int
+    phase: str
+    progress: float
+    message: str = ''
+
+
+class TaskTracker:
+    """Follows one task at a time (see the module docstring).
+
+    Args:
+        task: 'stepover' or 'pivot'.
+        status_period_s: RUNNING statuses at most this often (simulated time), and at every
+            phase change.
+    """
+
+    def __init__(self, task: str, status_period_s: float = 0.1) -> None:
+        self.task = task
+        self.status_period_s = status_period_s
+        self.task_id = ''
+        self.plan_id = ''          # the controller plan currently carrying the task
+        self.state = PENDING
+        self.phase = ''
+        self.progress = 0.0
+        self.canceling = False
+        self._last_status = -1.0
+
+    @property
+    def running(self) -> bool:
+        """Whether a task is running (new requests are refused as busy)."""
+        return self.state == RUNNING
+
+    def busy_message(self) -> str:
+        """Why a new request is refused while a task runs."""
+        return (f'busy: task {self.task_id!r} is running (phase {self.phase!r}); wait for it '
+                f'or cancel it')
+
+    def start(self, task_id: str, plan_id: str, phase: str, message: str = '') -> Status:
+        """The controller accepted the task's first plan."""
+        self.task_id, self.plan_id, self.state = task_id, plan_id, RUNNING
+        self.phase, self.progress, self.canceling, self._last_status = '', 0.0, False, -1.0
+        return Status(task_id, self.task, RUNNING, phase, 0.0, message)
+
+    def follow(self, plan_id: str, canceling: bool = False) -> None:
+        """The task continues with another controller plan (next piece, cancel plan)."""
+        self.plan_id = plan_id
+        self.canceling = self.canceling or canceling
+
+    def finish(self, state: int, message: str) -> Status:
+        """End the task in ``state`` (SUCCEEDED, FAILED or CANCELED)."""
+        self.state = state
+        progress = 1.0 if state == SUCCEEDED else self.progress
+        return Status(self.task_id, self.task, state, self.phase, progress, message)
+
+    def observe(self, controller_plan: str, controller_phase: str, progress: float,
+                stamp_s: float) -> Status | None:
+        """Feed one controller state; returns a status to publish, or None.
+
+        Args:
+            controller_plan: the controller's running plan id ('' when idle or holding).
+            controller_phase: its phase ('idle', 'holding' or the plan's phase name).
+            progress: task progress [0..1] to report.
+            stamp_s: the state's time stamp [s].
+        """
+        if not self.running:
+            return None
+        if controller_plan != self.plan_id:
+            if controller_phase == 'holding':
+                return self.finish(FAILED, 'the controller aborted the plan')
+            if controller_phase == 'idle' and self.phase:
+                if self.canceling:
+                    return self.finish(CANCELED, 'canceled: balanced stance')
+                return self.finish(SUCCEEDED, f'{self.task} finished')
+            return None
+        changed = controller_phase != self.phase
+        self.phase, self.progress = controller_phase, float(progress)
+        if changed or stamp_s - self._last_status >= self.status_period_s:
+            self._last_status = stamp_s
+            return Status(self.task_id, self.task, RUNNING, controller_phase, self.progress)
+        return None

@@ -1,0 +1,16 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>hrp2_tasks</name>
+  <version>0.1.0</version>
+  <description>Shared ROS-free task pieces: WholeBodyPlan type, plan builders, task state, run statistics, time helpers.</description>
+  <maintainer email="maintainers@hrp2-wholebody.org">HRP-2 whole-body maintainers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>hrp2_interfaces</exec_depend>
+  <exec_depend>hrp2_description</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

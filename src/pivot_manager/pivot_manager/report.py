@@ -1,0 +1,287 @@
+"""Pivot results from a recorded run, measured in the simulation's own data (ROS-free).
+
+From the run's MCAP bag (``mcap_ros2``): the box pose (``/scene/object``, ground truth of the
+sim), the wrist forces (``/ft/{l,r}_wrist``, the sim's sensors), the robot state
+(``/joint_states`` + ``/odom``: CoM recomputed with Pinocchio, the support polygon from the
+measured soles that touch the floor), the controller's view (``/wbc/state``: phases, static
+balancing point) and the plan summary (``/pivot/plan_summary``: the rigid prediction).
+Figures: the box footprint from above at the start and after each sequence (cf. the paper's
+Fig. 5), both grasp forces against time with the set point, CoM and static balancing point
+against the support polygon.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from hrp2_description.world_constants import CONTROL_PERIOD_S
+from hrp2_description.quaternion import quat_xyzw_yaw
+from hrp2_tasks.stamps import header_seconds
+
+TOPICS = ('/scene/object', '/ft/l_wrist', '/ft/r_wrist', '/wbc/state', '/joint_states', '/odom',
+          '/pivot/plan_summary', '/sim/contacts', '/task/status')
+HELD_PHASES = ('hold', 'incline', 'rotate', 'lower', 'settle', 'step')
+SOLE_ON_FLOOR_M = 0.004      # a sole this close to the floor counts as support [m]
+
+
+def read_bag(path: str | Path) -> dict:
+    """The topics a pivot report needs, as lists of messages (time-ordered)."""
+    from mcap_ros2.reader import read_ros2_messages
+    out: dict = {t: [] for t in TOPICS}
+    for m in read_ros2_messages(str(path), topics=list(TOPICS)):
+        out[m.channel.topic].append(m.ros_msg)
+    return out
+
+
+def _yaw(q) -> float:
+    return quat_xyzw_yaw((q.x, q.y, q.z, q.w))
+
+
+def _tilt_deg(q) -> float:
+    from hrp2_description.quaternion import quat_xyzw_to_matrix
+    r = quat_xyzw_to_matrix([q.x, q.y, q.z, q.w])
+    return math.degrees(math.acos(float(np.clip(r[2, 2], -1.0, 1.0))))
+
+
+def phase_at(bag: dict) -> tuple[np.ndarray, list[str]]:
+    """Times [s] and controller phases of the recorded /wbc/state."""
+    states = bag['/wbc/state']
+    return np.array([header_seconds(s) for s in states]), [s.phase for s in states]
+
+
+def _held_mask(times: np.ndarray, state_t: np.ndarray, phases: list[str]) -> np.ndarray:
+    """For each time: whether the controller was in a phase where the box is held."""
+    if not len(state_t):
+        return np.zeros(len(times), bool)
+    idx = np.clip(np.searchsorted(state_t, times, side='right') - 1, 0, len(phases) - 1)
+    held = np.array([p in HELD_PHASES for p in phases])
+    return held[idx]
+
+
+def box_measurements(bag: dict) -> dict:
+    """Box displacement (x, y [m], yaw [rad]) start to end, after each sequence, max tilt."""
+    objs = bag['/scene/object']
+    if not objs:
+        return {}
+    first, last = objs[0].pose, objs[-1].pose
+    t = np.array([header_seconds(m) for m in objs])
+    state_t, phases = phase_at(bag)
+    after = []
+    for i in range(1, len(phases)):
+        # the end of a sequence: the controller leaves 'settle'
+        if phases[i - 1] == 'settle' and phases[i] != 'settle':
+            k = int(np.clip(np.searchsorted(t, state_t[i]), 0, len(objs) - 1))
+            p = objs[k].pose
+            after.append({'x': p.position.x - first.position.x,
+                          'y': p.position.y - first.position.y,
+                          'yaw': _wrap(_yaw(p.orientation) - _yaw(first.orientation)),
+                          'tilt_deg': _tilt_deg(p.orientation)})
+    tilts = [_tilt_deg(m.pose.orientation) for m in objs[::10]]
+    return {'displacement': {'x': last.position.x - first.position.x,
+                             'y': last.position.y - first.position.y,
+                             'yaw': _wrap(_yaw(last.orientation) - _yaw(first.orientation))},
+            'after_each_sequence': after, 'max_tilt_deg': max(tilts),
+            'final_tilt_deg': _tilt_deg(last.orientation),
+            'min_centre_z_m': min(m.pose.position.z for m in objs[::10]),
+            'start_centre': [first.position.x, first.position.y, first.position.z]}
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def grasp_forces(bag: dict, set_point: float) -> dict:
+    """Wrist normal forces (the sim's F/T sensors) while the box is held, per hand."""
+    state_t, phases = phase_at(bag)
+    out = {}
+    for side, sign in (('l', 1.0), ('r', -1.0)):
+        msgs = bag[f'/ft/{side}_wrist']
+        t = np.array([header_seconds(m) for m in msgs])
+        f = np.array([sign * m.wrench.force.y for m in msgs])
+        held = _held_mask(t, state_t, phases)
+        if not held.any():
+            out[side] = None
+            continue
+        x = f[held]
+        # 20-sample mean (paper: the sensor is noisy; the controller averages the same way)
+        smooth = np.convolve(x, np.ones(20) / 20.0, mode='valid') if len(x) >= 20 else x
+        out[side] = {'mean_n': float(x.mean()), 'rms_error_n': float(np.sqrt(np.mean(
+            (x - set_point) ** 2))), 'min_n': float(smooth.min()), 'max_n': float(smooth.max()),
+            'held_s': float(held.sum() * CONTROL_PERIOD_S)}
+    return out
+
+
+def measured_balance(bag: dict, every: int = 10) -> dict:
+    """CoM margin from the simulated state: CoM of the recorded configuration (Pinocchio) vs
+    the hull of the soles that touch the floor (their recorded poses); and the controller's
+    static balancing point against the centre of its support polygon while the box is held."""
+    import pinocchio as pin
+
+    from hrp2_description.joint_names import JOINT_NAMES
+    from hrp2_description.robot_model import (configuration, frame_id, load_pinocchio_model,
+                                              robot_geometry)
+    from hrp2_tasks.balance import convex_hull, polygon_centre, polygon_margin, sole_corners
+    model = load_pinocchio_model()
+    data = model.createData()
+    g = robot_geometry()
+    odom = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in bag['/odom']}
+    times, margins, coms = [], [], []
+    for js in bag['/joint_states'][::every]:
+        od = odom.get((js.header.stamp.sec, js.header.stamp.nanosec))
+        if od is None:
+            continue
+        index = {n: i for i, n in enumerate(js.name)}
+        p, r = od.pose.pose.position, od.pose.pose.orientation
+        q = configuration(model, [js.position[index[n]] for n in JOINT_NAMES],
+                          (p.x, p.y, p.z), (r.x, r.y, r.z, r.w))
+        pin.framesForwardKinematics(model, data, q)
+        com = pin.centerOfMass(model, data, q)
+        pts = []
+        for name, left in (('l_sole', True), ('r_sole', False)):
+            sole = data.oMf[frame_id(model, name)]
+            if sole.translation[2] < SOLE_ON_FLOOR_M:
+                pts.append(sole_corners(sole.translation, sole.rotation, g.foot_front,
+                                        g.foot_back, g.foot_inner, g.foot_outer, left))
+        if not pts:
+            continue
+        times.append(header_seconds(js))
+        margins.append(polygon_margin(com[:2], convex_hull(np.vstack(pts))))
+        coms.append(com[:2].copy())
+    state_t, phases = phase_at(bag)
+    sbp_err = []
+    for s, ph in zip(bag['/wbc/state'], phases):
+        if ph in HELD_PHASES and s.support_polygon:
+            c = polygon_centre(np.array([[v.x, v.y] for v in s.support_polygon]))
+            sbp_err.append(math.hypot(s.static_balancing_point.x - c[0],
+                                      s.static_balancing_point.y - c[1]))
+    return {'min_com_margin_m': float(min(margins)) if margins else None,
+            'times': np.array(times), 'margins': np.array(margins), 'coms': np.array(coms),
+            'sbp_error_max_m': float(max(sbp_err)) if sbp_err else None,
+            'sbp_error_mean_m': float(np.mean(sbp_err)) if sbp_err else None}
+
+
+def steps_taken(bag: dict) -> int:
+    """Single-support swings of the robot motion phases (from the controller's phases and
+    support polygon size: a step phase with one sole in the polygon)."""
+    count, single = 0, False
+    for s in bag['/wbc/state']:
+        now = s.phase == 'step' and len(s.support_polygon) <= 4
+        if now and not single:
+            count += 1
+        single = now
+    return count
+
+
+def figures(bag: dict, out_dir: str | Path, balance: dict, set_point: float) -> list[str]:
+    """Write pivot_footprints.png, pivot_grasp_forces.png and pivot_balance.png."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from pivot_manager.pivot_geometry import Box
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    summary = json.loads(bag['/pivot/plan_summary'][-1].data) if bag['/pivot/plan_summary'] \
+        else None
+    objs = bag['/scene/object']
+    state_t, phases = phase_at(bag)
+    if objs and summary:
+        width, depth, height = summary['box_size']
+        fig, ax = plt.subplots(figsize=(6, 6))
+        t = np.array([header_seconds(m) for m in objs])
+        picks = [0] + [int(np.clip(np.searchsorted(t, state_t[i]), 0, len(objs) - 1))
+                       for i in range(1, len(phases))
+                       if phases[i - 1] == 'settle' and phases[i] != 'settle'] + [len(objs) - 1]
+        from hrp2_description.quaternion import quat_xyzw_to_matrix
+        for j, k in enumerate(picks):
+            p = objs[k].pose
+            box = Box(width, depth, height, quat_xyzw_to_matrix(
+                [p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]),
+                np.array([p.position.x, p.position.y, p.position.z]))
+            c = box.bottom_corners()
+            c = np.vstack([c, c[:1]])
+            label = 'measured, start' if j == 0 else ('measured, end' if j == len(picks) - 1
+                                                        else f'measured, after sequence {j}')
+            ax.plot(c[:, 1], c[:, 0], '-', lw=1.5, label=label)
+        for j, b in enumerate(summary['boxes'][1:]):
+            box = Box.flat(width, depth, height, b['centre'][0], b['centre'][1], b['yaw'])
+            c = box.bottom_corners()
+            c = np.vstack([c, c[:1]])
+            ax.plot(c[:, 1], c[:, 0], 'k--', lw=0.8,
+                    label='rigid prediction' if j == 0 else None)
+        ax.invert_xaxis()
+        ax.set_aspect('equal')
+        ax.set_xlabel('y [m] (the robot stands below, facing up)')
+        ax.set_ylabel('x [m] (forward)')
+        ax.set_title('Box footprint from above (cf. paper Fig. 5)', fontsize=9)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = out_dir / 'pivot_footprints.png'
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        written.append(str(path))
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for side, sign, colour in (('l', 1.0, 'tab:blue'), ('r', -1.0, 'tab:orange')):
+        msgs = bag[f'/ft/{side}_wrist']
+        t = np.array([header_seconds(m) for m in msgs])
+        f = np.array([sign * m.wrench.force.y for m in msgs])
+        if len(f) >= 20:
+            f = np.convolve(f, np.ones(20) / 20.0, mode='same')
+        ax.plot(t, f, color=colour, lw=0.8, label=f'{side} wrist (20-sample mean)')
+    ax.axhline(set_point, color='k', ls='--', lw=0.8, label=f'set point {set_point:.0f} N')
+    _shade_phases(ax, state_t, phases)
+    ax.set_xlabel('simulated time [s]')
+    ax.set_ylabel('grasp normal force [N]')
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = out_dir / 'pivot_grasp_forces.png'
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    written.append(str(path))
+    if len(balance['times']):
+        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        states = bag['/wbc/state']
+        st = np.array([header_seconds(s) for s in states])
+        sbp = np.array([[s.static_balancing_point.x, s.static_balancing_point.y]
+                        for s in states])
+        lo = np.array([[min((v.x for v in s.support_polygon), default=np.nan),
+                        min((v.y for v in s.support_polygon), default=np.nan)] for s in states])
+        hi = np.array([[max((v.x for v in s.support_polygon), default=np.nan),
+                        max((v.y for v in s.support_polygon), default=np.nan)] for s in states])
+        for i, label in enumerate(('x [m]', 'y [m]')):
+            axes[i].fill_between(st, lo[:, i], hi[:, i], color='tab:green', alpha=0.25,
+                                 label='support polygon (controller)')
+            axes[i].plot(balance['times'], balance['coms'][:, i], 'k', lw=1,
+                         label='CoM (measured state)')
+            axes[i].plot(st, sbp[:, i], color='tab:red', lw=0.8,
+                         label='static balancing point')
+            axes[i].set_ylabel(label)
+        axes[0].legend(fontsize=7)
+        axes[2].plot(balance['times'], balance['margins'] * 1000, color='tab:purple')
+        axes[2].axhline(0.0, color='r', lw=0.8)
+        axes[2].set_ylabel('CoM margin [mm]')
+        axes[2].set_xlabel('simulated time [s]')
+        axes[0].set_title(f'CoM inside the measured support polygon (min margin '
+                          f'{balance["margins"].min() * 1000:.1f} mm)', fontsize=9)
+        fig.tight_layout()
+        path = out_dir / 'pivot_balance.png'
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        written.append(str(path))
+    return written
+
+
+def _shade_phases(ax, times: np.ndarray, phases: list[str]) -> None:
+    colours = {'incline': '#dde', 'rotate': '#ded', 'lower': '#edd', 'step': '#eed'}
+    start = 0
+    for i in range(1, len(phases) + 1):
+        if i == len(phases) or phases[i] != phases[start]:
+            c = colours.get(phases[start])
+            if c:
+                ax.axvspan(times[start], times[i - 1], color=c, lw=0)
+            start = i

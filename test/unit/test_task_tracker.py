@@ -1,0 +1,31 @@
+"""Shared task state machine: running, busy, success, failure, cancel."""
+
+from hrp2_tasks.task_tracker import CANCELED, FAILED, RUNNING, SUCCEEDED, TaskTracker
+
+
+def test_success_after_the_controller_goes_idle():
+    t = TaskTracker('pivot', status_period_s=0.1)
+    assert not t.running
+    t.start('pivot-1', 'p0', 'reach')
+    assert t.running and 'busy' in t.busy_message()
+    s = t.observe('p0', 'reach', 0.1, 1.0)
+    assert s.state == RUNNING and s.phase == 'reach'
+    assert t.observe('p0', 'reach', 0.11, 1.05) is None           # rate limited
+    assert t.observe('p0', 'squeeze', 0.12, 1.06).phase == 'squeeze'   # phase change
+    t.follow('p1')
+    assert t.observe('p0', 'hold', 0.2, 1.2) is None              # old piece still running
+    assert t.observe('p1', 'incline', 0.3, 1.3).state == RUNNING
+    done = t.observe('', 'idle', 0.0, 2.0)
+    assert done.state == SUCCEEDED and done.progress == 1.0 and not t.running
+
+
+def test_abort_is_a_failure_and_cancel_ends_canceled():
+    t = TaskTracker('stepover')
+    t.start('s-1', 's-1', 'approach')
+    t.observe('s-1', 'approach', 0.1, 0.5)
+    assert t.observe('', 'holding', 0.0, 0.6).state == FAILED
+    t.start('s-2', 's-2', 'approach')
+    t.observe('s-2', 'approach', 0.1, 0.5)
+    t.follow('s-2-cancel', canceling=True)
+    t.observe('s-2-cancel', 'cancel', 0.0, 0.7)
+    assert t.observe('', 'idle', 0.0, 3.0).state == CANCELED
