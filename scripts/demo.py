@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
-"""The demo: the step-over of the paper's 50 x 150 mm box, then the two-sequence pivot.
+"""The demo: the step-over of the paper's 50 x 150 mm box, then a two-sequence pivot of the
+paper's box.
 
-Each task runs its own graph (sim_bridge, planners, rmc_controller, recorder) and writes
-an MCAP bag, report.json and figures under --out/<task>/. A task whose script does not exist
-yet (the pivot, until its issue lands) is announced and skipped; the exit code is 0 when
-every task that ran succeeded.
+Each task runs its own graph (sim_bridge, planners, rmc_controller, recorder) and writes an
+MCAP bag, report.json and figures under --out/<task>/, then one table of both results is
+printed. The pivot runs at 7 deg per sequence: with the paper's 15 deg our robot loses the grip
+in the second sequence (see the README). The exit code is 0 when both tasks succeeded.
 """
 
 from __future__ import annotations
@@ -18,7 +19,31 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
 
-TASK_SCRIPTS = (('stepover', 'stepover.py', 'issue #6'), ('pivot', 'pivot.py', 'pivot issue'))
+TASKS = (('stepover', 'stepover.py', ()),
+         ('pivot', 'pivot.py', ('--sequences', '2', '--rotation-deg', '7')))
+
+
+def _table(out: Path) -> str:
+    """One line per task from its report.json."""
+    import json
+    rows = ['task      success  sim [s]  wall [s]  result']
+    for task, _, _ in TASKS:
+        path = out / task / 'report.json'
+        if not path.exists():
+            rows.append(f'{task:9s} -        -        -         no report')
+            continue
+        r = json.loads(path.read_text())
+        if task == 'stepover':
+            c = r.get('min_clearance_m')
+            detail = (f'contacts {r["collisions"]}, min clearance '
+                      f'{c * 1000:.1f} mm' if c is not None else r['reason'])
+        else:
+            d, p = r.get('object_displacement_m'), r.get('predicted_displacement_m')
+            detail = (f'box x {d["x"] * 1000:.0f} mm (rigid {p["x"] * 1000:.0f}), grip '
+                      f'{r["grasp_force_mean_n"]:.1f} N' if d and p else r['reason'])
+        rows.append(f'{task:9s} {str(r["success"]):8s} {r["sim_duration_s"]:7.1f}  '
+                    f'{r["wall_s"]:8.0f}  {detail}')
+    return '\n'.join(rows)
 
 
 def main() -> int:
@@ -31,19 +56,15 @@ def main() -> int:
     project_env.ensure()
     scripts_dir = Path(__file__).resolve().parent
     out = Path(args.out or project_env.REPO_ROOT / 'runs' / time.strftime('%Y%m%d-%H%M%S-demo'))
-    code, skipped = 0, []
-    for task, script, issue in TASK_SCRIPTS:
-        if not (scripts_dir / script).exists():
-            print(f'demo: the {task} task is not implemented yet ({issue}); skipped',
-                  file=sys.stderr, flush=True)
-            skipped.append(task)
-            continue
+    code = 0
+    for task, script, extra in TASKS:
         print(f'demo: running {task} into {out / task}', flush=True)
-        result = subprocess.run([sys.executable, str(scripts_dir / script),
+        result = subprocess.run([sys.executable, str(scripts_dir / script), *extra,
                                  '--out', str(out / task)])
         code = code or result.returncode
-    print(f'demo: done ({"all tasks succeeded" if code == 0 else "a task failed"}'
-          f'{"; skipped: " + ", ".join(skipped) if skipped else ""}); outputs in {out}')
+    print(_table(out))
+    print(f'demo: done ({"all tasks succeeded" if code == 0 else "a task failed"}); outputs '
+          f'in {out}')
     return code
 
 
