@@ -328,6 +328,47 @@ def bench_stepover_e2e(results: list[dict]) -> None:
                           note='target <= 1 (at least as fast as real time)'))
 
 
+def bench_pivot_plan(results: list[dict]) -> None:
+    """Planning the paper's pivot (two sequences, open loop, grasp IK cached as in the node)
+    against planning one sequence piece (what the node plans between sequences)."""
+    from hrp2_description.robot_model import half_sitting_q, load_pinocchio_model
+    from hrp2_tasks.start_state import start_state_from_configuration
+    from pivot_manager.pivot_geometry import Box
+    from pivot_manager.pivot_plan import PivotParameters, PivotPlanner
+    planner = PivotPlanner()
+    start = start_state_from_configuration(half_sitting_q(load_pinocchio_model()))
+    box = Box.flat(0.35, 0.20, 1.20, 0.32, 0.0, 0.0)
+    params = PivotParameters()
+    planner.plan(box, start, params)   # grasp IK, cached per box position (node: per request)
+
+    def one_piece():
+        _, state = planner.begin(box, start, params, 'bench')
+        planner.sequence(state, box, 'bench-seq')
+    results.append(_entry('pivot_sequence_piece', _timings(one_piece, 7), baseline=None,
+                          note='grasp piece + one sequence piece'))
+    results.append(_entry('pivot_plan', _timings(lambda: planner.plan(box, start, params), 7),
+                          baseline='pivot_sequence_piece',
+                          note='whole paper task open loop (dry run)'))
+
+
+def bench_pivot_e2e(results: list[dict]) -> None:
+    """scripts/pivot.py, two sequences at 7 deg: whole-run wall time / simulated time."""
+    import subprocess
+    ratios = []
+    for i in range(3):
+        with tempfile.TemporaryDirectory() as tmp:
+            subprocess.run([sys.executable, str(Path(__file__).resolve().parent / 'pivot.py'),
+                            '--rotation-deg', '7', '--out', tmp], check=False,
+                           capture_output=True, timeout=900)
+            report = json.loads((Path(tmp) / 'report.json').read_text())
+        if report.get('sim_duration_s'):
+            ratios.append(report['wall_s'] / report['sim_duration_s'])
+        print(f'[bench]   run {i + 1}: {ratios[-1] if ratios else None}', flush=True)
+    results.append(_entry('pivot_e2e_wall_per_sim', ratios, baseline=None,
+                          unit='wall seconds per simulated second, whole run incl. start and '
+                               'bag analysis', note='target <= 1'))
+
+
 BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
     'recorder_msgs_per_s': bench_recorder,
     'mj_step_raw': bench_sim,
@@ -338,6 +379,8 @@ BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
     'pink_diff_ik': bench_controller,
     'stepover_plan': bench_stepover_plan,
     'stepover_e2e_wall_per_sim': bench_stepover_e2e,
+    'pivot_plan': bench_pivot_plan,
+    'pivot_e2e_wall_per_sim': bench_pivot_e2e,
 }
 
 

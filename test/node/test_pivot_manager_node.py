@@ -42,7 +42,7 @@ def test_dry_run_and_refusals_leave_the_robot_still(pivot_graph):
     dry = _call(graph, dry_run=True)
     assert dry.accepted, dry.message
     # the paper's two sequences: rotation by -15 then +15 deg about the near corners of the
-    # 0.35 x 0.20 box: 90.6 mm forward (closed form, see test_pivot)
+    # 0.35 x 0.20 box: 90.6 mm forward (closed form, see test_pivot_geometry)
     assert dry.predicted_displacement == pytest.approx(0.0906, abs=1e-3)
     assert dry.duration > 20.0
     for fields, words in (({'rotation_angle': 60 * DEG}, 'rotation angle 60.0 deg; valid'),
