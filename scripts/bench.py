@@ -352,13 +352,14 @@ def bench_pivot_plan(results: list[dict]) -> None:
 
 
 def bench_pivot_e2e(results: list[dict]) -> None:
-    """scripts/pivot.py, two sequences at 7 deg: whole-run wall time / simulated time."""
+    """scripts/pivot.py with the paper's values (two sequences and the robot motion phase):
+    whole-run wall time / simulated time, three runs."""
     import subprocess
     ratios = []
     for i in range(3):
         with tempfile.TemporaryDirectory() as tmp:
             subprocess.run([sys.executable, str(Path(__file__).resolve().parent / 'pivot.py'),
-                            '--rotation-deg', '7', '--out', tmp], check=False,
+                            '--out', tmp], check=False,
                            capture_output=True, timeout=900)
             report = json.loads((Path(tmp) / 'report.json').read_text())
         if report.get('sim_duration_s'):

@@ -4,8 +4,8 @@ paper's box.
 
 Each task runs its own graph (sim_bridge, planners, rmc_controller, recorder) and writes an
 MCAP bag, report.json and figures under --out/<task>/, then one table of both results is
-printed. The pivot runs at 7 deg per sequence: with the paper's 15 deg our robot loses the grip
-in the second sequence (see the README). The exit code is 0 when both tasks succeeded.
+printed. The pivot uses the paper's values: two sequences of 15 deg, then the robot steps
+towards the box with both hands on it. The exit code is 0 when both tasks succeeded.
 """
 
 from __future__ import annotations
@@ -19,8 +19,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
 
-TASKS = (('stepover', 'stepover.py', ()),
-         ('pivot', 'pivot.py', ('--sequences', '2', '--rotation-deg', '7')))
+TASKS = (('stepover', 'stepover.py', ()), ('pivot', 'pivot.py', ()))
 
 
 def _table(out: Path) -> str:

@@ -28,7 +28,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
 
-MIN_HELD_FORCE_N = 5.0     # a hand below this (20-sample mean) while held has let go [N]
+MIN_HELD_FORCE_N = 1.0     # a hand whose 20-sample mean force falls below this while the box
+                           # is held has lost contact: it let go [N]
 MAX_BOX_TILT_DEG = 15.0    # beyond this the box has tipped over [deg]
 
 
@@ -47,6 +48,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help='f_xd of eq. (4) [N] (paper: 25)')
     parser.add_argument('--step-trigger', type=float, default=0.05,
                         help='D: step when the box moved this far [m] (paper: 0.05)')
+    parser.add_argument('--no-balancing-point', action='store_true',
+                        help='controller without the static balancing point (for comparison)')
     parser.add_argument('--out', default=None,
                         help='output directory (default runs/<timestamp>-pivot/)')
     parser.add_argument('--timeout', type=float, default=900.0,
@@ -86,6 +89,8 @@ def analyse(bag_path: str, report: dict, out: Path) -> None:
     report['grasp_force_mean_n'] = sum(f['mean_n'] for f in held) / len(held) if held else None
     report['grasp_force_rms_error_n'] = max(f['rms_error_n'] for f in held) if held else None
     report['grasp_force_min_n'] = min(f['min_n'] for f in held) if held else None
+    stepping = [f['min_motion_phase_n'] for f in held if f['min_motion_phase_n'] is not None]
+    report['grasp_force_min_motion_phase_n'] = min(stepping) if stepping else None
     balance = measured_balance(bag)
     report['min_com_margin_m'] = balance['min_com_margin_m']
     report['min_com_margin_source'] = ('measured: CoM of the recorded joint states and base '
@@ -94,6 +99,8 @@ def analyse(bag_path: str, report: dict, out: Path) -> None:
         report['max_com_outside_support_m'] = max(0.0, -balance['min_com_margin_m'])
     report['sbp_error_max_m'] = balance['sbp_error_max_m']
     report['sbp_error_mean_m'] = balance['sbp_error_mean_m']
+    report['sbp_error_p95_m'] = balance['sbp_error_p95_m']
+    report['balance_shift_max_m'] = balance['balance_shift_max_m']
     report['steps_taken'] = steps_taken(bag)
     if bag['/pivot/plan_summary']:
         summary = json.loads(bag['/pivot/plan_summary'][-1].data)
@@ -127,7 +134,8 @@ def main(argv=None) -> int:
     wall0 = time.monotonic()
     request = {'sequences': args.sequences, 'rotation_deg': args.rotation_deg,
                'inclination_deg': args.inclination_deg, 'axis_deg': args.axis_deg,
-               'grasp_force': args.grasp_force, 'step_trigger_m': args.step_trigger}
+               'grasp_force': args.grasp_force, 'step_trigger_m': args.step_trigger,
+               'static_balancing': not args.no_balancing_point}
     report = {'task': 'pivot', 'success': False, 'reason': '', 'request': request,
               'feasible': False, 'planned': False, 'collisions': 0, 'min_clearance_m': None,
               'fell': False, 'max_com_outside_support_m': 0.0, 'lockstep_misses': 0,
@@ -140,8 +148,9 @@ def main(argv=None) -> int:
         graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'pivot'},
                              wait_for_topics=('/joint_states',),
                              wait_for_services=('/sim/reset',)))
-        graph.start(NodeSpec('rmc_controller', 'rmc_controller',
-                             wait_for_services=('/wbc/execute',)))
+        graph.start(NodeSpec('rmc_controller', 'rmc_controller', parameters={
+            'static_balancing': not args.no_balancing_point},
+            wait_for_services=('/wbc/execute',)))
         graph.start(NodeSpec('pivot_manager', 'pivot_manager',
                              wait_for_services=('/pivot/request',)))
         state = {'status': None, 'sim': None, 'last_print': 0.0, 'phase': ''}

@@ -56,3 +56,38 @@ def test_dry_run_and_refusals_leave_the_robot_still(pivot_graph):
     graph.spin_until(lambda: False, timeout_s=1.0)
     after = np.array(joints[-1].position)
     assert np.max(np.abs(after - before)) < 0.01
+
+
+def test_cancel_mid_sequence_puts_the_box_down_and_ends_balanced(pivot_graph):
+    """/pivot/cancel during the first incline: that sequence ends with the box flat, the
+    hands release it, the task ends CANCELED; the box stands (sim pose), the robot balanced."""
+    from geometry_msgs.msg import PoseStamped
+    from hrp2_interfaces.msg import TaskStatus, WbcState
+    from std_srvs.srv import Trigger
+
+    from hrp2_description.quaternion import quat_xyzw_to_matrix
+    graph, joints = pivot_graph
+    seen = {'status': [], 'box': [], 'wbc': []}
+    graph.node.create_subscription(TaskStatus, '/task/status', seen['status'].append, QOS)
+    graph.node.create_subscription(PoseStamped, '/scene/object', seen['box'].append, QOS)
+    graph.node.create_subscription(WbcState, '/wbc/state', seen['wbc'].append, QOS)
+    r = _call(graph, sequences=2)
+    assert r.accepted, r.message
+    assert graph.spin_until(lambda: any(s.phase == 'incline' for s in seen['status']),
+                            timeout_s=300)
+    cancel = graph.call(Trigger, '/pivot/cancel', Trigger.Request())
+    assert cancel.success, cancel.message
+    assert graph.spin_until(lambda: any(s.state in (TaskStatus.CANCELED, TaskStatus.FAILED)
+                                        for s in seen['status']), timeout_s=300)
+    final = [s for s in seen['status'] if s.state != TaskStatus.RUNNING][-1]
+    assert final.state == TaskStatus.CANCELED, final.message
+    phases = [s.phase for s in seen['status']]
+    assert 'release' in phases and 'incline' in phases
+    entered = [b for a, b in zip([''] + phases, phases) if b != a]
+    assert entered.count('incline') == 1          # no second sequence after the cancel
+    graph.spin_until(lambda: False, timeout_s=1.0)
+    q = seen['box'][-1].pose.orientation
+    tilt = math.degrees(math.acos(quat_xyzw_to_matrix([q.x, q.y, q.z, q.w])[2, 2]))
+    assert tilt < 2.0, tilt                       # the box stands flat, measured in the sim
+    last = seen['wbc'][-1]
+    assert last.phase == 'idle' and last.com_margin > 0.05   # balanced on both feet

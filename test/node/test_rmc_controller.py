@@ -16,7 +16,8 @@ from hrp2_tasks.plan import plan_to_msg
 from hrp2_tasks.plan_builder import weight_shift_and_lift
 from rmc_controller.wbc import WholeBodyController
 
-QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# deep queues: the test process must not drop 200 Hz states while it is busy (seen under load)
+QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def bridge(scenario='stand', **params):

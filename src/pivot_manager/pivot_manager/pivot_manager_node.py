@@ -18,6 +18,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import time
 
 import numpy as np
 from geometry_msgs.msg import Point, PoseStamped
@@ -143,6 +144,7 @@ class PivotManagerNode(Node):
 
     def _next_piece(self) -> None:
         """The running piece holds the box still: plan and send what comes next."""
+        t0 = time.monotonic()
         task = self._task
         running = task['plan']
         task['done_s'] += hold_start(running)
@@ -168,7 +170,8 @@ class PivotManagerNode(Node):
             return
         task['plan'] = piece
         self.tracker.follow(piece.task_id, canceling=task['cancel'])
-        self.get_logger().info(f'{piece.task_id}: {piece.duration:.1f} s')
+        self.get_logger().info(f'{piece.task_id}: {piece.duration:.1f} s, planned and sent in '
+                               f'{time.monotonic() - t0:.2f} s')
 
     # -- services -------------------------------------------------------------------------
     def request(self, request: RequestPivot.Request,

@@ -148,16 +148,22 @@ class PivotTiming:
     lower: float = 1.5
     settle: float = 0.5
     shift: float = 1.5
+    step_shift: float = 2.5    # CoM shifts under the hands on the box: slow, the arms follow
     swing: float = 1.2
     unload: float = 1.0
     release: float = 1.0
     retract: float = 2.0
     hold: float = 3.0          # end of a piece: the box held still while the next is planned
+    lead_in: float = 1.5       # start of the next piece, the same hold: it replaces the running
+                               # piece wherever that is in its hold when it arrives
     standoff: float = 0.04     # palm distance from the face before and after the grasp [m]
     step_lift: float = 0.03    # swing foot height [m]
-    lean: tuple[float, float] = (0.0, 1.0)   # CoM shift per mean palm shift (x, y) while
-                                             # the box is held (the body leans sideways
-                                             # with the box; forward it would touch it)
+    stance_margin: float = 0.040   # single-support CoM target inside the inner sole edge [m]
+    step_lean: float = 0.06        # CoM forward of the feet centre before stepping [m]
+    narrow: float = 0.033          # each foot this much inward before the grasp [m]
+    lean: tuple[float, float] = (1.0, 1.0)   # CoM shift per mean palm shift (x, y) while
+                                             # the box is held: the whole body follows the
+                                             # palms (the arms alone reach too little)
 
 
 @dataclasses.dataclass
@@ -469,6 +475,8 @@ class PivotPlanner:
         out_r = _xyzquat(_offset_along(_se3(contact_r), -tm.standoff))
         b.home = (b.hands['left'].copy(), b.hands['right'].copy(),
                   0.5 * (b.feet['left'][:3] + b.feet['right'][:3]))
+        if tm.narrow > 0.0:
+            self._narrow_stance(b, tm.narrow)
         b.add('reach', tm.reach, com_to=self._feet_centre(b),
               hands=_between(b.hands['left'], out_l, b.hands['right'], out_r))
         b.add('approach', tm.approach, hands=_between(out_l, contact_l, out_r, contact_r))
@@ -485,6 +493,12 @@ class PivotPlanner:
         sequences do not accumulate."""
         tm, params = self.timing, b.params
         b.restart()
+        b.add('hold', tm.lead_in if hold is None else 0.0, impedance=True)
+        # the previous sequence left the body leaning with the box; back over the feet centre
+        # (hands kept on the box) so that every sequence starts from the same posture
+        b.stop_lean()
+        b.add('recentre', tm.step_shift, com_to=self._feet_centre(b), impedance=True)
+        b.start_lean(tm.lean)
         side = 'right' if b.sequences_done % 2 == 0 else 'left'
         phi = -params.rotation if side == 'right' else params.rotation
         seq = PivotSequence(box, side, params.inclination, phi, params.axis_angle)
@@ -515,10 +529,11 @@ class PivotPlanner:
         b.last_sequence = seq
         return b.plan(task_id, params.grasp_force)
 
-    def finish(self, b: '_Builder', task_id: str) -> Plan:
+    def finish(self, b: '_Builder', task_id: str, lead_in: float | None = None) -> Plan:
         """Last piece: grip force down, palms off the faces, arms back, CoM centred."""
         tm = self.timing
         b.restart()
+        b.add('hold', tm.lead_in if lead_in is None else lead_in, impedance=True)
         b.stop_lean()
         l_now, r_now = b.hands['left'], b.hands['right']
         off_l = _xyzquat(_offset_along(_se3(l_now), tm.standoff))
@@ -555,7 +570,7 @@ class PivotPlanner:
             current = b.last_sequence.end()
             boxes.append(current)
         t0 = sum(p.duration for p in pieces)
-        pieces.append(self.finish(b, task_id))
+        pieces.append(self.finish(b, task_id, lead_in=0.0))
         phases += [(n, a + t0, c + t0) for n, a, c in b.phases]
         plan = concatenate(pieces)
         plan.validate()
@@ -577,17 +592,49 @@ class PivotPlanner:
                           sign * (g.foot_outer - g.foot_inner) / 2.0, 0.0])
         return (pose.translation + pose.rotation @ local)[:2]
 
-    def _step(self, b: _Builder, length: float, yaw: float) -> None:
-        """Robot motion phase: CoM on the right foot, left forward, CoM on the left foot,
-        right forward beside it, CoM centred; hands stay where they are on the box."""
+    def _narrow_stance(self, b: _Builder, inward: float) -> None:
+        """Before the grasp: each foot ``inward`` [m] towards the other (hands free). The
+        steps of the robot motion phase then need that much less sideways CoM motion under
+        the hands, which stay on the box."""
         tm = self.timing
-        forward = np.array([math.cos(yaw), math.sin(yaw), 0.0]) * length
+        for stance, swing, support, sign in (('right', 'left', SUPPORT_RIGHT, -1.0),
+                                             ('left', 'right', SUPPORT_LEFT, 1.0)):
+            b.add('stance', tm.shift, com_to=self._sole_centre(b.feet[stance], sign))
+            b.add('stance', tm.settle)
+            pose = _se3(b.feet[swing])
+            target = b.feet[swing].copy()
+            target[:3] = pose.translation + pose.rotation @ np.array([0.0, sign * inward, 0.0])
+            b.add('stance', tm.swing, support=support, swing=(swing, target))
+        b.add('stance', tm.shift, com_to=self._feet_centre(b))
+
+    def _over_stance(self, sole: np.ndarray, sign: float) -> np.ndarray:
+        """CoM target (x, y) for single support: over the sole's centre line in x, only
+        ``stance_margin`` inside its inner edge in y. The hands stay on the box while the body
+        shifts; the arms do not reach the 95 mm of a shift to the sole centre."""
+        g = self.geometry
+        pose = _se3(sole)
+        local = np.array([(g.foot_front - g.foot_back) / 2.0,
+                          -sign * (g.foot_inner - self.timing.stance_margin), 0.0])
+        return (pose.translation + pose.rotation @ local)[:2]
+
+    def _step(self, b: _Builder, length: float, yaw: float) -> None:
+        """Robot motion phase, hands kept where they are on the box: the CoM first forward
+        towards the box (the arms get their slack back), then onto the right foot, the left
+        foot forward, onto the left foot, the right foot beside it, the CoM centred."""
+        tm = self.timing
+        heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        forward = heading * length
+        ahead = self._feet_centre(b) + heading[:2] * min(length, tm.step_lean)
+        b.add('step', tm.shift, com_to=ahead, impedance=True)
         for stance, swing, support in (('right', 'left', SUPPORT_RIGHT),
                                        ('left', 'right', SUPPORT_LEFT)):
             sign = 1.0 if stance == 'left' else -1.0
-            b.add('step', tm.shift, com_to=self._sole_centre(b.feet[stance], sign),
-                  impedance=True)
+            over = self._over_stance(b.feet[stance], sign)
+            # keep the forward lean, move sideways only as far as the stance sole needs
+            along = float(heading[:2] @ (b.com[:2] - over))
+            b.add('step', tm.step_shift, com_to=over + heading[:2] * along, impedance=True)
+            b.add('step', tm.settle, impedance=True)   # the measured CoM arrives
             target = b.feet[swing].copy()
             target[:3] += forward
             b.add('step', tm.swing, support=support, swing=(swing, target), impedance=True)
-        b.add('step', tm.shift, com_to=self._feet_centre(b), impedance=True)
+        b.add('step', tm.step_shift, com_to=self._feet_centre(b), impedance=True)

@@ -24,7 +24,7 @@ from hrp2_tasks.stamps import header_seconds
 
 TOPICS = ('/scene/object', '/ft/l_wrist', '/ft/r_wrist', '/wbc/state', '/joint_states', '/odom',
           '/pivot/plan_summary', '/sim/contacts', '/task/status')
-HELD_PHASES = ('hold', 'incline', 'rotate', 'lower', 'settle', 'step')
+HELD_PHASES = ('hold', 'recentre', 'incline', 'rotate', 'lower', 'settle', 'step')
 SOLE_ON_FLOOR_M = 0.004      # a sole this close to the floor counts as support [m]
 
 
@@ -53,12 +53,14 @@ def phase_at(bag: dict) -> tuple[np.ndarray, list[str]]:
     return np.array([header_seconds(s) for s in states]), [s.phase for s in states]
 
 
-def _held_mask(times: np.ndarray, state_t: np.ndarray, phases: list[str]) -> np.ndarray:
-    """For each time: whether the controller was in a phase where the box is held."""
+def _held_mask(times: np.ndarray, state_t: np.ndarray, phases: list[str],
+               which: tuple[str, ...] = HELD_PHASES) -> np.ndarray:
+    """For each time: whether the controller was in one of ``which`` (default: a phase where
+    the box is held)."""
     if not len(state_t):
         return np.zeros(len(times), bool)
     idx = np.clip(np.searchsorted(state_t, times, side='right') - 1, 0, len(phases) - 1)
-    held = np.array([p in HELD_PHASES for p in phases])
+    held = np.array([p in which for p in phases])
     return held[idx]
 
 
@@ -95,7 +97,9 @@ def _wrap(a: float) -> float:
 
 
 def grasp_forces(bag: dict, set_point: float) -> dict:
-    """Wrist normal forces (the sim's F/T sensors) while the box is held, per hand."""
+    """Wrist normal forces (the sim's F/T sensors) while the box is held, per hand: mean and
+    RMS error over the raw samples; min/max of the 20-sample mean (the paper's filter), over
+    the whole hold and over the robot motion phase ('step') alone."""
     state_t, phases = phase_at(bag)
     out = {}
     for side, sign in (('l', 1.0), ('r', -1.0)):
@@ -106,11 +110,13 @@ def grasp_forces(bag: dict, set_point: float) -> dict:
         if not held.any():
             out[side] = None
             continue
+        smooth = np.convolve(f, np.ones(20) / 20.0, mode='same') if len(f) >= 20 else f
+        stepping = _held_mask(t, state_t, phases, ('step',))
         x = f[held]
-        # 20-sample mean (paper: the sensor is noisy; the controller averages the same way)
-        smooth = np.convolve(x, np.ones(20) / 20.0, mode='valid') if len(x) >= 20 else x
         out[side] = {'mean_n': float(x.mean()), 'rms_error_n': float(np.sqrt(np.mean(
-            (x - set_point) ** 2))), 'min_n': float(smooth.min()), 'max_n': float(smooth.max()),
+            (x - set_point) ** 2))), 'min_n': float(smooth[held].min()),
+            'max_n': float(smooth[held].max()),
+            'min_motion_phase_n': float(smooth[stepping].min()) if stepping.any() else None,
             'held_s': float(held.sum() * CONTROL_PERIOD_S)}
     return out
 
@@ -124,7 +130,7 @@ def measured_balance(bag: dict, every: int = 10) -> dict:
     from hrp2_description.joint_names import JOINT_NAMES
     from hrp2_description.robot_model import (configuration, frame_id, load_pinocchio_model,
                                               robot_geometry)
-    from hrp2_tasks.balance import convex_hull, polygon_centre, polygon_margin, sole_corners
+    from hrp2_tasks.balance import convex_hull, polygon_margin, sole_corners
     model = load_pinocchio_model()
     data = model.createData()
     g = robot_geometry()
@@ -152,16 +158,19 @@ def measured_balance(bag: dict, every: int = 10) -> dict:
         margins.append(polygon_margin(com[:2], convex_hull(np.vstack(pts))))
         coms.append(com[:2].copy())
     state_t, phases = phase_at(bag)
-    sbp_err = []
+    sbp_err, shifts = [], []
     for s, ph in zip(bag['/wbc/state'], phases):
-        if ph in HELD_PHASES and s.support_polygon:
-            c = polygon_centre(np.array([[v.x, v.y] for v in s.support_polygon]))
-            sbp_err.append(math.hypot(s.static_balancing_point.x - c[0],
-                                      s.static_balancing_point.y - c[1]))
+        if ph in HELD_PHASES:
+            ref = s.balancing_point_reference
+            sbp_err.append(math.hypot(s.static_balancing_point.x - ref.x,
+                                      s.static_balancing_point.y - ref.y))
+            shifts.append(math.hypot(s.balance_shift.x, s.balance_shift.y))
     return {'min_com_margin_m': float(min(margins)) if margins else None,
             'times': np.array(times), 'margins': np.array(margins), 'coms': np.array(coms),
             'sbp_error_max_m': float(max(sbp_err)) if sbp_err else None,
-            'sbp_error_mean_m': float(np.mean(sbp_err)) if sbp_err else None}
+            'sbp_error_mean_m': float(np.mean(sbp_err)) if sbp_err else None,
+            'sbp_error_p95_m': float(np.percentile(sbp_err, 95)) if sbp_err else None,
+            'balance_shift_max_m': float(max(shifts)) if shifts else None}
 
 
 def steps_taken(bag: dict) -> int:

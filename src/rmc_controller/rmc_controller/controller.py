@@ -39,6 +39,8 @@ class ControllerConfig:
     gravity_feedforward: bool = True
     servo_kp: float = SERVO_KP            # [N*m/rad] to turn torques into position offsets
     servo_kv: float = SERVO_KV            # [N*m*s/rad] damping whose lag is fed forward
+    static_balancing: bool = True         # shift the CoM for the hand forces (Harada's static
+                                          # balancing point); off only for comparisons
     balance_filter: float = 0.01          # low-pass factor per tick of the SBP CoM shift
     swing_feedback: float = 0.08          # per-tick integral gain on the measured swing-foot
                                           # position error (servo compliance compensation)
@@ -56,6 +58,8 @@ class TickOutput:
     com: np.ndarray
     com_reference: np.ndarray
     balancing_point: np.ndarray
+    balancing_point_reference: np.ndarray   # (2,) the plan's CoM reference xy [m]
+    balance_shift: np.ndarray               # (2,) CoM reference shift for the hand forces [m]
     support_polygon: np.ndarray
     com_margin: float
     hand_forces: np.ndarray
@@ -128,8 +132,10 @@ class ControllerCore:
         k0 = plan.sample(offset)
         d_com = float(np.linalg.norm(plan.com[k0][:2] - com_ref[:2]))
         if d_com > self.config.start_tolerance_com_m:
+            where = (f' (its sample at {k0 * plan.dt:.2f} s against the running plan at '
+                     f'{now - self.plan_start:.2f} s)' if self.mode == 'executing' else '')
             raise PlanError(f'the plan starts with the CoM {d_com * 1000:.0f} mm from the '
-                            f'current reference (tolerance '
+                            f'current reference{where} (tolerance '
                             f'{self.config.start_tolerance_com_m * 1000:.0f} mm)')
         for name, arr in (('l_sole', plan.left_foot), ('r_sole', plan.right_foot)):
             d = float(np.linalg.norm(arr[k0, :3] - feet[name]))
@@ -326,21 +332,22 @@ class ControllerCore:
         # sensor is noisy, 20 samples at 5 ms are averaged)
         self._force_history.append(forces)
         forces = np.mean(np.array(self._force_history), axis=0)
-        # static balancing point: shift the CoM reference so that it sits at the centre
+        # static balancing point: shift the CoM reference so that the balancing point sits
+        # where the plan puts the CoM (the support centre, or where the plan leans)
         pin.centerOfMass(self.model, self.data_meas, pin.KinematicLevel.POSITION, False)
         com_meas = self.data_meas.com[0].copy()
         mass = self.wbc.mass
         hp, hf = (points, forces) if use_hands else (np.zeros((0, 3)), np.zeros((0, 3)))
         sbp = static_balancing_point(mass, com_meas, hp, hf)
-        if use_hands:
-            centre = self._polygon_cache[2]
-            wanted = com_for_balancing_point(mass, centre, hp, hf) - centre
+        targets.com = targets.com.copy()
+        sbp_reference = targets.com[:2].copy()
+        if use_hands and self.config.static_balancing:
+            wanted = com_for_balancing_point(mass, sbp_reference, hp, hf) - sbp_reference
             a = self.config.balance_filter
             self.balance_shift = (1 - a) * self.balance_shift + a * np.clip(
                 wanted, -self.config.max_balance_shift_m, self.config.max_balance_shift_m)
         else:
             self.balance_shift *= 1.0 - self.config.balance_filter
-        targets.com = targets.com.copy()
         targets.com[:2] += self.balance_shift
         # grip impedance (eq. 4) on the internal force: x_H inward on both palms
         if self._grip_on(hands):
@@ -390,7 +397,9 @@ class ControllerCore:
                 targets.constrained)
             command = command + self.gravity_offset
         return TickOutput(command=command, qp=qp, com=com_meas, com_reference=targets.com,
-                          balancing_point=sbp, support_polygon=polygon, com_margin=margin,
+                          balancing_point=sbp, balancing_point_reference=sbp_reference,
+                          balance_shift=self.balance_shift.copy(), support_polygon=polygon,
+                          com_margin=margin,
                           hand_forces=normal, task_errors=dict(self.wbc.last_errors),
                           phase=phase, progress=progress, event=event)
 

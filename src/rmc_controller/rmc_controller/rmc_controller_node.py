@@ -42,6 +42,7 @@ class NodeConfig:
     state_timeout_s: float    # wall time without state before an executing plan aborts [s]
     com_abort_margin_m: float  # CoM outside the support polygon by more than this aborts [m]
     gravity_feedforward: bool
+    static_balancing: bool     # keep the static balancing point at the plan's CoM reference
 
 
 def _point(v) -> Point:
@@ -57,10 +58,12 @@ class RmcControllerNode(Node):
         self.config = NodeConfig(
             state_timeout_s=p('state_timeout_s', 1.0).value,
             com_abort_margin_m=p('com_abort_margin_m', 0.02).value,
-            gravity_feedforward=p('gravity_feedforward', True).value)
+            gravity_feedforward=p('gravity_feedforward', True).value,
+            static_balancing=p('static_balancing', True).value)
         self.core = ControllerCore(ControllerConfig(
             com_abort_margin_m=self.config.com_abort_margin_m,
-            gravity_feedforward=self.config.gravity_feedforward))
+            gravity_feedforward=self.config.gravity_feedforward,
+            static_balancing=self.config.static_balancing))
         self._joints: dict[float, JointState] = {}
         self._odom: dict[float, Odometry] = {}
         self._ft: dict[str, dict[float, WrenchStamped]] = {n: {} for n in FT_TOPICS}
@@ -129,6 +132,8 @@ class RmcControllerNode(Node):
         self._last_command = command
         state = WbcState(com=_point(out.com), com_reference=_point(out.com_reference),
                          static_balancing_point=_point(out.balancing_point),
+                         balancing_point_reference=_point(out.balancing_point_reference),
+                         balance_shift=_point(out.balance_shift),
                          support_polygon=[_point(v) for v in out.support_polygon],
                          com_margin=float(out.com_margin), qp_solve_time=out.qp.solve_time_s,
                          qp_iterations=out.qp.iterations, qp_status=out.qp.status,
