@@ -24,12 +24,14 @@ def test_paper_pivot_two_sequences_then_steps_with_the_hands_on_the_box(tmp_path
     r = json.loads((out / 'report.json').read_text())
     assert r['success'], r['reason']
     assert proc.returncode == 0
-    # after the two sequences: within 20 % of the rigid-body prediction (90.6 mm forward)
-    measured, predicted = r['object_after_each_sequence'][1], r['predicted_after_each_sequence'][1]
-    assert abs(measured['x'] - predicted['x']) <= 0.2 * abs(predicted['x']), (measured,
-                                                                             predicted)
-    assert abs(measured['y'] - predicted['y']) <= 0.2 * abs(predicted['x'])
-    assert abs(math.degrees(measured['yaw'] - predicted['yaw'])) < 3.0
+    # the box's footprint (bottom-face centre, sim pose) within 20 % of the rigid-body
+    # prediction (90.6 mm forward) after the two sequences and at the end, flat on the floor
+    predicted = r['predicted_displacement_m']
+    for measured in (r['object_after_each_sequence'][1], r['object_displacement_m']):
+        assert abs(measured['x'] - predicted['x']) <= 0.2 * abs(predicted['x']), (measured,
+                                                                                 predicted)
+        assert abs(measured['y'] - predicted['y']) <= 0.2 * abs(predicted['x'])
+        assert abs(math.degrees(measured['yaw'] - predicted['yaw'])) < 3.0
     # grip: mean within +-3 N of 25 N per hand while held; contact never lost; >= 10 N on
     # both wrists while the robot steps with its hands on the box
     for side in ('l', 'r'):

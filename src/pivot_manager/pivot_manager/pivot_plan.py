@@ -270,6 +270,14 @@ class _Builder:
         self.grasp_centre: np.ndarray | None = None   # mean palm position at the grasp
         self.lean = np.zeros(2)                        # CoM shift / hand shift (x, y)
         self.force_scale = 1.0                         # f_xd of this sample / grasp force
+        self.lift = 0.03                               # swing foot height [m]
+        # task bookkeeping across pieces (set by PivotPlanner.begin / sequence)
+        self.params: PivotParameters | None = None
+        self.last_step_box = box                       # the box when the robot last stepped
+        self.steps: list[float] = []                   # robot motion phase lengths [m]
+        self.sequences_done = 0
+        self.last_sequence: PivotSequence | None = None
+        self.home: tuple = ()                          # hands and feet centre at the start
         self._append('reach', SUPPORT_DOUBLE, False)
 
     @property
@@ -339,8 +347,6 @@ class _Builder:
             self.phases[-1] = (name, self.phases[-1][1], self.time)
         else:
             self.phases.append((name, t0, self.time))
-
-    lift = 0.03
 
     def stop_lean(self) -> None:
         """Fold the current lean into the CoM reference and stop following the hands."""
@@ -465,9 +471,6 @@ class PivotPlanner:
         b = _Builder(start, tm.dt, box)
         b.lift = tm.step_lift
         b.params = params
-        b.last_step_box = box
-        b.steps = []
-        b.sequences_done = 0
         grasp_l, grasp_r = self._grasps(box, start, params.grasp_height)
         m = _box_se3(box)
         contact_l, contact_r = _xyzquat(m * grasp_l), _xyzquat(m * grasp_r)
@@ -579,10 +582,8 @@ class PivotPlanner:
 
     def _feet_centre(self, b: _Builder) -> np.ndarray:
         """Centre of the two sole rectangles (x, y) [m]."""
-        g = self.geometry
-        pts = []
-        for side, sign in (('left', 1.0), ('right', -1.0)):
-            pts.append(self._sole_centre(b.feet[side], sign))
+        pts = [self._sole_centre(b.feet[side], sign)
+               for side, sign in (('left', 1.0), ('right', -1.0))]
         return 0.5 * (pts[0] + pts[1])
 
     def _sole_centre(self, sole: np.ndarray, sign: float) -> np.ndarray:

@@ -64,30 +64,40 @@ def _held_mask(times: np.ndarray, state_t: np.ndarray, phases: list[str],
     return held[idx]
 
 
+def _bottom_centre(pose, half_height: float) -> np.ndarray:
+    """Centre of the box's bottom face (x, y) [m]: its footprint, unaffected by a tilt."""
+    from hrp2_description.quaternion import quat_xyzw_to_matrix
+    q = pose.orientation
+    r = quat_xyzw_to_matrix([q.x, q.y, q.z, q.w])
+    c = np.array([pose.position.x, pose.position.y, pose.position.z])
+    return (c - half_height * r[:, 2])[:2]
+
+
 def box_measurements(bag: dict) -> dict:
-    """Box displacement (x, y [m], yaw [rad]) start to end, after each sequence, max tilt."""
+    """Displacement of the box's footprint (bottom-face centre x, y [m], yaw [rad]) from the
+    start to the end and after each sequence (when the controller leaves 'settle'), and the
+    largest tilt; all from the sim's box pose."""
     objs = bag['/scene/object']
     if not objs:
         return {}
     first, last = objs[0].pose, objs[-1].pose
+    half = first.position.z          # the box stands flat on the floor at the start
+    origin = _bottom_centre(first, half)
     t = np.array([header_seconds(m) for m in objs])
     state_t, phases = phase_at(bag)
+
+    def moved(pose) -> dict:
+        d = _bottom_centre(pose, half) - origin
+        return {'x': float(d[0]), 'y': float(d[1]),
+                'yaw': _wrap(_yaw(pose.orientation) - _yaw(first.orientation))}
     after = []
     for i in range(1, len(phases)):
-        # the end of a sequence: the controller leaves 'settle'
         if phases[i - 1] == 'settle' and phases[i] != 'settle':
             k = int(np.clip(np.searchsorted(t, state_t[i]), 0, len(objs) - 1))
-            p = objs[k].pose
-            after.append({'x': p.position.x - first.position.x,
-                          'y': p.position.y - first.position.y,
-                          'yaw': _wrap(_yaw(p.orientation) - _yaw(first.orientation)),
-                          'tilt_deg': _tilt_deg(p.orientation)})
+            after.append({**moved(objs[k].pose), 'tilt_deg': _tilt_deg(objs[k].pose.orientation)})
     tilts = [_tilt_deg(m.pose.orientation) for m in objs[::10]]
-    return {'displacement': {'x': last.position.x - first.position.x,
-                             'y': last.position.y - first.position.y,
-                             'yaw': _wrap(_yaw(last.orientation) - _yaw(first.orientation))},
-            'after_each_sequence': after, 'max_tilt_deg': max(tilts),
-            'final_tilt_deg': _tilt_deg(last.orientation),
+    return {'displacement': moved(last), 'after_each_sequence': after,
+            'max_tilt_deg': max(tilts), 'final_tilt_deg': _tilt_deg(last.orientation),
             'min_centre_z_m': min(m.pose.position.z for m in objs[::10]),
             'start_centre': [first.position.x, first.position.y, first.position.z]}
 
