@@ -353,21 +353,22 @@ def bench_pivot_plan(results: list[dict]) -> None:
 
 def bench_pivot_e2e(results: list[dict]) -> None:
     """scripts/pivot.py with the paper's values (two sequences and the robot motion phase):
-    whole-run wall time / simulated time, three runs."""
+    wall time / simulated time while the task executes (whole graph, lockstep), three runs."""
     import subprocess
-    ratios = []
+    ratios, walls = [], []
     for i in range(3):
         with tempfile.TemporaryDirectory() as tmp:
             subprocess.run([sys.executable, str(Path(__file__).resolve().parent / 'pivot.py'),
-                            '--out', tmp], check=False,
-                           capture_output=True, timeout=900)
+                            '--out', tmp], check=False, capture_output=True, timeout=900)
             report = json.loads((Path(tmp) / 'report.json').read_text())
-        if report.get('sim_duration_s'):
-            ratios.append(report['wall_s'] / report['sim_duration_s'])
-        print(f'[bench]   run {i + 1}: {ratios[-1] if ratios else None}', flush=True)
+        if report.get('execution_wall_per_sim'):
+            ratios.append(report['execution_wall_per_sim'])
+            walls.append(report['wall_s'])
+        print(f'[bench]   run {i + 1}: {report.get("execution_wall_per_sim")}', flush=True)
     results.append(_entry('pivot_e2e_wall_per_sim', ratios, baseline=None,
-                          unit='wall seconds per simulated second, whole run incl. start and '
-                               'bag analysis', note='target <= 1'))
+                          unit='wall seconds per simulated second during execution',
+                          whole_run_wall_s=walls,
+                          note='target <= 1 (at least as fast as real time)'))
 
 
 BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {

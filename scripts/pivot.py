@@ -157,6 +157,7 @@ def main(argv=None) -> int:
 
         def on_status(msg):
             state['status'] = msg
+            state.setdefault('first_status_s', header_seconds(msg))
             if msg.phase != state['phase']:
                 state['phase'] = msg.phase
                 print(f'pivot: {header_seconds(msg):7.2f} s  {msg.phase:9s} '
@@ -185,10 +186,17 @@ def main(argv=None) -> int:
         if not response.accepted:
             report['reason'] = f'refused: {response.message}'
         else:
+            accepted_wall = time.monotonic()
             finished = graph.spin_until(
                 lambda: state['status'] is not None and state['status'].state in (
                     TaskStatus.SUCCEEDED, TaskStatus.FAILED, TaskStatus.CANCELED),
                 timeout_s=args.timeout)
+            if finished and 'first_status_s' in state:
+                # execution only (no start-up, no bag analysis): wall / simulated seconds
+                span = header_seconds(state['status']) - state['first_status_s']
+                report['execution_sim_s'] = span
+                report['execution_wall_per_sim'] = (time.monotonic() - accepted_wall) / span \
+                    if span > 0 else None
             graph.spin_until(lambda: False, timeout_s=1.0)  # last messages
             s = state['status']
             if not finished:
