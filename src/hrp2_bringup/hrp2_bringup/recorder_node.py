@@ -24,6 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hrp2_bringup.message_definition import full_definition
+from hrp2_description.node_main import answered_help
 from hrp2_bringup.ros2_bag_writer import QosProfile, Ros2BagWriter
 
 
@@ -143,6 +144,8 @@ def spin_until_signal(node: Recorder, drain_quiet_s: float = 0.3) -> None:
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run hrp2_bringup recorder``."""
+    if answered_help(__doc__, sys.argv if args is None else args):
+        return
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:

@@ -10,6 +10,22 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 
+def answered_help(doc: str, argv: list[str]) -> bool:
+    """Print the node's description for ``-h``/``--help`` (before any ``--ros-args``).
+
+    Returns:
+        True when help was asked for: the caller exits without starting the node (it would
+        publish, record or move things).
+    """
+    ours = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    if '-h' not in ours and '--help' not in ours:
+        return False
+    print((doc or '').strip())
+    print("\nParameters: --ros-args -p name:=value (see the README for each node's parameters "
+          'and topics).')
+    return True
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
     """Init rclpy, spin the node built by ``factory`` until shutdown, clean up.
 
@@ -17,7 +33,11 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
         factory: builds the node (after ``rclpy.init``).
         args: command line (default ``sys.argv``).
     """
-    rclpy.init(args=sys.argv if args is None else args)
+    argv = sys.argv if args is None else args
+    module = sys.modules.get(getattr(factory, '__module__', ''), None)
+    if answered_help(module.__doc__ if module else '', argv):
+        return
+    rclpy.init(args=argv)
     node = None
     try:
         node = factory()

@@ -62,12 +62,11 @@ class PivotManagerNode(Node):
         self.model = load_pinocchio_model()
         self.tracker = TaskTracker('pivot')
         self._ids = itertools.count(1)
-        self._object_raw: bytes | None = None
         self._wbc_count = 0
         self._task: dict | None = None   # the running task's pieces and builder state
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        # /scene/object and /wbc/state arrive at 200 Hz: raw, decoded only when needed
-        self.create_subscription(PoseStamped, '/scene/object', self._on_object, 10, raw=True)
+        # /wbc/state arrives at 200 Hz: raw, every WBC_DECIMATION-th decoded; /scene/object
+        # (200 Hz too) is read only when a request or the next piece needs the box
         self.create_subscription(WbcState, '/wbc/state', self._on_wbc_raw, 10, raw=True)
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/pivot_plan',
@@ -79,15 +78,12 @@ class PivotManagerNode(Node):
         self.cli_execute = self.side.client(ExecutePlan, '/wbc/execute')
 
     # -- inputs ---------------------------------------------------------------------------
-    def _on_object(self, data: bytes) -> None:
-        self._object_raw = data
-
     def _box(self) -> Box:
-        """The perceived box (size from parameters, pose from /scene/object)."""
-        if self._object_raw is None:
+        """The perceived box (size from parameters, pose from a fresh /scene/object)."""
+        msg = self.side.latest({'box': (PoseStamped, '/scene/object')}, timeout_s=1.0).get('box')
+        if msg is None:
             raise PivotError('no box is perceived on /scene/object (is the sim in the pivot '
                              'scenario?)')
-        msg = deserialize_message(self._object_raw, PoseStamped)
         p, o = msg.pose.position, msg.pose.orientation
         width, depth, height = self.box_size
         return Box(width, depth, height, quat_xyzw_to_matrix([o.x, o.y, o.z, o.w]),
