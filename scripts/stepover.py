@@ -74,7 +74,7 @@ def main(argv=None) -> int:
     from hrp2_interfaces.msg import TaskStatus
     from hrp2_interfaces.msg import Obstacle as ObstacleMsg
     from hrp2_interfaces.msg import SimStatus
-    from hrp2_interfaces.srv import RequestStepOver
+    from hrp2_interfaces.srv import CheckFeasibility, RequestStepOver
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from hrp2_bringup.graph import Graph, NodeSpec
@@ -92,7 +92,7 @@ def main(argv=None) -> int:
     report = {'task': 'stepover', 'success': False, 'reason': '',
               'request': {'depth': args.depth, 'height': args.height, 'width': args.width,
                           'near_face_x': args.distance},
-              'feasible': False, 'collisions': 0, 'min_clearance_m': None, 'fell': False,
+              'feasible': False, 'planned': False, 'collisions': 0, 'min_clearance_m': None, 'fell': False,
               'max_com_outside_support_m': 0.0, 'min_com_margin_m': None,
               'lockstep_misses': 0, 'sim_duration_s': 0.0, 'wall_s': 0.0, 'mcap': ''}
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -146,7 +146,13 @@ def main(argv=None) -> int:
         report['obstacle_distance_m'] = response.obstacle_distance
         report['planned_min_clearance_m'] = response.min_clearance
         report['planned_duration_s'] = response.duration
-        report['feasible'] = bool(response.accepted)
+        # what the database says (feasible) and whether the planner found a plan (planned)
+        check = graph.call(CheckFeasibility, '/feasibility/check', CheckFeasibility.Request(
+            depth=args.depth, height=args.height), timeout_s=30)
+        report['feasible'] = bool(check.feasible)
+        report['database'] = {'max_height_for_depth_m': check.max_height_for_depth,
+                              'max_depth_for_height_m': check.max_depth_for_height}
+        report['planned'] = bool(response.accepted)
         if not response.accepted:
             report['reason'] = f'refused: {response.message}'
         else:
@@ -183,7 +189,7 @@ def main(argv=None) -> int:
         bag = read_bag(report['mcap'])
         report.update(run_statistics(bag))
     feet_beyond = None
-    if report['mcap'] and report['feasible']:
+    if report['mcap'] and report['planned']:
         print('stepover: measuring clearance from the bag and drawing figures', flush=True)
         try:
             feet_beyond = _analyse_bag(bag, report, out, centre_x + args.depth / 2.0)
@@ -191,7 +197,7 @@ def main(argv=None) -> int:
             report['analysis_error'] = f'{type(exc).__name__}: {exc}'
             print(f'stepover: bag analysis failed: {report["analysis_error"]}', file=sys.stderr)
     report['wall_s'] = time.monotonic() - wall0
-    if report['feasible'] and not report['reason']:
+    if report['planned'] and not report['reason']:
         problems = []
         if report['collisions']:
             problems.append(f'{report["collisions"]} robot-obstacle contacts')

@@ -33,6 +33,7 @@ def test_steps_over(tmp_path, depth, height):
     print(proc.stdout[-3000:], proc.stderr[-3000:])
     assert r['success'], r['reason']
     assert proc.returncode == 0
+    assert r['feasible'] and r['planned']                # database, then the planner
     assert r['collisions'] == 0                          # no robot-obstacle contact
     assert not r['fell']
     assert r['min_clearance_m'] > 0.005                  # measured in MuJoCo from the bag
@@ -49,6 +50,6 @@ def test_steps_over(tmp_path, depth, height):
 def test_infeasible_is_refused_and_nothing_moves(tmp_path):
     proc, r, _ = _run(tmp_path, 0.05, 0.60)
     assert proc.returncode == 1
-    assert not r['success'] and not r['feasible']
+    assert not r['success'] and not r['feasible'] and not r['planned']
     assert 'infeasible' in r['reason'] and 'h_max' in r['reason']
     assert r['base_displacement_m'] < 0.002, r['base_displacement_m']
