@@ -92,7 +92,8 @@ def main(argv=None) -> int:
     report = {'task': 'stepover', 'success': False, 'reason': '',
               'request': {'depth': args.depth, 'height': args.height, 'width': args.width,
                           'near_face_x': args.distance},
-              'feasible': False, 'planned': False, 'collisions': 0, 'min_clearance_m': None, 'fell': False,
+              'feasible': False, 'planned': False, 'collisions': 0, 'min_clearance_m': None,
+              'fell': False,
               'max_com_outside_support_m': 0.0, 'min_com_margin_m': None,
               'lockstep_misses': 0, 'sim_duration_s': 0.0, 'wall_s': 0.0, 'mcap': ''}
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)

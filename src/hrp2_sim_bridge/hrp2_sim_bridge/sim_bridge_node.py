@@ -20,7 +20,6 @@ import threading
 import time
 from array import array
 
-import numpy as np
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Vector3, WrenchStamped
 from hrp2_interfaces.msg import Contact, ContactArray, Obstacle, SimStatus
 from hrp2_interfaces.srv import ResetSim

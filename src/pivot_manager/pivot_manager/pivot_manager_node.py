@@ -41,7 +41,7 @@ from hrp2_tasks.plan import plan_to_msg
 from hrp2_tasks.side_client import SideClient, SideClientError
 from hrp2_tasks.start_state import start_state_from_configuration
 from hrp2_tasks.stamps import header_seconds
-from hrp2_tasks.task_tracker import CANCELED, FAILED, TaskTracker
+from hrp2_tasks.task_tracker import FAILED, TaskTracker
 from pivot_manager.pivot_geometry import Box
 from pivot_manager.pivot_plan import PivotError, PivotParameters, PivotPlanner, hold_start
 

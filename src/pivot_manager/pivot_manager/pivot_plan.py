@@ -1,23 +1,28 @@
-"""The pivot task as one whole-body plan (paper §IV), ROS-free.
+"""The pivot task (paper §IV) as whole-body plans, ROS-free.
 
 From the box (size and pose, measured), where the robot stands and the request's
-parameters, :class:`PivotPlanner` builds one :class:`hrp2_tasks.plan.Plan`:
+parameters, :class:`PivotPlanner` builds the task as pieces of :class:`hrp2_tasks.plan.Plan`
+that follow each other (each starts with a ``hold`` equal to the previous piece's last
+sample, so it can replace that piece wherever it is in its final hold):
 
-1. ``reach``/``approach``: the palms to a standoff outside the side faces at the grasp
-   height, then onto them;
-2. ``squeeze``: impedance control of the grip force (eq. 4) closes the hands until the
-   measured force reaches f_xd; it stays on in every later segment where the box is held;
-3. per sequence (:mod:`pivot_manager.pivot_geometry`): ``incline``, ``rotate``, ``lower``
-   and a short ``settle``, the palms carried rigidly with the box (grasp transforms fixed at
-   the grasp);
-4. robot motion phase, when the box has moved more than D forward since the robot last
-   stepped: ``step`` — CoM onto the right foot, the left foot forward, CoM onto the left
-   foot, the right foot beside it — with both hands kept on the box and the grip regulated;
-5. ``release`` (impedance off, palms off the faces) and ``retract`` (arms back, CoM centred
-   between the feet): a balanced stance.
+1. :meth:`PivotPlanner.begin` — ``stance`` (each foot moves inward: the steps later need less
+   sideways CoM motion under the hands), ``reach``/``approach`` (palms to a standoff outside
+   the side faces at the grasp height, then onto them), ``squeeze`` (impedance control of
+   the grip force, eq. 4, on from here on while the box is held), ``hold``;
+2. :meth:`PivotPlanner.sequence`, once per sequence, on the box as measured —
+   ``recentre`` (the body back over the feet), ``incline``, ``rotate``, ``lower``
+   (:mod:`pivot_manager.pivot_geometry`, palms carried rigidly with the box) and ``settle``;
+   then the robot motion phase ``step`` when the box has moved more than D forward since
+   the robot last stepped (CoM forward, onto the right foot, left foot forward, onto the
+   left foot, right foot beside it; both hands kept on the box, the grip regulated);
+   ``hold``;
+3. :meth:`PivotPlanner.finish` — ``release`` (grip set point down, palms off the faces) and
+   ``retract`` (arms back, CoM centred): a balanced stance.
 
-The CoM reference is the centre of the support polygon (or the stance sole); the controller
-shifts it so that the static balancing point (Harada) sits there while the hands pull.
+:meth:`PivotPlanner.plan` chains all pieces open loop (predicted box): what a dry run reports.
+While the box is held the CoM reference follows the palms (the arms alone cannot reach far
+enough sideways); the controller shifts it so that the static balancing point (Harada) sits
+where the plan puts the CoM while the hands pull.
 """
 
 from __future__ import annotations
@@ -33,8 +38,8 @@ from hrp2_description.world_constants import CONTROL_PERIOD_S
 from hrp2_tasks.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan
 from hrp2_tasks.plan_builder import grasp_poses, smoothstep
 from hrp2_tasks.start_state import StartState
-from pivot_manager.pivot_geometry import Box, PivotSequence, displacement, sequences, \
-    tip_over_angle, yaw_of
+from pivot_manager.pivot_geometry import Box, PivotSequence, displacement, tip_over_angle, \
+    yaw_of
 
 DEG = math.pi / 180.0
 # paper §V-B: box 350 x 200 x 1200 mm, 3 kg; two sequences, phi -15 then +15 deg; axis at
