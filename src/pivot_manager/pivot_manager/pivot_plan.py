@@ -69,6 +69,7 @@ BOX_AHEAD_RANGE = (0.25, 0.50)       # [m] along the robot's heading
 BOX_LATERAL_MAX = 0.10               # [m]
 BOX_YAW_MAX = 30.0 * DEG
 MAX_STEP = 0.15                      # [m] longest step of the robot motion phase
+RECENTRE_TOLERANCE = 0.005           # [m] a CoM this close to the feet centre stays put
 
 
 class PivotError(ValueError):
@@ -505,7 +506,9 @@ class PivotPlanner:
         # the previous sequence left the body leaning with the box; back over the feet centre
         # (hands kept on the box) so that every sequence starts from the same posture
         b.stop_lean()
-        b.add('recentre', tm.step_shift, com_to=self._feet_centre(b), impedance=True)
+        centre = self._feet_centre(b)
+        if np.linalg.norm(b.com[:2] - centre) > RECENTRE_TOLERANCE:
+            b.add('recentre', tm.step_shift, com_to=centre, impedance=True)
         b.start_lean(tm.lean)
         side = 'right' if b.sequences_done % 2 == 0 else 'left'
         phi = -params.rotation if side == 'right' else params.rotation
