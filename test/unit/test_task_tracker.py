@@ -29,3 +29,13 @@ def test_abort_is_a_failure_and_cancel_ends_canceled():
     t.follow('s-2-cancel', canceling=True)
     t.observe('s-2-cancel', 'cancel', 0.0, 0.7)
     assert t.observe('', 'idle', 0.0, 3.0).state == CANCELED
+
+
+def test_a_wind_down_after_a_failure_ends_failed_with_the_reason():
+    t = TaskTracker('pivot')
+    t.start('pivot-1', 'p0', 'reach')
+    t.observe('p0', 'hold', 0.3, 1.0)
+    t.follow('p-release', failure='next piece refused: box out of reach')
+    assert t.observe('p-release', 'release', 0.9, 2.0).state == RUNNING
+    done = t.observe('', 'idle', 0.0, 3.0)
+    assert done.state == FAILED and 'out of reach' in done.message

@@ -46,6 +46,7 @@ class TaskTracker:
         self.phase = ''
         self.progress = 0.0
         self.canceling = False
+        self.failure = ''          # set when the task winds down after a failure
         self._last_status = -1.0
 
     @property
@@ -62,12 +63,15 @@ class TaskTracker:
         """The controller accepted the task's first plan."""
         self.task_id, self.plan_id, self.state = task_id, plan_id, RUNNING
         self.phase, self.progress, self.canceling, self._last_status = '', 0.0, False, -1.0
+        self.failure = ''
         return Status(task_id, self.task, RUNNING, phase, 0.0, message)
 
-    def follow(self, plan_id: str, canceling: bool = False) -> None:
-        """The task continues with another controller plan (next piece, cancel plan)."""
+    def follow(self, plan_id: str, canceling: bool = False, failure: str = '') -> None:
+        """The task continues with another controller plan (next piece, cancel plan, or a
+        safe wind-down after ``failure``: the task then ends FAILED with that reason)."""
         self.plan_id = plan_id
         self.canceling = self.canceling or canceling
+        self.failure = self.failure or failure
 
     def finish(self, state: int, message: str) -> Status:
         """End the task in ``state`` (SUCCEEDED, FAILED or CANCELED)."""
@@ -91,6 +95,8 @@ class TaskTracker:
             if controller_phase == 'holding':
                 return self.finish(FAILED, 'the controller aborted the plan')
             if controller_phase == 'idle' and self.phase:
+                if self.failure:
+                    return self.finish(FAILED, self.failure)
                 if self.canceling:
                     return self.finish(CANCELED, 'canceled: balanced stance')
                 return self.finish(SUCCEEDED, f'{self.task} finished')

@@ -15,6 +15,7 @@ the box and ends in a balanced stance; the task ends CANCELED.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import json
 import math
@@ -145,6 +146,7 @@ class PivotManagerNode(Node):
         running = task['plan']
         task['done_s'] += hold_start(running)
         builder = task['builder']
+        before = copy.deepcopy(builder)   # to wind down from the running piece on a failure
         try:
             if task['sequences_left'] > 0 and not task['cancel']:
                 piece = self.planner.sequence(builder, self._box(),
@@ -160,14 +162,32 @@ class PivotManagerNode(Node):
         else:
             reason = answer.message
         if answer is None or not answer.accepted:
+            self.get_logger().error(f'pivot failed: {reason}')
+            task['builder'] = before
+            if task['sequences_left'] >= 0 and self._wind_down(task, running, reason):
+                return
             self._task = None
             self._publish(self.tracker.finish(FAILED, f'next piece refused: {reason}'))
-            self.get_logger().error(f'pivot failed: {reason}')
             return
         task['plan'] = piece
         self.tracker.follow(piece.task_id, canceling=task['cancel'])
         self.get_logger().info(f'{piece.task_id}: {piece.duration:.1f} s, planned and sent in '
                                f'{time.monotonic() - t0:.2f} s')
+
+    def _wind_down(self, task: dict, running, reason: str) -> bool:
+        """After a failed sequence piece: release the box where it stands and end in a
+        balanced stance (the task then ends FAILED with ``reason``). True if it was sent."""
+        try:
+            piece = self.planner.finish(task['builder'], f'{task["id"]}-release')
+            answer = self._execute(piece, hold_start(running))
+        except (PivotError, SideClientError):
+            return False
+        if not answer.accepted:
+            return False
+        task['plan'], task['sequences_left'] = piece, -1
+        self.tracker.follow(piece.task_id, failure=f'next piece refused: {reason}; the box was '
+                                                   f'released')
+        return True
 
     # -- services -------------------------------------------------------------------------
     def request(self, request: RequestPivot.Request,
