@@ -308,24 +308,29 @@ def bench_stepover_plan(results: list[dict]) -> None:
                           note='100 x 100 mm box'))
 
 
-def bench_stepover_e2e(results: list[dict]) -> None:
-    """scripts/stepover.py on the paper case: wall time / simulated time while the plan
-    executes (whole graph, lockstep), three runs."""
+def _task_e2e_wall_per_sim(results: list[dict], name: str, script: str) -> None:
+    """Three runs of a task script with its defaults: wall time / simulated time while the
+    task executes (whole graph, lockstep), from each run's report.json."""
     import subprocess
     ratios, walls = [], []
     for i in range(3):
         with tempfile.TemporaryDirectory() as tmp:
-            subprocess.run([sys.executable, str(Path(__file__).resolve().parent / 'stepover.py'),
+            subprocess.run([sys.executable, str(Path(__file__).resolve().parent / script),
                             '--out', tmp], check=False, capture_output=True, timeout=900)
             report = json.loads((Path(tmp) / 'report.json').read_text())
         if report.get('execution_wall_per_sim'):
             ratios.append(report['execution_wall_per_sim'])
             walls.append(report['wall_s'])
         print(f'[bench]   run {i + 1}: {report.get("execution_wall_per_sim")}', flush=True)
-    results.append(_entry('stepover_e2e_wall_per_sim', ratios, baseline=None,
+    results.append(_entry(name, ratios, baseline=None,
                           unit='wall seconds per simulated second during execution',
                           whole_run_wall_s=walls,
                           note='target <= 1 (at least as fast as real time)'))
+
+
+def bench_stepover_e2e(results: list[dict]) -> None:
+    """scripts/stepover.py on the paper case (see :func:`_task_e2e_wall_per_sim`)."""
+    _task_e2e_wall_per_sim(results, 'stepover_e2e_wall_per_sim', 'stepover.py')
 
 
 def bench_pivot_plan(results: list[dict]) -> None:
@@ -352,23 +357,9 @@ def bench_pivot_plan(results: list[dict]) -> None:
 
 
 def bench_pivot_e2e(results: list[dict]) -> None:
-    """scripts/pivot.py with the paper's values (two sequences and the robot motion phase):
-    wall time / simulated time while the task executes (whole graph, lockstep), three runs."""
-    import subprocess
-    ratios, walls = [], []
-    for i in range(3):
-        with tempfile.TemporaryDirectory() as tmp:
-            subprocess.run([sys.executable, str(Path(__file__).resolve().parent / 'pivot.py'),
-                            '--out', tmp], check=False, capture_output=True, timeout=900)
-            report = json.loads((Path(tmp) / 'report.json').read_text())
-        if report.get('execution_wall_per_sim'):
-            ratios.append(report['execution_wall_per_sim'])
-            walls.append(report['wall_s'])
-        print(f'[bench]   run {i + 1}: {report.get("execution_wall_per_sim")}', flush=True)
-    results.append(_entry('pivot_e2e_wall_per_sim', ratios, baseline=None,
-                          unit='wall seconds per simulated second during execution',
-                          whole_run_wall_s=walls,
-                          note='target <= 1 (at least as fast as real time)'))
+    """scripts/pivot.py with the paper's values: two sequences and the robot motion phase
+    (see :func:`_task_e2e_wall_per_sim`)."""
+    _task_e2e_wall_per_sim(results, 'pivot_e2e_wall_per_sim', 'pivot.py')
 
 
 BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {

@@ -148,7 +148,7 @@ class PivotManagerNode(Node):
         builder = task['builder']
         before = copy.deepcopy(builder)   # to wind down from the running piece on a failure
         try:
-            if task['sequences_left'] > 0 and not task['cancel']:
+            if task['sequences_left'] > 0 and not self.tracker.canceling:
                 piece = self.planner.sequence(builder, self._box(),
                                               f'{task["id"]}-seq{builder.sequences_done + 1}')
                 task['sequences_left'] -= 1
@@ -170,7 +170,7 @@ class PivotManagerNode(Node):
             self._publish(self.tracker.finish(FAILED, f'next piece refused: {reason}'))
             return
         task['plan'] = piece
-        self.tracker.follow(piece.task_id, canceling=task['cancel'])
+        self.tracker.follow(piece.task_id)
         self.get_logger().info(f'{piece.task_id}: {piece.duration:.1f} s, planned and sent in '
                                f'{time.monotonic() - t0:.2f} s')
 
@@ -234,7 +234,7 @@ class PivotManagerNode(Node):
         if not answer.accepted:
             response.message = f'the controller refused the plan: {answer.message}'
             return response
-        self._task = {'id': task_id, 'plan': first, 'builder': builder, 'cancel': False,
+        self._task = {'id': task_id, 'plan': first, 'builder': builder,
                       'sequences_left': params.sequences, 'done_s': 0.0,
                       'total_s': whole.plan.duration}
         self._publish(self.tracker.start(task_id, first.task_id, 'reach', summary))
@@ -249,10 +249,9 @@ class PivotManagerNode(Node):
         if not self.tracker.running or self._task is None:
             response.message = 'no pivot is running'
             return response
-        if self._task['cancel']:
+        if self.tracker.canceling:
             response.message = f'{self.tracker.task_id!r} is already being canceled'
             return response
-        self._task['cancel'] = True
         self.tracker.follow(self.tracker.plan_id, canceling=True)
         response.success = True
         response.message = (f'canceling {self.tracker.task_id!r}: the current segment ends '
