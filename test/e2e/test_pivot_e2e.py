@@ -1,9 +1,10 @@
 """End to end: scripts/pivot.py runs the whole graph (separate processes, Fast DDS, MuJoCo)
 and pivots the paper's box (0.35 x 0.20 x 1.20 m, 3 kg, held by friction only) with the
 paper's values: two sequences (-15 deg at the near-right vertex, +15 deg at the near-left
-one), then the robot motion phase (the box is 91 mm ahead, more than D = 50 mm). report.json
-is checked against the promises of issue #10 with the sim's own measurements: the box pose,
-the wrist F/T sensors, the recorded robot state.
+one), the robot motion phase (the box is then 91 mm ahead, more than D = 50 mm), and two
+more sequences that continue the transport. report.json is checked against the promises of
+issue #10 with the sim's own measurements: the box pose, the wrist F/T sensors, the
+recorded robot state.
 """
 
 import json
@@ -16,18 +17,20 @@ from conftest import REPO_ROOT
 SCRIPT = REPO_ROOT / 'scripts' / 'pivot.py'
 
 
-def test_paper_pivot_two_sequences_then_steps_with_the_hands_on_the_box(tmp_path):
+def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(tmp_path):
     out = tmp_path / 'run'
-    proc = subprocess.run([sys.executable, str(SCRIPT), '--out', str(out)], capture_output=True,
-                          text=True, timeout=900)
+    proc = subprocess.run([sys.executable, str(SCRIPT), '--sequences', '4', '--out', str(out)],
+                          capture_output=True, text=True, timeout=900)
     print(proc.stdout[-3000:], proc.stderr[-3000:])
     r = json.loads((out / 'report.json').read_text())
     assert r['success'], r['reason']
     assert proc.returncode == 0
     # the box's footprint (bottom-face centre, sim pose) within 20 % of the rigid-body
-    # prediction (90.6 mm forward) after the two sequences and at the end, flat on the floor
-    predicted = r['predicted_displacement_m']
-    for measured in (r['object_after_each_sequence'][1], r['object_displacement_m']):
+    # prediction after the paper's two sequences (90.6 mm forward), after all four
+    # (181.2 mm) and at the end, flat on the floor
+    after, predicted_after = r['object_after_each_sequence'], r['predicted_after_each_sequence']
+    for measured, predicted in ((after[1], predicted_after[1]), (after[3], predicted_after[3]),
+                                (r['object_displacement_m'], r['predicted_displacement_m'])):
         assert abs(measured['x'] - predicted['x']) <= 0.2 * abs(predicted['x']), (measured,
                                                                                  predicted)
         assert abs(measured['y'] - predicted['y']) <= 0.2 * abs(predicted['x'])
@@ -38,7 +41,7 @@ def test_paper_pivot_two_sequences_then_steps_with_the_hands_on_the_box(tmp_path
         assert abs(r['grasp_force'][side]['mean_n'] - 25.0) <= 3.0, r['grasp_force']
     assert r['grasp_force_min_n'] > 1.0
     assert r['grasp_force_min_motion_phase_n'] >= 10.0, r['grasp_force']
-    assert r['steps_taken'] == 2                  # left foot, then right foot
+    assert r['steps_taken'] == 2      # after the second sequence: left foot, then right foot
     # the box never tipped over and ends standing flat; the robot never fell; the CoM (from
     # the recorded state) stays inside the hull of the soles on the floor
     assert r['object_max_tilt_deg'] < 10.0 and r['object_final_tilt_deg'] < 2.0

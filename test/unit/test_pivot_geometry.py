@@ -97,11 +97,26 @@ def test_palms_stay_on_the_faces_while_the_box_moves(start):
     assert np.allclose(plan.impedance_force[moving], 25.0)
     assert np.allclose(plan.impedance_mass[moving], 10.0)
     assert np.allclose(plan.impedance_damping[moving], 300.0)
-    # the robot motion phase: box > D ahead after the second sequence, both feet move
-    assert whole.steps and whole.steps[0] == pytest.approx(whole.predicted_displacement['x'])
-    feet = plan.left_foot[-1, 0] - plan.left_foot[0, 0], plan.right_foot[-1, 0] - \
-        plan.right_foot[0, 0]
-    assert feet == pytest.approx((whole.steps[0], whole.steps[0]), abs=1e-9)
+    # two sequences and nothing after them to step for: the feet stay where the stance put
+    # them
+    assert whole.steps == []
+    assert np.allclose(plan.left_foot[-1], plan.left_foot[plan.phase.index('approach')])
+
+
+def test_robot_motion_phase_between_sequences_only(start):
+    """Four sequences: the box is > D ahead after the second, the robot steps there with
+    both feet (by the rigid prediction of two sequences) and not after the fourth."""
+    whole = PivotPlanner().plan(paper_box(), start, PivotParameters(sequences=4), 'p')
+    plan = whole.plan
+    two = whole.boxes[2]
+    forward = displacement(whole.boxes[0], two)['x']
+    assert forward > PivotParameters().step_trigger
+    assert whole.steps == [pytest.approx(forward)]
+    for foot in (plan.left_foot, plan.right_foot):
+        assert foot[-1, 0] - foot[0, 0] == pytest.approx(forward, abs=1e-9)
+    steps = [k for k, ph in enumerate(plan.phase) if ph == 'step']
+    lowers = [k for k, ph in enumerate(plan.phase) if ph == 'lower']
+    assert lowers[0] < steps[0] and steps[-1] < lowers[-1]    # between the sequences
 
 
 def test_pieces_continue_where_the_previous_one_holds(start):

@@ -13,7 +13,7 @@ sample, so it can replace that piece wherever it is in its final hold):
    ``recentre`` (the body back over the feet), ``incline``, ``rotate``, ``lower``
    (:mod:`pivot_manager.pivot_geometry`, palms carried rigidly with the box) and ``settle``;
    then the robot motion phase ``step`` when the box has moved more than D forward since
-   the robot last stepped (CoM forward, onto the right foot, left foot forward, onto the
+   the robot last stepped and another sequence follows (CoM forward, onto the right foot, left foot forward, onto the
    left foot, right foot beside it; both hands kept on the box, the grip regulated);
    ``hold``;
 3. :meth:`PivotPlanner.finish` — ``release`` (grip set point down, palms off the faces) and
@@ -497,8 +497,8 @@ class PivotPlanner:
     def sequence(self, b: '_Builder', box: Box, task_id: str,
                  hold: float | None = None) -> Plan:
         """Next piece from the task state ``b``: one sequence about the next vertex for the
-        box as it is now (``box``, measured), the robot motion phase when triggered, then a
-        hold. The grasp is re-anchored on the box as it is, so slip and lag of earlier
+        box as it is now (``box``, measured), the robot motion phase when triggered (the box
+        more than D ahead of the last stance, and another sequence to come), then a hold. The grasp is re-anchored on the box as it is, so slip and lag of earlier
         sequences do not accumulate."""
         tm, params = self.timing, b.params
         b.restart()
@@ -529,7 +529,8 @@ class PivotPlanner:
                                               b.waist0))
         moved = displacement(b.last_step_box, seq.end())
         forward = math.cos(yaw) * moved['x'] + math.sin(yaw) * moved['y']
-        if forward > params.step_trigger:
+        # the robot moves to go on manipulating (paper §IV-B): not after the last sequence
+        if forward > params.step_trigger and b.sequences_done < params.sequences:
             length = min(forward, MAX_STEP)
             b.stop_lean()
             self._step(b, length, yaw)
