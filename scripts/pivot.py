@@ -71,42 +71,10 @@ def check_args(args) -> str:
 
 def analyse(bag_path: str, report: dict, out: Path) -> None:
     """Measured numbers and figures from the bag into ``report``."""
-    from hrp2_tasks.run_statistics import run_statistics
-    from pivot_manager.report import (box_measurements, figures, grasp_forces,
-                                      measured_balance, read_bag, steps_taken)
+    from pivot_manager.report import figures, measure, read_bag
     bag = read_bag(bag_path)
-    report.update(run_statistics(bag, 'robot_object', allowed_geoms=(
-        'l_hand_link_collision', 'r_hand_link_collision')))
-    box = box_measurements(bag)
-    report['object_displacement_m'] = box.get('displacement')
-    report['object_after_each_sequence'] = box.get('after_each_sequence')
-    report['object_max_tilt_deg'] = box.get('max_tilt_deg')
-    report['object_final_tilt_deg'] = box.get('final_tilt_deg')
-    report['object_min_centre_z_m'] = box.get('min_centre_z_m')
-    forces = grasp_forces(bag, report['request']['grasp_force'])
-    report['grasp_force'] = forces
-    held = [f for f in forces.values() if f]
-    report['grasp_force_mean_n'] = sum(f['mean_n'] for f in held) / len(held) if held else None
-    report['grasp_force_rms_error_n'] = max(f['rms_error_n'] for f in held) if held else None
-    report['grasp_force_min_n'] = min(f['min_n'] for f in held) if held else None
-    stepping = [f['min_motion_phase_n'] for f in held if f['min_motion_phase_n'] is not None]
-    report['grasp_force_min_motion_phase_n'] = min(stepping) if stepping else None
-    balance = measured_balance(bag)
-    report['min_com_margin_m'] = balance['min_com_margin_m']
-    report['min_com_margin_source'] = ('measured: CoM of the recorded joint states and base '
-                                       'pose vs the soles on the floor')
-    if balance['min_com_margin_m'] is not None:
-        report['max_com_outside_support_m'] = max(0.0, -balance['min_com_margin_m'])
-    report['sbp_error_max_m'] = balance['sbp_error_max_m']
-    report['sbp_error_mean_m'] = balance['sbp_error_mean_m']
-    report['sbp_error_p95_m'] = balance['sbp_error_p95_m']
-    report['balance_shift_max_m'] = balance['balance_shift_max_m']
-    report['steps_taken'] = steps_taken(bag)
-    if bag['/pivot/plan_summary']:
-        summary = json.loads(bag['/pivot/plan_summary'][-1].data)
-        report['predicted_displacement_m'] = summary['predicted_displacement']
-        report['predicted_after_each_sequence'] = summary['predicted_after_each_sequence']
-    report['figures'] = figures(bag, out, balance, report['request']['grasp_force'])
+    report.update(measure(bag))
+    report['figures'] = figures(bag, out)
 
 
 def main(argv=None) -> int:

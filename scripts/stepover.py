@@ -42,26 +42,6 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def _analyse_bag(bag: dict, report: dict, out: Path, far_x: float) -> bool | None:
-    """Measured clearance, final heel positions and figures from the bag; feet beyond?"""
-    from hrp2_description.robot_model import robot_geometry
-    from stepover_planner.report import figures, measured_ankles, measured_clearance
-    clearance = measured_clearance(bag)
-    report['min_clearance_m'] = clearance['min_clearance_m']
-    report['min_clearance_at'] = {'time_s': clearance['time_s'], 'geom': clearance['geom'],
-                                  'states_checked': clearance['samples']}
-    report['min_clearance_source'] = ('measured: recorded states in MuJoCo, mj_geomDistance '
-                                      'of every robot geom to the box')
-    report['figures'] = figures(bag, out)
-    ankles = measured_ankles(bag, every=50)
-    if not (len(ankles['left']) and len(ankles['right'])):
-        return None
-    back = robot_geometry().foot_back
-    heels = {k: float(v[-1, 1] - back) for k, v in ankles.items()}
-    report['final_heel_x_m'] = heels
-    return all(h > far_x for h in heels.values())
-
-
 def main(argv=None) -> int:
     """Run one step-over; see the module docstring."""
     args = parse_args(argv)
@@ -184,16 +164,17 @@ def main(argv=None) -> int:
             report['lockstep_misses'] = int(sim.lockstep_misses)
     bags = sorted((out / 'bag').glob('*.mcap'))
     report['mcap'] = str(bags[0]) if bags else ''
-    if report['mcap']:
-        from hrp2_tasks.run_statistics import run_statistics
-        from stepover_planner.report import read_bag
-        bag = read_bag(report['mcap'])
-        report.update(run_statistics(bag))
     feet_beyond = None
-    if report['mcap'] and report['planned']:
-        print('stepover: measuring clearance from the bag and drawing figures', flush=True)
+    if report['mcap']:
+        from stepover_planner.report import figures, measure, read_bag
+        print('stepover: measuring from the bag and drawing figures', flush=True)
         try:
-            feet_beyond = _analyse_bag(bag, report, out, centre_x + args.depth / 2.0)
+            bag = read_bag(report['mcap'])
+            report.update(measure(bag))
+            report['figures'] = figures(bag, out)
+            heels = report.get('final_heel_x_m')
+            far_x = centre_x + args.depth / 2.0
+            feet_beyond = bool(heels) and all(h > far_x for h in heels.values())
         except Exception as exc:  # noqa: BLE001 - a broken analysis must not lose the report
             report['analysis_error'] = f'{type(exc).__name__}: {exc}'
             print(f'stepover: bag analysis failed: {report["analysis_error"]}', file=sys.stderr)

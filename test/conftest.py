@@ -22,3 +22,10 @@ def graph(tmp_path):
     g = Graph(tmp_path / 'logs', use_sim_time=False)
     yield g
     g.stop()
+
+
+@pytest.fixture(scope='session')
+def paper_stepover_run(tmp_path_factory):
+    """The paper's 50 x 150 mm step-over, run once: (process, report, run dir)."""
+    from task_runs import PAPER_BOX, run_stepover
+    return run_stepover(tmp_path_factory.mktemp('paper_stepover') / 'run', *PAPER_BOX)

@@ -1,43 +1,29 @@
 """End to end: scripts/stepover.py runs the whole graph (separate processes, Fast DDS, MuJoCo)
 and its report.json is checked against physical tolerances.
 
-Sizes: the paper's 50 x 150 mm box, a shallow-high (20 x 160 mm), a deep-low (120 x 50 mm)
-and one near the planner's limit for its depth (80 x 130 mm); and an infeasible one, refused
-with the robot left where it was.
+Sizes: the paper's 50 x 150 mm box (run once per session, see conftest), a shallow-high
+(20 x 160 mm), a deep-low (120 x 50 mm) and one near the planner's limit for its depth
+(80 x 130 mm); and an infeasible one, refused with the robot left where it was.
 """
-
-import json
-import subprocess
-import sys
 
 import pytest
 
-from conftest import REPO_ROOT
+from task_runs import PAPER_BOX, run_stepover
 
-SCRIPT = REPO_ROOT / 'scripts' / 'stepover.py'
-SIZES = [(0.05, 0.15), (0.02, 0.16), (0.12, 0.05), (0.08, 0.13)]
-
-
-def _run(tmp_path, depth, height):
-    out = tmp_path / 'run'
-    proc = subprocess.run([sys.executable, str(SCRIPT), '--depth', str(depth), '--height',
-                           str(height), '--out', str(out)], capture_output=True, text=True,
-                          timeout=900)
-    report = json.loads((out / 'report.json').read_text())
-    return proc, report, out
+SIZES = [(0.02, 0.16), (0.12, 0.05), (0.08, 0.13)]   # besides the paper's (conftest)
 
 
-@pytest.mark.parametrize('depth, height', SIZES)
-def test_steps_over(tmp_path, depth, height):
-    proc, r, out = _run(tmp_path, depth, height)
-    print(proc.stdout[-3000:], proc.stderr[-3000:])
+def _assert_stepped_over(proc, r, out, depth):
     assert r['success'], r['reason']
     assert proc.returncode == 0
     assert r['feasible'] and r['planned']                # database, then the planner
     assert r['collisions'] == 0                          # no robot-obstacle contact
     assert not r['fell']
     assert r['min_clearance_m'] > 0.005                  # measured in MuJoCo from the bag
-    assert r['min_com_margin_m'] > 0.02                  # CoM inside the support polygon
+    # the CoM (recomputed from the recorded state) inside the hull of the sole-floor
+    # contacts the sim measured, by 10 mm; the controller's own view keeps 20 mm
+    assert r['min_com_margin_m'] > 0.01
+    assert r['min_com_margin_controller_m'] > 0.02
     assert r['max_com_outside_support_m'] == 0.0
     far = r['request']['near_face_x'] + depth
     assert all(x > far for x in r['final_heel_x_m'].values())  # both feet beyond the box
@@ -47,8 +33,17 @@ def test_steps_over(tmp_path, depth, height):
         assert (out / name).stat().st_size > 10_000
 
 
+def test_steps_over_the_papers_box(paper_stepover_run):
+    _assert_stepped_over(*paper_stepover_run, PAPER_BOX[0])
+
+
+@pytest.mark.parametrize('depth, height', SIZES)
+def test_steps_over(tmp_path, depth, height):
+    _assert_stepped_over(*run_stepover(tmp_path / 'run', depth, height), depth)
+
+
 def test_infeasible_is_refused_and_nothing_moves(tmp_path):
-    proc, r, _ = _run(tmp_path, 0.05, 0.60)
+    proc, r, _ = run_stepover(tmp_path / 'run', 0.05, 0.60)
     assert proc.returncode == 1
     assert not r['success'] and not r['feasible'] and not r['planned']
     assert 'infeasible' in r['reason'] and 'h_max' in r['reason']

@@ -2,7 +2,8 @@
 
 Each control tick k (5 ms of simulated time) the bridge publishes the state stamped t_k
 (``/clock``, ``/joint_states``, ``/odom``, ``/ft/*``, ``/imu``, ``/scene/object``,
-``/sim/contacts``), then, with ``lockstep`` on, waits up to ``lockstep_timeout_s`` of wall
+``/sim/contacts`` — every contact point, the soles on the floor (``sole_floor``) included),
+then, with ``lockstep`` on, waits up to ``lockstep_timeout_s`` of wall
 time for a ``/joint_commands`` message stamped t_k; on time-out it holds the last command and
 counts a miss (``/sim/status``). Until the first command arrives it does not step at all
 (the world waits for its controller). With ``lockstep`` off it steps at
@@ -11,11 +12,14 @@ counts a miss (``/sim/status``). Until the first command arrives it does not ste
 Commands with NaN/inf, mismatched lengths or unknown joint names are rejected (logged,
 counted, the last valid command is held); out-of-limit targets are clamped and counted.
 A diverged simulation stops stepping and says so on ``/sim/status`` until ``/sim/reset``.
+Latched: ``/robot_description``, ``/scene/obstacle`` and ``/sim/scene`` (the whole scene as
+JSON, what a re-simulation of a recorded bag rebuilds).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import threading
 import time
 from array import array
@@ -172,6 +176,7 @@ class SimBridge(Node):
         self.pub_contacts = self.create_publisher(ContactArray, '/sim/contacts', STATE_QOS)
         self.pub_status = self.create_publisher(SimStatus, '/sim/status', STATE_QOS)
         self.pub_description = self.create_publisher(String, '/robot_description', LATCHED)
+        self.pub_scene = self.create_publisher(String, '/sim/scene', LATCHED)
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/scene', STATE_QOS)
         self.create_subscription(JointState, '/joint_commands', self._on_command, STATE_QOS,
                                  callback_group=MutuallyExclusiveCallbackGroup())
@@ -180,6 +185,7 @@ class SimBridge(Node):
         self._prepare_messages()
         self.pub_description.publish(String(data=urdf_text()))
         self._publish_scene_obstacle()
+        self._publish_scene()
         self._running = start_loop
         self._thread = threading.Thread(target=self._loop, name='sim_loop', daemon=True)
         if start_loop:
@@ -221,6 +227,7 @@ class SimBridge(Node):
             self._got_first_command = False
             self._status_message = 'running'
         self._publish_scene_obstacle()
+        self._publish_scene()
         response.success = True
         response.message = f'reset to scenario {scene.scenario}'
         self.get_logger().info(response.message)
@@ -296,8 +303,9 @@ class SimBridge(Node):
     def publish_state(self, s) -> None:
         """Publish one state snapshot on every state topic.
 
-        ``/sim/contacts`` is published every tick while there are contacts to report and
-        once when they end (an empty array), not on every contact-free tick.
+        ``/sim/contacts`` is published every tick while there are contacts to report (the
+        soles on the floor count) and once when they end (an empty array), not on every
+        contact-free tick.
         """
         stamp = seconds_to_stamp(s.time)
         self.pub_clock.publish(Clock(clock=stamp))
@@ -352,6 +360,10 @@ class SimBridge(Node):
                             message=self._status_message)
             msg.header.stamp = seconds_to_stamp(self.sim.time)
         self.pub_status.publish(msg)
+
+    def _publish_scene(self) -> None:
+        """The whole scene as JSON (latched): what a re-simulation of a bag rebuilds."""
+        self.pub_scene.publish(String(data=json.dumps(dataclasses.asdict(self.sim.scene))))
 
     def _publish_scene_obstacle(self) -> None:
         o = self.sim.scene.obstacle

@@ -48,7 +48,8 @@ class ContactInfo:
     geom2: str
     body1: str
     body2: str
-    kind: str            # robot_obstacle | robot_object | robot_floor | object_floor
+    kind: str            # robot_obstacle | robot_object | robot_floor | sole_floor |
+                         # object_floor
     position: np.ndarray  # world [m]
     distance: float      # [m], negative = penetration
     normal_force: float  # [N]
@@ -219,10 +220,12 @@ class Simulation:
                 kind = 'robot_object'
             elif 'robot' in kinds and 'floor' in kinds:
                 kind = 'robot_floor'
+            elif kinds == {'sole', 'floor'}:
+                kind = 'sole_floor'   # the real support: its points span the support polygon
             elif kinds == {'object', 'floor'}:
                 kind = 'object_floor'
             else:
-                continue  # sole-floor: the normal case, not reported
+                continue
             mujoco.mj_contactForce(self.model, self.data, i, force)
             b1 = self.model.body(self.model.geom_bodyid[c.geom1]).name
             b2 = self.model.body(self.model.geom_bodyid[c.geom2]).name

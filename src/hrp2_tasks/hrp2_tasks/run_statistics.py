@@ -21,8 +21,10 @@ def run_statistics(bag: dict, contact_kind: str | None = 'robot_obstacle',
             the box): not counted.
 
     ``collisions``: such contacts summed over the ``/sim/contacts`` messages (one per tick);
-    ``fell``: base below 0.4 m or a robot–floor contact (a non-foot link on the floor); CoM
-    margins come from ``/wbc/state`` while a plan runs (the controller's view).
+    ``fell``: base below 0.4 m or a robot–floor contact (a non-foot link on the floor);
+    ``min_com_margin_m`` / ``max_com_outside_support_m``: measured (:func:`measured_com_margin`,
+    every recorded state); ``min_com_margin_controller_m``: the controller's view
+    (``/wbc/state`` while a plan runs: its CoM estimate against the planned support).
     """
     contacts = [c for m in bag['/sim/contacts'] for c in m.contacts]
     odom = bag['/odom']
@@ -32,9 +34,13 @@ def run_statistics(bag: dict, contact_kind: str | None = 'robot_obstacle',
     out = {'collisions': len(counted),
            'collision_geoms': sorted({g for c in counted for g in (c.geom1, c.geom2)}),
            'floor_contacts': sum(c.kind == 'robot_floor' for c in contacts),
-           'min_com_margin_m': min(margins) if margins else None,
-           'max_com_outside_support_m': max(0.0, -min(margins)) if margins else 0.0,
+           'min_com_margin_controller_m': min(margins) if margins else None,
            'sim_duration_s': header_seconds(odom[-1]) if odom else 0.0}
+    measured = measured_com_margin(bag, every=1)['min_com_margin_m']
+    out['min_com_margin_m'] = measured
+    out['min_com_margin_source'] = ('measured: CoM of the recorded joint states and base pose '
+                                    'vs the hull of the sole-floor contacts the sim measured')
+    out['max_com_outside_support_m'] = max(0.0, -measured) if measured is not None else 0.0
     if odom:
         a, b = odom[0].pose.pose.position, odom[-1].pose.pose.position
         out['base_displacement_m'] = math.dist((a.x, a.y, a.z), (b.x, b.y, b.z))
@@ -42,3 +48,52 @@ def run_statistics(bag: dict, contact_kind: str | None = 'robot_obstacle',
         out['min_base_z_m'] = min(m.pose.pose.position.z for m in odom)
     out['fell'] = bool(out.get('min_base_z_m', 1.0) < FALL_BASE_Z_M or out['floor_contacts'] > 0)
     return out
+
+
+def measured_com_margin(bag: dict, every: int = 10) -> dict:
+    """CoM margin measured in the simulation, independent of the controller's view.
+
+    The CoM is recomputed (Pinocchio) from each recorded ``/joint_states`` and the ``/odom``
+    base pose of the same stamp; the support polygon is the convex hull of the sole–floor
+    contact points the sim measured at that stamp (``/sim/contacts``, kind ``sole_floor``),
+    so a sole that lifts, tilts onto an edge or slides changes it.
+
+    Args:
+        bag: topic -> messages, with '/joint_states', '/odom' and '/sim/contacts'.
+        every: use every n-th joint state.
+
+    Returns:
+        {'min_com_margin_m' (None without data), 'times', 'margins', 'coms' (N, 2)}.
+    """
+    import numpy as np
+    import pinocchio as pin
+
+    from hrp2_description.joint_names import JOINT_NAMES
+    from hrp2_description.robot_model import configuration, load_pinocchio_model
+    from hrp2_tasks.balance import convex_hull, polygon_margin
+
+    def key(msg):
+        return msg.header.stamp.sec, msg.header.stamp.nanosec
+    model = load_pinocchio_model()
+    data = model.createData()
+    odom = {key(m): m for m in bag['/odom']}
+    support = {key(m): [(c.position.x, c.position.y) for c in m.contacts
+                        if c.kind == 'sole_floor'] for m in bag['/sim/contacts']}
+    times, margins, coms = [], [], []
+    for js in bag['/joint_states'][::every]:
+        od, points = odom.get(key(js)), support.get(key(js))
+        if od is None or not points:
+            continue
+        index = {n: i for i, n in enumerate(js.name)}
+        p, r = od.pose.pose.position, od.pose.pose.orientation
+        q = configuration(model, [js.position[index[n]] for n in JOINT_NAMES],
+                          (p.x, p.y, p.z), (r.x, r.y, r.z, r.w))
+        com = pin.centerOfMass(model, data, q)
+        hull = convex_hull(np.array(points))
+        times.append(header_seconds(js))
+        margins.append(polygon_margin(com[:2], hull) if len(hull) >= 3 else
+                       -float(np.min(np.linalg.norm(hull - com[:2], axis=1))))  # on an edge
+        coms.append(com[:2].copy())
+    return {'min_com_margin_m': float(min(margins)) if margins else None,
+            'times': np.array(times), 'margins': np.array(margins),
+            'coms': np.array(coms).reshape(-1, 2)}

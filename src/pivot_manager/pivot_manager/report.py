@@ -24,8 +24,9 @@ from hrp2_tasks.stamps import header_seconds
 
 TOPICS = ('/scene/object', '/ft/l_wrist', '/ft/r_wrist', '/wbc/state', '/joint_states', '/odom',
           '/pivot/plan_summary', '/sim/contacts', '/task/status')
+PALM_GEOMS = ('l_hand_link_collision', 'r_hand_link_collision')  # the intended contacts
+PAPER_GRASP_FORCE = 25.0     # [N] when a bag has no plan summary
 HELD_PHASES = ('hold', 'recentre', 'incline', 'rotate', 'lower', 'settle', 'step')
-SOLE_ON_FLOOR_M = 0.004      # a sole this close to the floor counts as support [m]
 
 
 def read_bag(path: str | Path) -> dict:
@@ -132,41 +133,12 @@ def grasp_forces(bag: dict, set_point: float) -> dict:
 
 
 def measured_balance(bag: dict, every: int = 10) -> dict:
-    """CoM margin from the simulated state: CoM of the recorded configuration (Pinocchio) vs
-    the hull of the soles that touch the floor (their recorded poses); and the controller's
-    static balancing point against the centre of its support polygon while the box is held."""
-    import pinocchio as pin
-
-    from hrp2_description.joint_names import JOINT_NAMES
-    from hrp2_description.robot_model import (configuration, frame_id, load_pinocchio_model,
-                                              robot_geometry)
-    from hrp2_tasks.balance import convex_hull, polygon_margin, sole_corners
-    model = load_pinocchio_model()
-    data = model.createData()
-    g = robot_geometry()
-    odom = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in bag['/odom']}
-    times, margins, coms = [], [], []
-    for js in bag['/joint_states'][::every]:
-        od = odom.get((js.header.stamp.sec, js.header.stamp.nanosec))
-        if od is None:
-            continue
-        index = {n: i for i, n in enumerate(js.name)}
-        p, r = od.pose.pose.position, od.pose.pose.orientation
-        q = configuration(model, [js.position[index[n]] for n in JOINT_NAMES],
-                          (p.x, p.y, p.z), (r.x, r.y, r.z, r.w))
-        pin.framesForwardKinematics(model, data, q)
-        com = pin.centerOfMass(model, data, q)
-        pts = []
-        for name, left in (('l_sole', True), ('r_sole', False)):
-            sole = data.oMf[frame_id(model, name)]
-            if sole.translation[2] < SOLE_ON_FLOOR_M:
-                pts.append(sole_corners(sole.translation, sole.rotation, g.foot_front,
-                                        g.foot_back, g.foot_inner, g.foot_outer, left))
-        if not pts:
-            continue
-        times.append(header_seconds(js))
-        margins.append(polygon_margin(com[:2], convex_hull(np.vstack(pts))))
-        coms.append(com[:2].copy())
+    """CoM against the support the sim measured (:func:`hrp2_tasks.run_statistics.
+    measured_com_margin`: the CoM of the recorded configuration vs the hull of the sole–floor
+    contacts), and the controller's static balancing point against its reference while the
+    box is held."""
+    from hrp2_tasks.run_statistics import measured_com_margin
+    com = measured_com_margin(bag, every)
     state_t, phases = phase_at(bag)
     sbp_err, shifts = [], []
     for s, ph in zip(bag['/wbc/state'], phases):
@@ -175,8 +147,7 @@ def measured_balance(bag: dict, every: int = 10) -> dict:
             sbp_err.append(math.hypot(s.static_balancing_point.x - ref.x,
                                       s.static_balancing_point.y - ref.y))
             shifts.append(math.hypot(s.balance_shift.x, s.balance_shift.y))
-    return {'min_com_margin_m': float(min(margins)) if margins else None,
-            'times': np.array(times), 'margins': np.array(margins), 'coms': np.array(coms),
+    return {**com,
             'sbp_error_max_m': float(max(sbp_err)) if sbp_err else None,
             'sbp_error_mean_m': float(np.mean(sbp_err)) if sbp_err else None,
             'sbp_error_p95_m': float(np.percentile(sbp_err, 95)) if sbp_err else None,
@@ -195,8 +166,54 @@ def steps_taken(bag: dict) -> int:
     return count
 
 
-def figures(bag: dict, out_dir: str | Path, balance: dict, set_point: float) -> list[str]:
-    """Write pivot_footprints.png, pivot_grasp_forces.png and pivot_balance.png."""
+def grasp_set_point(bag: dict) -> float:
+    """The grip force set point of the run [N], from its recorded plan summary."""
+    if bag['/pivot/plan_summary']:
+        return float(json.loads(bag['/pivot/plan_summary'][-1].data)['parameters']
+                     ['grasp_force'])
+    return PAPER_GRASP_FORCE
+
+
+def measure(bag: dict) -> dict:
+    """The physical numbers of a pivot run from its bag alone (what ``report.json`` holds and
+    ``replay.py --check`` re-derives): run statistics (robot–box contacts other than the
+    palms, fall, the CoM margin measured against the sole–floor contacts), the box's
+    footprint after each sequence and at the end, its tilt, both grasp forces from the
+    wrist sensors, the balancing point against its reference, the steps taken, and the rigid
+    prediction the plan summary recorded."""
+    from hrp2_tasks.run_statistics import run_statistics
+    out = run_statistics(bag, 'robot_object', allowed_geoms=PALM_GEOMS)
+    box = box_measurements(bag)
+    out['object_displacement_m'] = box.get('displacement')
+    out['object_after_each_sequence'] = box.get('after_each_sequence')
+    out['object_max_tilt_deg'] = box.get('max_tilt_deg')
+    out['object_final_tilt_deg'] = box.get('final_tilt_deg')
+    out['object_min_centre_z_m'] = box.get('min_centre_z_m')
+    forces = grasp_forces(bag, grasp_set_point(bag))
+    out['grasp_force'] = forces
+    held = [f for f in forces.values() if f]
+    out['grasp_force_mean_n'] = sum(f['mean_n'] for f in held) / len(held) if held else None
+    out['grasp_force_rms_error_n'] = max(f['rms_error_n'] for f in held) if held else None
+    out['grasp_force_min_n'] = min(f['min_n'] for f in held) if held else None
+    stepping = [f['min_motion_phase_n'] for f in held if f['min_motion_phase_n'] is not None]
+    out['grasp_force_min_motion_phase_n'] = min(stepping) if stepping else None
+    balance = measured_balance(bag)
+    for key in ('sbp_error_max_m', 'sbp_error_mean_m', 'sbp_error_p95_m',
+                'balance_shift_max_m'):
+        out[key] = balance[key]
+    out['steps_taken'] = steps_taken(bag)
+    if bag['/pivot/plan_summary']:
+        summary = json.loads(bag['/pivot/plan_summary'][-1].data)
+        out['predicted_displacement_m'] = summary['predicted_displacement']
+        out['predicted_after_each_sequence'] = summary['predicted_after_each_sequence']
+    return out
+
+
+def figures(bag: dict, out_dir: str | Path) -> list[str]:
+    """Write pivot_footprints.png, pivot_grasp_forces.png and pivot_balance.png (from the bag
+    alone); their paths."""
+    balance = measured_balance(bag)
+    set_point = grasp_set_point(bag)
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt

@@ -33,7 +33,28 @@ def read_bag(path: str | Path) -> dict:
     return out
 
 
-def measured_clearance(bag: dict, every: int = 4) -> dict:
+def measure(bag: dict) -> dict:
+    """The physical numbers of a step-over run from its bag alone (what ``report.json``
+    holds and ``replay.py --check`` re-derives): run statistics (contacts, fall, the CoM
+    margin measured against the sole–floor contacts), the clearance measured in MuJoCo at
+    every recorded state and where both heels end."""
+    from hrp2_description.robot_model import robot_geometry
+    from hrp2_tasks.run_statistics import run_statistics
+    out = run_statistics(bag)
+    clearance = measured_clearance(bag)
+    out['min_clearance_m'] = clearance['min_clearance_m']
+    out['min_clearance_at'] = {'time_s': clearance['time_s'], 'geom': clearance['geom'],
+                               'states_checked': clearance['samples']}
+    out['min_clearance_source'] = ('measured: recorded states in MuJoCo, mj_geomDistance of '
+                                   'every robot geom to the box')
+    ankles = measured_ankles(bag, every=50)
+    if len(ankles['left']) and len(ankles['right']):
+        back = robot_geometry().foot_back
+        out['final_heel_x_m'] = {k: float(v[-1, 1] - back) for k, v in ankles.items()}
+    return out
+
+
+def measured_clearance(bag: dict, every: int = 1) -> dict:
     """Smallest distance of any robot geom to the obstacle over the recorded states.
 
     Returns:

@@ -1,0 +1,161 @@
+"""scripts/replay.py on the paper's step-over run (recorded once per session by the real
+graph): --info, --check (and a tampered report it must reject), --plot (the same figures
+as the task script), --resim (bit-identical, and a changed command it must notice), a bag
+cut short, and republishing into a running rmc_controller with use_sim_time.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+import numpy as np
+import yaml
+
+from conftest import REPO_ROOT
+
+SCRIPT = REPO_ROOT / 'scripts' / 'replay.py'
+
+
+def _replay(*args, env=None, timeout=300):
+    proc = subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, env=env)
+    print(proc.stdout[-3000:], proc.stderr[-3000:])
+    assert 'Traceback' not in proc.stdout + proc.stderr
+    return proc
+
+
+def _copy_run(run, dst):
+    """A copy of the run's report and bag that a test may change."""
+    dst.mkdir()
+    shutil.copytree(run / 'bag', dst / 'bag')
+    shutil.copy(run / 'report.json', dst / 'report.json')
+    return dst
+
+
+def test_info_lists_what_the_recorder_wrote(paper_stepover_run):
+    _, _, run = paper_stepover_run
+    proc = _replay(run, '--info')
+    assert proc.returncode == 0
+    meta = yaml.safe_load((run / 'bag' / 'metadata.yaml').read_text())
+    meta = meta['rosbag2_bagfile_information']
+    assert f'Messages:          {meta["message_count"]}' in proc.stdout
+    lines = {line.split()[0]: line for line in proc.stdout.splitlines()
+             if line.startswith('  /')}
+    for topic in meta['topics_with_message_count']:
+        name = topic['topic_metadata']['name']
+        assert f' {topic["message_count"]} msgs' in lines[name], lines[name]
+    assert 'transient_local' in lines['/robot_description']
+    assert 'volatile' in lines['/joint_states']
+
+
+def test_check_agrees_with_the_report_and_rejects_a_tampered_one(paper_stepover_run,
+                                                                 tmp_path):
+    _, report, run = paper_stepover_run
+    proc = _replay(run, '--check')
+    assert proc.returncode == 0, proc.stdout
+    assert 'DIFFERS' not in proc.stdout
+    assert 'min_com_margin_m' in proc.stdout and 'min_clearance_m' in proc.stdout
+    tampered = _copy_run(run, tmp_path / 'tampered')
+    changed = dict(report, min_clearance_m=report['min_clearance_m'] + 0.001, collisions=1)
+    (tampered / 'report.json').write_text(json.dumps(changed))
+    proc = _replay(tampered, '--check')
+    assert proc.returncode == 1
+    differs = [line.split()[0] for line in proc.stdout.splitlines() if 'DIFFERS' in line]
+    assert differs == ['collisions', 'min_clearance_m'], differs
+
+
+def test_a_bag_cut_short_is_reported_plainly(paper_stepover_run, tmp_path):
+    _, _, run = paper_stepover_run
+    cut = _copy_run(run, tmp_path / 'cut')
+    mcap = cut / 'bag' / 'bag_0.mcap'
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:int(len(data) * 0.6)])
+    proc = _replay(cut, '--info')
+    assert proc.returncode == 1
+    assert 'Incomplete:' in proc.stdout and 'cut short' in proc.stdout
+    proc = _replay(cut, '--check')
+    assert proc.returncode == 1
+    assert 'incomplete' in proc.stderr and 'need the whole run' in proc.stderr
+
+
+def test_plot_redraws_the_task_scripts_figures(paper_stepover_run, tmp_path):
+    import matplotlib.image as mpimg
+    _, report, run = paper_stepover_run
+    proc = _replay(run, '--plot', tmp_path / 'figures')
+    assert proc.returncode == 0
+    for path in report['figures']:
+        name = os.path.basename(path)
+        again = mpimg.imread(tmp_path / 'figures' / name)
+        assert np.array_equal(mpimg.imread(run / name), again), name
+
+
+def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run):
+    from hrp2_sim_bridge.resimulate import resimulate
+    from replay import RESIM_TOPICS, read_topics
+    _, _, run = paper_stepover_run
+    proc = _replay(run, '--resim')
+    assert proc.returncode == 0
+    assert 'bit-identical' in proc.stdout
+    bag = read_topics(run / 'bag' / 'bag_0.mcap', RESIM_TOPICS)
+    k = len(bag['/joint_commands']) // 2
+    position = list(bag['/joint_commands'][k].position)
+    position[0] += 0.01                           # one joint, one tick, 0.01 rad
+    bag['/joint_commands'][k].position = position
+    result = resimulate(bag)
+    assert not result.identical
+    assert result.max_deviation['joint_positions_rad'] > 1e-4
+    t = bag['/joint_commands'][k].header.stamp
+    assert result.first_difference_s > t.sec + t.nanosec * 1e-9
+
+
+def test_republished_bag_drives_a_second_controller(paper_stepover_run, graph):
+    """Sensors, odometry and /clock of 4 s of the run republished into a running
+    rmc_controller (use_sim_time): it ticks on them, and nothing is lost. A subscriber that
+    joins while the replay runs still gets the latched /robot_description."""
+    from hrp2_bringup.graph import NodeSpec
+    from hrp2_interfaces.msg import WbcState
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+    _, _, run = paper_stepover_run
+    graph.start(NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=True,
+                         wait_for_services=('/wbc/execute',)))
+    qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
+    states, joints, latched = [], [], []
+    graph.node.create_subscription(WbcState, '/wbc/state', states.append, qos)
+    graph.node.create_subscription(JointState, '/joint_states', joints.append, qos)
+    topics = '/clock,/joint_states,/odom,/ft/l_ankle,/ft/r_ankle,/ft/l_wrist,/ft/r_wrist,' \
+             '/robot_description'
+    replay = subprocess.Popen(
+        [sys.executable, str(SCRIPT), str(run), '--topics', topics, '--start', '10',
+         '--end', '14', '--delay', '3'], env=graph.env, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True)
+    try:
+        graph.spin_until(lambda: len(joints) > 50, timeout_s=60)
+        graph.node.create_subscription(String, '/robot_description', latched.append, QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            reliability=ReliabilityPolicy.RELIABLE))
+        deadline = time.monotonic() + 120
+        while replay.poll() is None and time.monotonic() < deadline:
+            graph.spin_until(lambda: False, timeout_s=0.2)
+        graph.spin_until(lambda: False, timeout_s=1.0)
+    finally:
+        if replay.poll() is None:
+            replay.kill()
+        output = replay.communicate()[0]
+    print(output)
+    assert replay.returncode == 0, output
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in joints]
+    from hrp2_bringup.bag_replay import bag_info, raw_messages
+    start = bag_info(run / 'bag' / 'bag_0.mcap').start_ns
+    window = list(raw_messages(run / 'bag' / 'bag_0.mcap', ['/joint_states'],
+                               start + 10 * 10**9, start + 14 * 10**9))
+    assert len(joints) == len(window) > 100, (len(joints), len(window))   # none lost
+    assert stamps == sorted(stamps)
+    assert latched and 'robot' in latched[0].data
+    ticked = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
+    assert len(ticked) > 0.8 * len(window), len(ticked)   # the controller ticked on them
+    assert min(ticked) >= min(stamps) - 1e-9 and max(ticked) <= max(stamps) + 1e-9
