@@ -28,6 +28,11 @@ Benchmarks:
                         parameters); also stepover_plan_easy (100 x 100 mm).
   stepover_e2e_wall_per_sim  scripts/stepover.py, paper case, 3 runs: wall / simulated time
                         while the plan executes in the whole graph.
+  pivot_plan, pivot_sequence_piece, pivot_e2e_wall_per_sim  the same for the pivot.
+  replay_check_s        replay.py --check's re-derivation of a paper step-over bag; baseline
+                        replay_bag_read_s (decoding the same topics).
+  replay_rate_accuracy  republishing rate achieved against requested (x1 .. x32, a 4 s
+                        window) and the fastest rate with every /joint_states received.
 """
 
 from __future__ import annotations
@@ -362,6 +367,66 @@ def bench_pivot_e2e(results: list[dict]) -> None:
     _task_e2e_wall_per_sim(results, 'pivot_e2e_wall_per_sim', 'pivot.py')
 
 
+def bench_replay(results: list[dict]) -> None:
+    """scripts/replay.py on a paper step-over bag recorded here: --check's re-derivation
+    against just decoding the bag; republishing rate, measured against requested (a
+    subscriber in this process counts /joint_states of a 4 s window)."""
+    import subprocess
+
+    from hrp2_bringup.bag_replay import bag_info, raw_messages
+    from hrp2_bringup.graph import Graph
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from stepover_planner.report import measure, read_bag
+    scripts = Path(__file__).resolve().parent
+    with tempfile.TemporaryDirectory() as tmp:
+        run = Path(tmp) / 'run'
+        subprocess.run([sys.executable, str(scripts / 'stepover.py'), '--out', str(run)],
+                       check=False, capture_output=True, timeout=900)
+        mcap = run / 'bag' / 'bag_0.mcap'
+        results.append(_entry('replay_bag_read_s', _timings(lambda: read_bag(mcap), 3),
+                              note='decoding the topics --check uses, paper step-over bag'))
+        results.append(_entry('replay_check_s', _timings(lambda: measure(read_bag(mcap)), 3),
+                              baseline='replay_bag_read_s',
+                              note='--check: every number re-derived, paper step-over bag'))
+        info = bag_info(mcap)
+        start, window = info.start_ns + 10 * 10**9, 4.0
+        expected = sum(1 for _ in raw_messages(mcap, ['/joint_states'], start,
+                                               start + int(window * 1e9)))
+        rates = {}
+        with Graph(Path(tmp) / 'logs', use_sim_time=False) as graph:
+            got: list = []
+            graph.node.create_subscription(JointState, '/joint_states', got.append, QoSProfile(
+                depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+            for rate in (1.0, 2.0, 4.0, 8.0, 16.0, 32.0):
+                got.clear()
+                replay = subprocess.Popen(
+                    [sys.executable, str(scripts / 'replay.py'), str(run), '--start', '10',
+                     '--end', str(10 + window), '--rate', str(rate), '--delay', '2'],
+                    env=graph.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                while replay.poll() is None:
+                    graph.spin_until(lambda: False, timeout_s=0.1)
+                graph.spin_until(lambda: False, timeout_s=1.0)
+                output = replay.communicate()[0]
+                achieved = [float(line.rsplit('(x', 1)[1].split(',')[0]) for line in
+                            output.splitlines() if line.startswith('replay: published')]
+                rates[rate] = {'achieved': achieved[0] if achieved else None,
+                               'received': len(got), 'expected': expected}
+                print(f'[bench]   x{rate:g}: achieved x{rates[rate]["achieved"]}, '
+                      f'{len(got)} of {expected} /joint_states received', flush=True)
+        lossless = [r for r, v in rates.items() if v['received'] == expected and v['achieved']
+                    and abs(v['achieved'] / r - 1.0) <= 0.05]
+        one = rates[1.0]
+        results.append({'name': 'replay_rate_accuracy', 'median_s': None, 'p99_s': None,
+                        'n': len(rates), 'baseline': None,
+                        'rate_1_achieved': one['achieved'],
+                        'rate_1_error': (one['achieved'] - 1.0) if one['achieved'] else None,
+                        'fastest_lossless_rate': max(lossless) if lossless else None,
+                        'per_rate': {str(k): v for k, v in rates.items()},
+                        'note': 'lossless: every /joint_states of the window received and '
+                                'the achieved rate within 5 % of the requested'})
+
+
 BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
     'recorder_msgs_per_s': bench_recorder,
     'mj_step_raw': bench_sim,
@@ -373,6 +438,8 @@ BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
     'stepover_plan': bench_stepover_plan,
     'stepover_e2e_wall_per_sim': bench_stepover_e2e,
     'pivot_plan': bench_pivot_plan,
+    'replay_check_s': bench_replay,
+    'replay_rate_accuracy': bench_replay,
     'pivot_e2e_wall_per_sim': bench_pivot_e2e,
 }
 

@@ -189,6 +189,10 @@ def run_resim(files, tolerance: float) -> int:
         f'first difference at t = {result.first_difference_s:.3f} s')
     print(f'replay: {result.ticks} states compared, {result.commands} commands applied, '
           f'recorded lockstep misses {misses}: {verdict} ({time.monotonic() - t0:.1f} s)')
+    if result.missing_commands:
+        gaps = result.missing_commands
+        print(f'replay: {len(gaps)} ticks have no recorded command (first at t = '
+              f'{gaps[0]:.3f} s): the bag does not hold everything the sim was sent there')
     worst = max(result.max_deviation.values(), default=0.0)
     return 0 if worst <= tolerance else 1
 

@@ -50,3 +50,16 @@ def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(tmp_
     assert r['lockstep_misses'] == 0
     for name in ('pivot_footprints.png', 'pivot_grasp_forces.png', 'pivot_balance.png'):
         assert (out / name).stat().st_size > 10_000
+    # the bag alone gives the same numbers and figures (scripts/replay.py)
+    replay = REPO_ROOT / 'scripts' / 'replay.py'
+    check = subprocess.run([sys.executable, str(replay), str(out), '--check'],
+                           capture_output=True, text=True, timeout=600)
+    print(check.stdout[-3000:], check.stderr[-2000:])
+    assert check.returncode == 0 and 'object_displacement_m.x' in check.stdout
+    plot = subprocess.run([sys.executable, str(replay), str(out), '--plot', str(tmp_path / 'f')],
+                          capture_output=True, text=True, timeout=600)
+    assert plot.returncode == 0, plot.stderr
+    import matplotlib.image as mpimg
+    import numpy as np
+    for name in ('pivot_footprints.png', 'pivot_grasp_forces.png', 'pivot_balance.png'):
+        assert np.array_equal(mpimg.imread(out / name), mpimg.imread(tmp_path / 'f' / name))

@@ -159,3 +159,23 @@ def test_republished_bag_drives_a_second_controller(paper_stepover_run, graph):
     ticked = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
     assert len(ticked) > 0.8 * len(window), len(ticked)   # the controller ticked on them
     assert min(ticked) >= min(stamps) - 1e-9 and max(ticked) <= max(stamps) + 1e-9
+
+
+def test_foxglove_layout_names_what_the_bag_holds(paper_stepover_run):
+    """Every topic the layout plots or draws is recorded (the pivot's plan markers only in
+    pivot runs), and the robot in the 3D panel comes from recorded link markers."""
+    import re
+
+    from replay import read_topics
+    _, _, run = paper_stepover_run
+    layout = json.loads((REPO_ROOT / 'docs' / 'foxglove' / 'hrp2_layout.json').read_text())
+    text = json.dumps(layout['configById'])
+    topics = set(re.findall(r'"(/[a-z_/]+?)(?:[."\[{])', text))
+    recorded = {line.split()[0] for line in _replay(run, '--info').stdout.splitlines()
+                if line.startswith('  /')}
+    assert topics - recorded == {'/visualization/pivot_plan'}, topics - recorded
+    markers = read_topics(run / 'bag' / 'bag_0.mcap', ['/visualization/scene'])
+    names = {m.ns for m in markers['/visualization/scene'][0].markers}
+    for ns in re.findall(r'ns==\\"([a-z_]+)\\"', text):
+        assert ns in names, ns
+    assert {'base_link_collision', 'l_foot_link_collision', 'r_hand_link_collision'} <= names

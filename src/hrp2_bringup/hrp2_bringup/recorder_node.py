@@ -1,7 +1,9 @@
 """Node ``recorder``: record every topic of the graph, raw, into one rosbag2 MCAP bag.
 
 Topics are discovered every ``discovery_period_s`` (topics that appear later are picked up
-too) and subscribed with ``raw=True``: the CDR bytes go to the file untouched. The QoS of
+too; a topic that has only subscribers so far is subscribed already, so that a publisher
+appearing later loses no first message) and subscribed with ``raw=True``: the CDR bytes go
+to the file untouched. The QoS of
 each subscription is chosen to match every publisher (best effort if any publisher is best
 effort, transient local only if all are), with a deep queue so that bursts are not dropped.
 SIGINT or SIGTERM close the bag cleanly; per-topic counts are printed at exit.
@@ -57,6 +59,7 @@ class Recorder(Node):
         )
         self.writer = Ros2BagWriter(Path(self.config.output_dir))
         self._recorded: dict[str, object] = {}
+        self._registered: set[str] = set()     # topics with a channel in the bag
         self.received = 0
         self.create_timer(self.config.discovery_period_s, self.discover)
         self.discover()
@@ -84,30 +87,56 @@ class Recorder(Node):
         return qos, offered, type_hash
 
     def discover(self) -> None:
-        """Subscribe to topics not yet recorded."""
+        """Subscribe to topics not yet recorded.
+
+        A topic that so far has only subscribers (``/joint_commands`` while the sim waits for
+        its controller) is subscribed with their reliability already, so that the first
+        messages of a publisher that appears later are not lost to discovery; it enters the
+        bag with its publishers' QoS at its first message.
+        """
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recorded or topic in self.config.exclude:
                 continue
             type_name = types[0]
-            if not self.get_publishers_info_by_topic(topic):
-                continue  # only subscribers so far: the QoS to match is unknown
+            publishers = self.get_publishers_info_by_topic(topic)
+            if publishers:
+                qos = self._qos_for(topic)[0]
+            else:
+                others = [i for i in self.get_subscriptions_info_by_topic(topic)
+                          if i.node_name != self.get_name()]
+                if not others:
+                    continue
+                reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+                               for i in others)
+                qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.config.queue_depth,
+                                 reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                              else ReliabilityPolicy.BEST_EFFORT),
+                                 durability=DurabilityPolicy.VOLATILE)
             try:
                 cls = message_class(type_name)
-                definition = full_definition(type_name)
+                full_definition(type_name)
             except (ImportError, AttributeError, LookupError, ValueError) as exc:
                 self.get_logger().error(f'cannot record {topic} [{type_name}]: {exc}')
                 self._recorded[topic] = None
                 continue
-            qos, offered, type_hash = self._qos_for(topic)
-            self.writer.add_topic(topic, type_name, definition, offered, type_hash)
+            if publishers:
+                self._register(topic, type_name)
             self._recorded[topic] = self.create_subscription(
-                cls, topic, self._callback_for(topic), qos, raw=True)
+                cls, topic, self._callback_for(topic, type_name), qos, raw=True)
             self.get_logger().debug(f'recording {topic} [{type_name}]')
 
-    def _callback_for(self, topic: str):
+    def _register(self, topic: str, type_name: str) -> None:
+        """The topic's channel in the bag, with the QoS its publishers offer now."""
+        _, offered, type_hash = self._qos_for(topic)
+        self.writer.add_topic(topic, type_name, full_definition(type_name), offered, type_hash)
+        self._registered.add(topic)
+
+    def _callback_for(self, topic: str, type_name: str):
         writer = self.writer
 
         def callback(data: bytes) -> None:
+            if topic not in self._registered:
+                self._register(topic, type_name)
             writer.write(topic, data, time.time_ns())
             self.received += 1
         return callback

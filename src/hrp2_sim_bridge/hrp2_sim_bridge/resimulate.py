@@ -43,6 +43,7 @@ class ResimResult:
     max_deviation: dict              # quantity -> max |recorded - re-simulated| [rad, m]
     first_difference_s: float | None  # earliest stamp where anything differs
     lockstep_misses: int | None      # as the recorded /sim/status said (a miss breaks it)
+    missing_commands: list[float]    # stamps stepped with no recorded command [s]
 
     @property
     def identical(self) -> bool:
@@ -84,7 +85,7 @@ def resimulate(bag: dict, progress=None) -> ResimResult:
                  'base_position_m': 0.0, 'base_orientation': 0.0}
     if scene.object is not None:
         deviation['object_position_m'] = 0.0
-    first_difference, compared = None, 0
+    first_difference, compared, missing = None, 0, []
     last = states[-1][0] if states else 0
     for k, (stamp, js) in enumerate(states):
         sim_ns = int(round(sim.time * 1e9))
@@ -115,7 +116,8 @@ def resimulate(bag: dict, progress=None) -> ResimResult:
             sim.set_command(names, positions)
             sim.step()
         elif stamp < last:
-            sim.step()          # a lockstep miss: the bridge stepped on the last command
+            missing.append(stamp * 1e-9)   # a lockstep miss, or a command the bag lacks:
+            sim.step()                      # the bridge stepped on the last command
         if progress is not None and k % 2000 == 0:
             progress(k / max(1, len(states)))
-    return ResimResult(compared, len(commands), deviation, first_difference, misses)
+    return ResimResult(compared, len(commands), deviation, first_difference, misses, missing)
