@@ -27,6 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
+from run_dirs import run_dir  # noqa: E402
 
 MIN_HELD_FORCE_N = 1.0     # a hand whose 20-sample mean force falls below this while the box
                            # is held has lost contact: it let go [N]
@@ -84,11 +85,9 @@ def main(argv=None) -> int:
     if problem:
         print(f'pivot: {problem}', file=sys.stderr)
         return 2
-    out = Path(args.out or project_env.REPO_ROOT / 'runs' /
-               time.strftime('%Y%m%d-%H%M%S-pivot'))
-    if (out / 'bag').exists() and any((out / 'bag').iterdir()):
-        print(f'pivot: {out} already holds a run (bag/ is not empty); choose another --out',
-              file=sys.stderr)
+    out, problem = run_dir(args.out, 'pivot')
+    if problem:
+        print(f'pivot: {problem}', file=sys.stderr)
         return 2
     project_env.ensure()
     from hrp2_interfaces.msg import SimStatus, TaskStatus

@@ -137,7 +137,7 @@ def read_topics(mcap: Path, topics) -> dict:
     return out
 
 
-def run_plot(files, info, task: str, out: Path) -> int:
+def run_plot(files, task: str, out: Path) -> int:
     read_bag, _, figures = task_tools(task)
     written = figures(read_bag(files.mcap), out)
     if not written:
@@ -147,16 +147,14 @@ def run_plot(files, info, task: str, out: Path) -> int:
     return 0
 
 
-def run_check(files, info, task: str, tolerance: float) -> int:
+def run_check(files, report: dict | None, task: str, tolerance: float) -> int:
     from hrp2_bringup.bag_replay import compare, format_comparison
     if files.report is None:
         print(f'replay: no report.json beside the bag in {files.run_dir}; nothing to check '
               'against', file=sys.stderr)
         return 2
-    try:
-        report = json.loads(files.report.read_text())
-    except (OSError, ValueError) as exc:
-        print(f'replay: {files.report} is not readable JSON ({exc})', file=sys.stderr)
+    if report is None:
+        print(f'replay: {files.report} is not readable JSON', file=sys.stderr)
         return 1
     read_bag, measure, _ = task_tools(task)
     print(f'replay: re-deriving the {task} numbers from {files.mcap.name} ...', flush=True)
@@ -306,9 +304,10 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     if args.plot:
-        return run_plot(files, info, task, Path(args.plot))
+        return run_plot(files, task, Path(args.plot))
     if args.check:
-        return run_check(files, info, task, 1e-9 if args.tolerance is None else args.tolerance)
+        return run_check(files, report, task,
+                         1e-9 if args.tolerance is None else args.tolerance)
     if args.resim:
         return run_resim(files, 0.0 if args.tolerance is None else args.tolerance)
     return run_republish(files, info, args)

@@ -24,6 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
+from run_dirs import run_dir  # noqa: E402
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -60,11 +61,9 @@ def main(argv=None) -> int:
     from hrp2_bringup.graph import Graph, NodeSpec
     from hrp2_tasks.stamps import header_seconds
 
-    out = Path(args.out or project_env.REPO_ROOT / 'runs' /
-               time.strftime('%Y%m%d-%H%M%S-stepover'))
-    if (out / 'bag').exists() and any((out / 'bag').iterdir()):
-        print(f'stepover: {out} already holds a run (bag/ is not empty); choose another --out',
-              file=sys.stderr)
+    out, problem = run_dir(args.out, 'stepover')
+    if problem:
+        print(f'stepover: {problem}', file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
     centre_x = args.distance + args.depth / 2.0

@@ -11,6 +11,11 @@ import pytest
 from task_runs import PAPER_BOX, run_stepover
 
 SIZES = [(0.02, 0.16), (0.12, 0.05), (0.08, 0.13)]   # besides the paper's (conftest)
+# Executed clearance may fall short of the planned one by the tracking of the feet: measured
+# here, the swing sole follows its plan within 2.6 mm while it crosses the box (/wbc/state
+# sole task errors) and a landed sole stands up to 3.9 mm closer to the box than planned
+# (120 x 50 mm). The plan's margin minus this is what the execution must keep.
+TRACKING_TOLERANCE_M = 0.004
 
 
 def _assert_stepped_over(proc, r, out, depth):
@@ -19,7 +24,9 @@ def _assert_stepped_over(proc, r, out, depth):
     assert r['feasible'] and r['planned']                # database, then the planner
     assert r['collisions'] == 0                          # no robot-obstacle contact
     assert not r['fell']
-    assert r['min_clearance_m'] > 0.005                  # measured in MuJoCo from the bag
+    # measured in MuJoCo from the bag at every recorded state, against the planned margin
+    assert r['min_clearance_m'] >= r['planned_min_clearance_m'] - TRACKING_TOLERANCE_M, (
+        r['min_clearance_m'], r['planned_min_clearance_m'])
     # the CoM (recomputed from the recorded state) inside the hull of the sole-floor
     # contacts the sim measured, by 10 mm; the controller's own view keeps 20 mm
     assert r['min_com_margin_m'] > 0.01
