@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
-"""The demo: the step-over of the paper's 50 x 150 mm box, then a two-sequence pivot of the
-paper's box.
+"""The demo: the step-over of the paper's 50 x 150 mm box, then the pivot of the paper's box.
 
 Each task runs its own graph (sim_bridge, planners, rmc_controller, recorder) and writes an
 MCAP bag, report.json and figures under --out/<task>/, then one table of both results is
-printed. The pivot uses the paper's values: two sequences of 15 deg, then the robot steps
-towards the box with both hands on it. The exit code is 0 when both tasks succeeded.
+printed. The pivot uses the paper's values (15 deg turns, 5 deg inclination, D = 50 mm): two
+sequences, then the robot steps towards the box with both hands on it, then two more
+sequences. The exit code is 0 when both tasks succeeded.
 """
 
 from __future__ import annotations
@@ -13,13 +13,13 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
+from run_dirs import run_dir  # noqa: E402
 
-TASKS = (('stepover', 'stepover.py', ()), ('pivot', 'pivot.py', ()))
+TASKS = (('stepover', 'stepover.py', ()), ('pivot', 'pivot.py', ('--sequences', '4')))
 
 
 def _table(out: Path) -> str:
@@ -54,7 +54,10 @@ def main() -> int:
     args = parser.parse_args()
     project_env.ensure()
     scripts_dir = Path(__file__).resolve().parent
-    out = Path(args.out or project_env.REPO_ROOT / 'runs' / time.strftime('%Y%m%d-%H%M%S-demo'))
+    out, problem = run_dir(args.out, 'demo')
+    if problem:
+        print(f'demo: {problem}', file=sys.stderr)
+        return 2
     code = 0
     for task, script, extra in TASKS:
         print(f'demo: running {task} into {out / task}', flush=True)
