@@ -160,6 +160,25 @@ def test_bad_plans_are_refused_and_nothing_moves(graph):
     shifted = weight_shift_and_lift(com_ref + [0.2, 0.0, 0.0], poses['l_sole'],
                                     poses['r_sole'], poses['base_link'])
     cases['start'] = (plan_to_msg(shifted), 'from the current reference')
+    # hand and impedance arrays that do not come together (these used to kill the node)
+    hands = weight_shift_and_lift(com_ref, poses['l_sole'], poses['r_sole'], poses['base_link'])
+    n = len(hands.com)
+    hands.left_hand = np.tile(poses['l_gripper'], (n, 1))
+    hands.right_hand = np.tile(poses['r_gripper'], (n, 1))
+    hands.hands_active = np.ones(n, bool)
+    msg = plan_to_msg(hands)
+    msg.hands_active = []
+    cases['hands_active empty'] = (msg, 'hands_active empty')
+    msg = plan_to_msg(hands)
+    msg.right_hand = []
+    cases['right hand empty'] = (msg, 'right_hand empty')
+    hands.impedance_enabled = np.ones(n, bool)
+    hands.impedance_force = np.full(n, 25.0)
+    hands.impedance_mass = np.full(n, 10.0)
+    hands.impedance_damping = np.full(n, 300.0)
+    msg = plan_to_msg(hands)
+    msg.impedance_mass = []
+    cases['impedance mass empty'] = (msg, 'impedance_mass empty')
     before = np.array(rec.joints[-1].position)
     for name, (msg, words) in cases.items():
         resp = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(plan=msg))
@@ -197,11 +216,15 @@ def test_both_hands_squeeze_a_fixed_box_at_25_newtons(graph):
     start = rec.time + 0.005
     squeeze_start = start + plan.phase.index('squeeze') * plan.dt
     _wait(graph, rec, start + plan.duration)
+    # one impedance regulates the internal force, the mean of the two palms (eq. 4); on a
+    # welded box the two palms may share it unequally (a free box would move), so each hand
+    # is held to the pivot issue's +-3 N and the internal force to +-2 N
     results = {}
     for side in 'lr':
         window = [f for t, f in forces[side] if squeeze_start + 1.0 <= t <= start + plan.duration]
         results[side] = float(np.mean(window))
-        assert abs(results[side] - 25.0) <= 2.0, (side, results[side])
+        assert abs(results[side] - 25.0) <= 3.0, (side, results[side])
+    assert abs(0.5 * (results['l'] + results['r']) - 25.0) <= 2.0, results
     late = [s for s in rec.wbc if squeeze_start + 1.0 <= s.header.stamp.sec
             + s.header.stamp.nanosec * 1e-9 <= start + plan.duration]
     offsets = []

@@ -148,6 +148,29 @@ def test_plan_round_trip_and_validation():
     msg.left_foot[3].orientation.w = 2.0
     with pytest.raises(PlanError, match='unit length'):
         plan_from_msg(msg)
+    # hand and impedance arrays come together or not at all
+    n = plan.n
+    plan.left_hand, plan.right_hand = np.tile(pose, (n, 1)), np.tile(pose, (n, 1))
+    plan.hands_active = np.ones(n, bool)
+    plan_from_msg(plan_to_msg(plan))
+    for field, words in (('hands_active', 'hands_active empty'),
+                         ('right_hand', 'right_hand empty')):
+        msg = plan_to_msg(plan)
+        setattr(msg, field, [])
+        with pytest.raises(PlanError, match=words):
+            plan_from_msg(msg)
+    plan.impedance_enabled = np.ones(n, bool)
+    plan.impedance_force, plan.impedance_mass = np.full(n, 25.0), np.full(n, 10.0)
+    plan.impedance_damping = np.full(n, 300.0)
+    plan_from_msg(plan_to_msg(plan))
+    msg = plan_to_msg(plan)
+    msg.impedance_mass = []
+    with pytest.raises(PlanError, match='impedance_mass empty'):
+        plan_from_msg(msg)
+    msg = plan_to_msg(plan)
+    msg.left_hand, msg.right_hand, msg.hands_active = [], [], []
+    with pytest.raises(PlanError, match='impedance needs hand references'):
+        plan_from_msg(msg)
 
 
 def _core_running_a_lift():

@@ -18,7 +18,7 @@ from rclpy.node import Node
 
 from feasibility_service.database import (
     DatabaseModelMismatch, FeasibilityDatabase, QueryError, default_path)
-from hrp2_description.node_main import run_node
+from hrp2_description.node_main import run_node, service_guard
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,7 +46,8 @@ class FeasibilityServer(Node):
         except (DatabaseModelMismatch, FileNotFoundError) as exc:
             self.load_error = str(exc)
             self.get_logger().error(self.load_error)
-        self.create_service(CheckFeasibility, '/feasibility/check', self.check)
+        self.create_service(CheckFeasibility, '/feasibility/check', service_guard(
+            self.get_logger(), '/feasibility/check', self.check))
 
     def check(self, request: CheckFeasibility.Request,
               response: CheckFeasibility.Response) -> CheckFeasibility.Response:

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import sys
-from typing import Callable
+import traceback
+from typing import Any, Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -24,6 +25,28 @@ def answered_help(doc: str, argv: list[str]) -> bool:
     print("\nParameters: --ros-args -p name:=value (see the README for each node's parameters "
           'and topics).')
     return True
+
+
+REFUSAL_FLAGS = ('accepted', 'success', 'feasible')   # response fields set False on an error
+
+
+def service_guard(logger: Any, name: str, callback: Callable) -> Callable:
+    """``callback`` for ``create_service`` that cannot end the node: an exception inside it
+    becomes a refusal (``accepted``/``success``/``feasible`` false, the error in
+    ``message``), logged with its traceback. The node keeps serving."""
+    def guarded(request, response):
+        try:
+            return callback(request, response)
+        except Exception as exc:  # noqa: BLE001 - no request may end the node
+            logger.error(f'{name}: {type(exc).__name__}: {exc}\n{traceback.format_exc()}')
+            for flag in REFUSAL_FLAGS:
+                if hasattr(response, flag):
+                    setattr(response, flag, False)
+            if hasattr(response, 'message'):
+                response.message = (f'refused: {name} could not handle the request '
+                                     f'({type(exc).__name__}: {exc})')
+            return response
+    return guarded
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:

@@ -39,7 +39,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
 from hrp2_description.mujoco_scene import (
     ObjectSpec, ObstacleSpec, SceneError, SceneSpec, default_scene, validate_scene)
-from hrp2_description.node_main import run_node
+from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.quaternion import (
     matrix_to_quat_xyzw, quat_xyzw_to_matrix, quat_xyzw_yaw, yaw_quat_xyzw)
 from hrp2_description.robot_model import urdf_text
@@ -180,7 +180,8 @@ class SimBridge(Node):
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/scene', STATE_QOS)
         self.create_subscription(JointState, '/joint_commands', self._on_command, STATE_QOS,
                                  callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_service(ResetSim, '/sim/reset', self._on_reset,
+        self.create_service(ResetSim, '/sim/reset', service_guard(
+                                self.get_logger(), '/sim/reset', self._on_reset),
                             callback_group=MutuallyExclusiveCallbackGroup())
         self._prepare_messages()
         self.pub_description.publish(String(data=urdf_text()))

@@ -83,6 +83,18 @@ class Plan:
             length = len(getattr(self, name))
             if length not in (0, n):
                 raise PlanError(f'{name} has {length} samples; it must have 0 or {n}')
+        groups = (('hand', ('left_hand', 'right_hand', 'hands_active')),
+                  ('impedance', ('impedance_enabled', 'impedance_force', 'impedance_mass',
+                                 'impedance_damping')))
+        for label, names in groups:
+            given = [name for name in names if len(getattr(self, name))]
+            if given and len(given) < len(names):
+                empty = [name for name in names if name not in given]
+                raise PlanError(f'{label} references need all of {", ".join(names)}: '
+                                f'{", ".join(empty)} empty')
+        if len(self.impedance_enabled) and not len(self.left_hand):
+            raise PlanError('impedance needs hand references (left_hand, right_hand, '
+                            'hands_active)')
         if len(self.phase) not in (0, n):
             raise PlanError(f'phase has {len(self.phase)} samples; it must have 0 or {n}')
         for name in ('com', *POSE_FIELDS, 'impedance_force', 'impedance_mass',

@@ -35,7 +35,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from hrp2_description.joint_names import JOINT_NAMES
-from hrp2_description.node_main import run_node
+from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.quaternion import quat_xyzw_to_matrix
 from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
@@ -73,8 +73,10 @@ class PivotManagerNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/pivot_plan',
                                                  latched)
         self.pub_summary = self.create_publisher(String, '/pivot/plan_summary', latched)
-        self.create_service(RequestPivot, '/pivot/request', self.request)
-        self.create_service(Trigger, '/pivot/cancel', self.cancel)
+        self.create_service(RequestPivot, '/pivot/request', service_guard(
+            self.get_logger(), '/pivot/request', self.request))
+        self.create_service(Trigger, '/pivot/cancel', service_guard(
+            self.get_logger(), '/pivot/cancel', self.cancel))
         self.side = SideClient('pivot_manager_client')
         self.cli_execute = self.side.client(ExecutePlan, '/wbc/execute')
 

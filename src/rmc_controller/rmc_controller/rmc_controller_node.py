@@ -25,7 +25,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from hrp2_description.joint_names import JOINT_NAMES
-from hrp2_description.node_main import run_node
+from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.world_constants import CONTROL_PERIOD_S
 from rmc_controller.controller import ControllerConfig, ControllerCore
 from hrp2_tasks.plan import PlanError, plan_from_msg
@@ -78,7 +78,8 @@ class RmcControllerNode(Node):
         for name in FT_TOPICS:
             self.create_subscription(WrenchStamped, f'/ft/{name}',
                                      lambda m, n=name: self._on_ft(n, m), QOS)
-        self.create_service(ExecutePlan, '/wbc/execute', self._on_execute)
+        self.create_service(ExecutePlan, '/wbc/execute', service_guard(
+            self.get_logger(), '/wbc/execute', self._on_execute))
         self.create_timer(0.1, self._watchdog, clock=self._wall)
         self.get_logger().info('rmc_controller ready: holding half-sitting')
 
@@ -123,7 +124,15 @@ class RmcControllerNode(Node):
         q_joints = np.array([joints.position[index[n]] for n in JOINT_NAMES])
         p, o = odom.pose.pose.position, odom.pose.pose.orientation
         q = self.core.measured_configuration(q_joints, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
-        out = self.core.tick(now, q, wrenches)
+        try:
+            out = self.core.tick(now, q, wrenches)
+        except Exception as exc:  # noqa: BLE001 - a bad plan must not end the node
+            if self.core.plan is None:
+                raise
+            self.core.abort(f'plan {self.core.plan.task_id!r} aborted: the controller failed '
+                            f'on it ({type(exc).__name__}: {exc})')
+            self.get_logger().error(self.core.reason)
+            out = self.core.tick(now, q, wrenches)   # holding what the reference has now
         if out.event:
             self.get_logger().info(out.event)
         command = JointState(name=list(JOINT_NAMES), position=out.command.tolist())
@@ -148,6 +157,11 @@ class RmcControllerNode(Node):
 
     def _on_execute(self, request: ExecutePlan.Request,
                     response: ExecutePlan.Response) -> ExecutePlan.Response:
+        if self._last_tick < 0.0:
+            response.accepted = False
+            response.message = ('plan refused: no robot state received yet (the controller is '
+                                'not in the loop with the sim; retry when /wbc/state flows)')
+            return response
         try:
             plan = plan_from_msg(request.plan)
             response.message = self.core.start_plan(plan, self._last_tick + CONTROL_PERIOD_S,

@@ -38,7 +38,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from hrp2_description.joint_names import JOINT_NAMES
-from hrp2_description.node_main import run_node
+from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.quaternion import quat_xyzw_yaw
 from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
@@ -81,8 +81,10 @@ class StepOverPlannerNode(Node):
         # figures and replay
         self.pub_plan = self.create_publisher(WholeBodyPlan, '/stepover/plan', latched)
         self.pub_summary = self.create_publisher(String, '/stepover/plan_summary', latched)
-        self.create_service(RequestStepOver, '/stepover/request', self.request)
-        self.create_service(Trigger, '/stepover/cancel', self.cancel)
+        self.create_service(RequestStepOver, '/stepover/request', service_guard(
+            self.get_logger(), '/stepover/request', self.request))
+        self.create_service(Trigger, '/stepover/cancel', service_guard(
+            self.get_logger(), '/stepover/cancel', self.cancel))
         # private client node + executor for calls made inside a service callback
         self.side = SideClient('stepover_planner_client')
         self.cli_feasibility = self.side.client(CheckFeasibility, '/feasibility/check')
