@@ -3,9 +3,9 @@
 Topics are discovered every ``discovery_period_s`` (topics that appear later are picked up
 too; a topic that has only subscribers so far is subscribed already, so that a publisher
 appearing later loses no first message) and subscribed with ``raw=True``: the CDR bytes go
-to the file untouched. The QoS of
-each subscription is chosen to match every publisher (best effort if any publisher is best
-effort, transient local only if all are), with a deep queue so that bursts are not dropped.
+to the file untouched. The QoS of each subscription is chosen to match every publisher
+(best effort if any publisher is best effort, transient local only if all are), with a deep
+queue so that bursts are not dropped.
 SIGINT or SIGTERM close the bag cleanly; per-topic counts are printed at exit.
 """
 
