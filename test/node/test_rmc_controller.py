@@ -250,3 +250,36 @@ def test_plan_aborts_when_state_messages_stop(graph):
     graph.spin_until(lambda: 'state messages stopped' in controller.stderr_tail(), 10.0)
     assert 'state messages stopped' in controller.stderr_tail()
     assert controller.alive
+
+
+def test_a_sim_reset_restarts_the_controller(graph):
+    """After /sim/reset (the sim's clock back to 0, the robot in half-sitting) the controller
+    starts over: /wbc/state flows again from t = 0 and a new plan runs to its end."""
+    from hrp2_interfaces.srv import ResetSim
+    rec, _, _ = _start(graph)
+    _wait(graph, rec, 1.0)
+    poses, _ = _initial_poses()
+    plan = weight_shift_and_lift(_com_reference(rec), poses['l_sole'], poses['r_sole'],
+                                 poses['base_link'], task_id='before')
+    assert graph.call(ExecutePlan, '/wbc/execute',
+                      ExecutePlan.Request(plan=plan_to_msg(plan))).accepted
+    _wait(graph, rec, rec.time + 1.0)                     # mid-plan
+    assert graph.call(ResetSim, '/sim/reset', ResetSim.Request(scenario='stand')).success
+    n_before = len(rec.wbc)
+    assert graph.spin_until(lambda: any(s.header.stamp.sec == 0 and s.header.stamp.nanosec
+                                        > 0 for s in rec.wbc[n_before:]), timeout_s=60)
+    after = rec.wbc[n_before:]
+    fresh = [s for s in after if s.header.stamp.sec == 0]
+    assert fresh and all(s.task_id == '' for s in fresh)  # the old plan is gone
+    t0 = rec.time
+    _wait(graph, rec, t0 + 0.5)
+    plan = weight_shift_and_lift(_com_reference(rec), poses['l_sole'], poses['r_sole'],
+                                 poses['base_link'], task_id='after')
+    resp = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(plan=plan_to_msg(plan)))
+    assert resp.accepted, resp.message
+    start = rec.time
+    _wait(graph, rec, start + plan.duration + 0.2)
+    ran = [s for s in rec.wbc if s.task_id == 'after']
+    assert len(ran) > 0.9 * plan.n
+    assert min(s.com_margin for s in ran) > 0.01
+    assert rec.odom[-1].pose.pose.position.z > 0.6        # standing

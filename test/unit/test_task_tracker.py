@@ -39,3 +39,15 @@ def test_a_wind_down_after_a_failure_ends_failed_with_the_reason():
     assert t.observe('p-release', 'release', 0.9, 2.0).state == RUNNING
     done = t.observe('', 'idle', 0.0, 3.0)
     assert done.state == FAILED and 'out of reach' in done.message
+
+
+def test_a_sim_reset_mid_task_is_a_failure_not_a_success():
+    """After /sim/reset the controller restarts idle with the clock back at 0: that is not
+    the plan finishing."""
+    t = TaskTracker('stepover')
+    t.start('s-1', 's-1', 'approach')
+    t.observe('s-1', 'phase1_front_foot', 0.4, 12.0)
+    done = t.observe('', 'idle', 0.0, 0.005)
+    assert done.state == FAILED and 'reset' in done.message and not t.running
+    t.start('s-2', 's-2', 'approach')                      # a new task starts clean
+    assert t.observe('s-2', 'approach', 0.1, 0.5).state == RUNNING

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 
 PENDING, RUNNING, SUCCEEDED, FAILED, CANCELED = 0, 1, 2, 3, 4   # TaskStatus constants
+RESET_TOLERANCE_S = 0.0025   # controller states older than the newest by more: a sim reset
 STATE_NAMES = {PENDING: 'PENDING', RUNNING: 'RUNNING', SUCCEEDED: 'SUCCEEDED',
                FAILED: 'FAILED', CANCELED: 'CANCELED'}
 
@@ -48,6 +49,7 @@ class TaskTracker:
         self.canceling = False
         self.failure = ''          # set when the task winds down after a failure
         self._last_status = -1.0
+        self._last_stamp = -1.0    # newest controller state seen while running [s]
 
     @property
     def running(self) -> bool:
@@ -63,7 +65,7 @@ class TaskTracker:
         """The controller accepted the task's first plan."""
         self.task_id, self.plan_id, self.state = task_id, plan_id, RUNNING
         self.phase, self.progress, self.canceling, self._last_status = '', 0.0, False, -1.0
-        self.failure = ''
+        self.failure, self._last_stamp = '', -1.0
         return Status(task_id, self.task, RUNNING, phase, 0.0, message)
 
     def follow(self, plan_id: str, canceling: bool = False, failure: str = '') -> None:
@@ -91,6 +93,11 @@ class TaskTracker:
         """
         if not self.running:
             return None
+        if stamp_s < self._last_stamp - RESET_TOLERANCE_S:
+            return self.finish(FAILED, f'the sim was reset (its clock went back from '
+                                       f'{self._last_stamp:.2f} s to {stamp_s:.2f} s); the '
+                                       f'controller dropped the task\'s plan')
+        self._last_stamp = max(self._last_stamp, stamp_s)
         if controller_plan != self.plan_id:
             if controller_phase == 'holding':
                 return self.finish(FAILED, 'the controller aborted the plan')

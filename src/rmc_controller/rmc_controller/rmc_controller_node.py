@@ -60,15 +60,7 @@ class RmcControllerNode(Node):
             com_abort_margin_m=p('com_abort_margin_m', 0.02).value,
             gravity_feedforward=p('gravity_feedforward', True).value,
             static_balancing=p('static_balancing', True).value)
-        self.core = ControllerCore(ControllerConfig(
-            com_abort_margin_m=self.config.com_abort_margin_m,
-            gravity_feedforward=self.config.gravity_feedforward,
-            static_balancing=self.config.static_balancing))
-        self._joints: dict[float, JointState] = {}
-        self._odom: dict[float, Odometry] = {}
-        self._ft: dict[str, dict[float, WrenchStamped]] = {n: {} for n in FT_TOPICS}
-        self._last_tick = -1.0
-        self._last_command: JointState | None = None
+        self._restart()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_state_wall = self._wall.now()
         self.pub_command = self.create_publisher(JointState, '/joint_commands', QOS)
@@ -83,9 +75,31 @@ class RmcControllerNode(Node):
         self.create_timer(0.1, self._watchdog, clock=self._wall)
         self.get_logger().info('rmc_controller ready: holding half-sitting')
 
+    def _restart(self) -> None:
+        """A fresh controller core holding half-sitting, no state kept (start, /sim/reset)."""
+        self.core = ControllerCore(ControllerConfig(
+            com_abort_margin_m=self.config.com_abort_margin_m,
+            gravity_feedforward=self.config.gravity_feedforward,
+            static_balancing=self.config.static_balancing))
+        self._joints: dict[float, JointState] = {}
+        self._odom: dict[float, Odometry] = {}
+        self._ft: dict[str, dict[float, WrenchStamped]] = {n: {} for n in FT_TOPICS}
+        self._last_tick = -1.0
+        self._last_command: JointState | None = None
+
     # -- inputs ---------------------------------------------------------------------------
     def _on_joints(self, msg: JointState) -> None:
-        self._joints[header_seconds(msg)] = msg
+        stamp = header_seconds(msg)
+        if stamp < self._last_tick - 0.5 * CONTROL_PERIOD_S:
+            # the sim's clock went back: it was reset (/sim/reset) and stands in half-sitting
+            # again; what the controller held (plan, stamps, last command) belongs to before
+            running = self.core.plan.task_id if self.core.plan is not None else ''
+            self.get_logger().warning(
+                f'sim time went back from {self._last_tick:.3f} s to {stamp:.3f} s (a sim '
+                f'reset): controller restarted, holding half-sitting'
+                + (f'; plan {running!r} dropped' if running else ''))
+            self._restart()
+        self._joints[stamp] = msg
         self._try_tick()
 
     def _on_odom(self, msg: Odometry) -> None:
