@@ -213,18 +213,20 @@ def test_both_hands_squeeze_a_fixed_box_at_25_newtons(graph):
                              squeeze_s=4.0, force=25.0)
     resp = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(plan=plan_to_msg(plan)))
     assert resp.accepted, resp.message
-    start = rec.time + 0.005
+    # where the plan really started, from the controller's own states: this process may
+    # lag behind the lockstep graph, so its newest message is not "now" (a window taken
+    # from it included the palms' approach and read 21.6 N on a loaded machine)
+    assert graph.spin_until(lambda: any(s.task_id == plan.task_id for s in rec.wbc), 60)
+    first = next(s for s in rec.wbc if s.task_id == plan.task_id)
+    start = (first.header.stamp.sec + first.header.stamp.nanosec * 1e-9
+             - first.plan_progress * plan.duration)
     squeeze_start = start + plan.phase.index('squeeze') * plan.dt
     _wait(graph, rec, start + plan.duration)
-    # one impedance regulates the internal force, the mean of the two palms (eq. 4); on a
-    # welded box the two palms may share it unequally (a free box would move), so each hand
-    # is held to the pivot issue's +-3 N and the internal force to +-2 N
     results = {}
     for side in 'lr':
         window = [f for t, f in forces[side] if squeeze_start + 1.0 <= t <= start + plan.duration]
         results[side] = float(np.mean(window))
-        assert abs(results[side] - 25.0) <= 3.0, (side, results[side])
-    assert abs(0.5 * (results['l'] + results['r']) - 25.0) <= 2.0, results
+        assert abs(results[side] - 25.0) <= 2.0, (side, results[side])
     late = [s for s in rec.wbc if squeeze_start + 1.0 <= s.header.stamp.sec
             + s.header.stamp.nanosec * 1e-9 <= start + plan.duration]
     offsets = []

@@ -75,7 +75,9 @@ def test_two_runs_with_the_same_commands_are_bit_identical(tmp_path):
 
 
 def test_bad_commands_are_rejected_and_the_robot_holds(graph):
-    graph.start(bridge(lockstep_timeout_s=0.1))
+    # 0.4 s: the command source in this process must answer every other tick in time even
+    # on a loaded machine (at 0.1 s one slow answer counted a 13th miss in CI)
+    graph.start(bridge(lockstep_timeout_s=0.4))
     bad = {
         1.0: JointState(name=list(JOINT_NAMES), position=[float('nan')] * 30),
         1.1: JointState(name=list(JOINT_NAMES), position=[0.0] * 29),

@@ -117,3 +117,21 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
     last = wbc[-1]
     assert last.phase == 'idle' and last.com_margin > 0.05            # balanced, both feet
     assert len(last.support_polygon) >= 6                               # both soles
+
+
+def test_a_dead_controller_fails_the_task_instead_of_leaving_it_busy(stack):
+    """The controller is killed mid-task: the step-over ends FAILED within seconds and a new
+    request is answered on its merits, not refused as busy."""
+    graph, request, seen = stack
+    r = request(_obstacle(0.05, 0.15))
+    assert r.accepted, r.message
+    assert graph.spin_until(lambda: any(s.state == TaskStatus.RUNNING for s in seen['status']),
+                            timeout_s=120)
+    controller = next(p for p in graph.processes if p.spec.executable == 'rmc_controller')
+    controller.popen.kill()
+    assert graph.spin_until(lambda: any(s.state == TaskStatus.FAILED for s in seen['status']),
+                            timeout_s=60)
+    failed = next(s for s in seen['status'] if s.state == TaskStatus.FAILED)
+    assert 'controller' in failed.message and failed.task_id == r.task_id
+    again = request(_obstacle(0.05, 0.15), dry_run=True)
+    assert 'busy' not in again.message, again.message

@@ -51,3 +51,16 @@ def test_a_sim_reset_mid_task_is_a_failure_not_a_success():
     assert done.state == FAILED and 'reset' in done.message and not t.running
     t.start('s-2', 's-2', 'approach')                      # a new task starts clean
     assert t.observe('s-2', 'approach', 0.1, 0.5).state == RUNNING
+
+
+def test_a_silent_controller_fails_the_task_after_the_timeout():
+    t = TaskTracker('stepover')
+    assert t.check_silence(100.0) is None                   # nothing runs
+    t.start('s-1', 's-1', 'approach')
+    t.heard(100.0)
+    t.observe('s-1', 'approach', 0.1, 0.5)
+    assert t.check_silence(104.0, timeout_s=5.0) is None
+    t.heard(104.5)                                          # still talking
+    assert t.check_silence(109.0, timeout_s=5.0) is None
+    failed = t.check_silence(110.0, timeout_s=5.0)
+    assert failed.state == FAILED and 'controller' in failed.message and not t.running

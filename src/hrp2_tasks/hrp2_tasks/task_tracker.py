@@ -13,6 +13,7 @@ import dataclasses
 
 PENDING, RUNNING, SUCCEEDED, FAILED, CANCELED = 0, 1, 2, 3, 4   # TaskStatus constants
 RESET_TOLERANCE_S = 0.0025   # controller states older than the newest by more: a sim reset
+CONTROLLER_SILENT_S = 5.0    # wall time without a controller state that fails a running task
 STATE_NAMES = {PENDING: 'PENDING', RUNNING: 'RUNNING', SUCCEEDED: 'SUCCEEDED',
                FAILED: 'FAILED', CANCELED: 'CANCELED'}
 
@@ -50,6 +51,7 @@ class TaskTracker:
         self.failure = ''          # set when the task winds down after a failure
         self._last_status = -1.0
         self._last_stamp = -1.0    # newest controller state seen while running [s]
+        self._heard_wall = None    # wall time [s] of the last controller state (any)
 
     @property
     def running(self) -> bool:
@@ -65,7 +67,7 @@ class TaskTracker:
         """The controller accepted the task's first plan."""
         self.task_id, self.plan_id, self.state = task_id, plan_id, RUNNING
         self.phase, self.progress, self.canceling, self._last_status = '', 0.0, False, -1.0
-        self.failure, self._last_stamp = '', -1.0
+        self.failure, self._last_stamp, self._heard_wall = '', -1.0, None
         return Status(task_id, self.task, RUNNING, phase, 0.0, message)
 
     def follow(self, plan_id: str, canceling: bool = False, failure: str = '') -> None:
@@ -80,6 +82,24 @@ class TaskTracker:
         self.state = state
         progress = 1.0 if state == SUCCEEDED else self.progress
         return Status(self.task_id, self.task, state, self.phase, progress, message)
+
+    def heard(self, wall_s: float) -> None:
+        """A controller state arrived at wall time ``wall_s`` (decoded or not)."""
+        self._heard_wall = wall_s
+
+    def check_silence(self, wall_s: float, timeout_s: float = CONTROLLER_SILENT_S
+                      ) -> Status | None:
+        """FAILED when a task runs and the controller has been silent for ``timeout_s`` of
+        wall time (it died or hangs): the task does not stay "running" for ever."""
+        if not self.running:
+            return None
+        if self._heard_wall is None:
+            self._heard_wall = wall_s
+        silent = wall_s - self._heard_wall
+        if silent > timeout_s:
+            return self.finish(FAILED, f'no state from the controller for {silent:.1f} s '
+                                       f'(is rmc_controller running?); the task was dropped')
+        return None
 
     def observe(self, controller_plan: str, controller_phase: str, progress: float,
                 stamp_s: float) -> Status | None:

@@ -26,6 +26,7 @@ from geometry_msgs.msg import Point, PoseStamped
 from hrp2_interfaces.msg import TaskStatus, WbcState
 from hrp2_interfaces.srv import ExecutePlan, RequestPivot
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
@@ -70,6 +71,8 @@ class PivotManagerNode(Node):
         # (200 Hz too) is read only when a request or the next piece needs the box
         self.create_subscription(WbcState, '/wbc/state', self._on_wbc_raw, 10, raw=True)
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
+        self.create_timer(0.5, self._check_controller,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/pivot_plan',
                                                  latched)
         self.pub_summary = self.create_publisher(String, '/pivot/plan_summary', latched)
@@ -105,6 +108,7 @@ class PivotManagerNode(Node):
         return start_state_from_configuration(q)
 
     def _on_wbc_raw(self, data: bytes) -> None:
+        self.tracker.heard(time.monotonic())
         self._wbc_count += 1
         if self._wbc_count % WBC_DECIMATION == 0 and self.tracker.running:
             self._on_wbc(deserialize_message(data, WbcState))
@@ -125,6 +129,14 @@ class PivotManagerNode(Node):
             self._publish(status)
             if not self.tracker.running:
                 self._task = None
+
+    def _check_controller(self) -> None:
+        """Fail a running task whose controller went silent (see TaskTracker)."""
+        status = self.tracker.check_silence(time.monotonic())
+        if status is not None:
+            self.get_logger().error(status.message)
+            self._publish(status)
+            self._task = None
 
     def _publish(self, status) -> None:
         msg = TaskStatus(task_id=status.task_id, task='pivot', state=status.state,

@@ -22,6 +22,7 @@ import dataclasses
 import itertools
 import json
 import math
+import time
 
 import numpy as np
 from geometry_msgs.msg import Point
@@ -29,6 +30,7 @@ from hrp2_interfaces.msg import Obstacle as ObstacleMsg
 from hrp2_interfaces.msg import TaskStatus, WbcState, WholeBodyPlan
 from hrp2_interfaces.srv import CheckFeasibility, ExecutePlan, RequestStepOver
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
@@ -75,6 +77,8 @@ class StepOverPlannerNode(Node):
         self.create_subscription(WbcState, '/wbc/state', self._on_wbc_raw, 10, raw=True)
         self._wbc_count = 0
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
+        self.create_timer(0.5, self._check_controller,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/stepover_plan',
                                                  latched)
         # the last plan and its numbers (JSON: control points, phases, clearance) for bags,
@@ -95,6 +99,7 @@ class StepOverPlannerNode(Node):
         self.obstacle = msg
 
     def _on_wbc_raw(self, data: bytes) -> None:
+        self.tracker.heard(time.monotonic())
         self._wbc_count += 1
         if self._wbc_count % WBC_DECIMATION == 0:
             self._on_wbc(deserialize_message(data, WbcState))
@@ -109,6 +114,13 @@ class StepOverPlannerNode(Node):
         status = self.tracker.observe(msg.task_id, msg.phase, msg.plan_progress,
                                       header_seconds(msg))
         if status is not None:
+            self._publish(status)
+
+    def _check_controller(self) -> None:
+        """Fail a running task whose controller went silent (see TaskTracker)."""
+        status = self.tracker.check_silence(time.monotonic())
+        if status is not None:
+            self.get_logger().error(status.message)
             self._publish(status)
 
     def _publish(self, status) -> None:
