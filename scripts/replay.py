@@ -128,15 +128,6 @@ def task_tools(task: str):
     return read_bag, measure, figures
 
 
-def read_topics(mcap: Path, topics) -> dict:
-    """Decoded messages of ``topics`` (topic -> list, log-time order)."""
-    from mcap_ros2.reader import read_ros2_messages
-    out: dict = {t: [] for t in topics}
-    for m in read_ros2_messages(str(mcap), topics=list(topics)):
-        out[m.channel.topic].append(m.ros_msg)
-    return out
-
-
 def run_plot(files, task: str, out: Path) -> int:
     read_bag, _, figures = task_tools(task)
     written = figures(read_bag(files.mcap), out)
@@ -170,6 +161,7 @@ def run_check(files, report: dict | None, task: str, tolerance: float) -> int:
 
 def run_resim(files, tolerance: float) -> int:
     from hrp2_sim_bridge.resimulate import ResimError, resimulate
+    from hrp2_tasks.run_statistics import read_topics
     print(f'replay: re-simulating {files.mcap.name} ...', flush=True)
     t0 = time.monotonic()
     bag = read_topics(files.mcap, RESIM_TOPICS)

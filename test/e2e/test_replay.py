@@ -94,7 +94,8 @@ def test_plot_redraws_the_task_scripts_figures(paper_stepover_run, tmp_path):
 
 def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run):
     from hrp2_sim_bridge.resimulate import resimulate
-    from replay import RESIM_TOPICS, read_topics
+    from hrp2_tasks.run_statistics import read_topics
+    from replay import RESIM_TOPICS
     _, _, run = paper_stepover_run
     proc = _replay(run, '--resim')
     assert proc.returncode == 0
@@ -166,7 +167,7 @@ def test_foxglove_layout_names_what_the_bag_holds(paper_stepover_run):
     pivot runs), and the robot in the 3D panel comes from recorded link markers."""
     import re
 
-    from replay import read_topics
+    from hrp2_tasks.run_statistics import read_topics
     _, _, run = paper_stepover_run
     layout = json.loads((REPO_ROOT / 'docs' / 'foxglove' / 'hrp2_layout.json').read_text())
     text = json.dumps(layout['configById'])

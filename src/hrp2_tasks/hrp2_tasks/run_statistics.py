@@ -9,6 +9,16 @@ from hrp2_tasks.stamps import header_seconds
 FALL_BASE_Z_M = 0.4   # a base below this height means the robot fell (DESIGN §8)
 
 
+def read_topics(path, topics) -> dict:
+    """Decoded messages of ``topics`` from an MCAP file (topic -> list, log-time order);
+    a topic the bag lacks maps to an empty list."""
+    from mcap_ros2.reader import read_ros2_messages
+    out: dict = {t: [] for t in topics}
+    for m in read_ros2_messages(str(path), topics=list(topics)):
+        out[m.channel.topic].append(m.ros_msg)
+    return out
+
+
 def run_statistics(bag: dict, contact_kind: str | None = 'robot_obstacle',
                    allowed_geoms: tuple[str, ...] = ()) -> dict:
     """Contacts, fall, CoM margin and base motion over the whole recorded run.

@@ -31,11 +31,8 @@ HELD_PHASES = ('hold', 'recentre', 'incline', 'rotate', 'lower', 'settle', 'step
 
 def read_bag(path: str | Path) -> dict:
     """The topics a pivot report needs, as lists of messages (time-ordered)."""
-    from mcap_ros2.reader import read_ros2_messages
-    out: dict = {t: [] for t in TOPICS}
-    for m in read_ros2_messages(str(path), topics=list(TOPICS)):
-        out[m.channel.topic].append(m.ros_msg)
-    return out
+    from hrp2_tasks.run_statistics import read_topics
+    return read_topics(path, TOPICS)
 
 
 def _yaw(q) -> float:
@@ -132,14 +129,10 @@ def grasp_forces(bag: dict, set_point: float) -> dict:
     return out
 
 
-def measured_balance(bag: dict, every: int = 10) -> dict:
-    """CoM against the support the sim measured (:func:`hrp2_tasks.run_statistics.
-    measured_com_margin`: the CoM of the recorded configuration vs the hull of the sole–floor
-    contacts), and the controller's static balancing point against its reference while the
-    box is held."""
-    from hrp2_tasks.run_statistics import measured_com_margin
-    com = measured_com_margin(bag, every)
-    state_t, phases = phase_at(bag)
+def balancing_point_errors(bag: dict) -> dict:
+    """The controller's static balancing point against its reference while the box is held,
+    and how far the hand forces shifted the CoM reference."""
+    _, phases = phase_at(bag)
     sbp_err, shifts = [], []
     for s, ph in zip(bag['/wbc/state'], phases):
         if ph in HELD_PHASES:
@@ -147,8 +140,7 @@ def measured_balance(bag: dict, every: int = 10) -> dict:
             sbp_err.append(math.hypot(s.static_balancing_point.x - ref.x,
                                       s.static_balancing_point.y - ref.y))
             shifts.append(math.hypot(s.balance_shift.x, s.balance_shift.y))
-    return {**com,
-            'sbp_error_max_m': float(max(sbp_err)) if sbp_err else None,
+    return {'sbp_error_max_m': float(max(sbp_err)) if sbp_err else None,
             'sbp_error_mean_m': float(np.mean(sbp_err)) if sbp_err else None,
             'sbp_error_p95_m': float(np.percentile(sbp_err, 95)) if sbp_err else None,
             'balance_shift_max_m': float(max(shifts)) if shifts else None}
@@ -166,12 +158,16 @@ def steps_taken(bag: dict) -> int:
     return count
 
 
+def plan_summary(bag: dict) -> dict | None:
+    """The recorded /pivot/plan_summary (the last one), or None."""
+    msgs = bag['/pivot/plan_summary']
+    return json.loads(msgs[-1].data) if msgs else None
+
+
 def grasp_set_point(bag: dict) -> float:
     """The grip force set point of the run [N], from its recorded plan summary."""
-    if bag['/pivot/plan_summary']:
-        return float(json.loads(bag['/pivot/plan_summary'][-1].data)['parameters']
-                     ['grasp_force'])
-    return PAPER_GRASP_FORCE
+    summary = plan_summary(bag)
+    return float(summary['parameters']['grasp_force']) if summary else PAPER_GRASP_FORCE
 
 
 def measure(bag: dict) -> dict:
@@ -197,13 +193,10 @@ def measure(bag: dict) -> dict:
     out['grasp_force_min_n'] = min(f['min_n'] for f in held) if held else None
     stepping = [f['min_motion_phase_n'] for f in held if f['min_motion_phase_n'] is not None]
     out['grasp_force_min_motion_phase_n'] = min(stepping) if stepping else None
-    balance = measured_balance(bag)
-    for key in ('sbp_error_max_m', 'sbp_error_mean_m', 'sbp_error_p95_m',
-                'balance_shift_max_m'):
-        out[key] = balance[key]
+    out.update(balancing_point_errors(bag))
     out['steps_taken'] = steps_taken(bag)
-    if bag['/pivot/plan_summary']:
-        summary = json.loads(bag['/pivot/plan_summary'][-1].data)
+    summary = plan_summary(bag)
+    if summary:
         out['predicted_displacement_m'] = summary['predicted_displacement']
         out['predicted_after_each_sequence'] = summary['predicted_after_each_sequence']
     return out
@@ -212,7 +205,8 @@ def measure(bag: dict) -> dict:
 def figures(bag: dict, out_dir: str | Path) -> list[str]:
     """Write pivot_footprints.png, pivot_grasp_forces.png and pivot_balance.png (from the bag
     alone); their paths."""
-    balance = measured_balance(bag)
+    from hrp2_tasks.run_statistics import measured_com_margin
+    balance = measured_com_margin(bag, every=10)
     set_point = grasp_set_point(bag)
     import matplotlib
     matplotlib.use('Agg')
@@ -222,8 +216,7 @@ def figures(bag: dict, out_dir: str | Path) -> list[str]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    summary = json.loads(bag['/pivot/plan_summary'][-1].data) if bag['/pivot/plan_summary'] \
-        else None
+    summary = plan_summary(bag)
     objs = bag['/scene/object']
     state_t, phases = phase_at(bag)
     if objs and summary:

@@ -24,13 +24,9 @@ from hrp2_tasks.stamps import header_seconds
 
 def read_bag(path: str | Path) -> dict:
     """The topics a step-over report needs, as lists of messages (time-ordered)."""
-    from mcap_ros2.reader import read_ros2_messages
-    topics = ('/joint_states', '/odom', '/wbc/state', '/stepover/plan', '/stepover/plan_summary',
-              '/scene/obstacle', '/sim/contacts')
-    out: dict = {t: [] for t in topics}
-    for m in read_ros2_messages(str(path), topics=list(topics)):
-        out[m.channel.topic].append(m.ros_msg)
-    return out
+    from hrp2_tasks.run_statistics import read_topics
+    return read_topics(path, ('/joint_states', '/odom', '/wbc/state', '/stepover/plan',
+                              '/stepover/plan_summary', '/scene/obstacle', '/sim/contacts'))
 
 
 def measure(bag: dict) -> dict:
