@@ -116,7 +116,8 @@ def main(argv=None) -> int:
                              wait_for_topics=('/joint_states',),
                              wait_for_services=('/sim/reset',)))
         graph.start(NodeSpec('rmc_controller', 'rmc_controller', parameters={
-            'static_balancing': not args.no_balancing_point},
+            'static_balancing': not args.no_balancing_point,
+            'command_subscribers': 2},     # the sim and the recorder: every command is in the bag
             wait_for_services=('/wbc/execute',)))
         graph.start(NodeSpec('pivot_manager', 'pivot_manager',
                              wait_for_services=('/pivot/request',)))

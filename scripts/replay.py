@@ -182,7 +182,8 @@ def run_resim(files, tolerance: float) -> int:
     if result.missing_commands:
         gaps = result.missing_commands
         print(f'replay: {len(gaps)} ticks have no recorded command (first at t = '
-              f'{gaps[0]:.3f} s): the bag does not hold everything the sim was sent there')
+              f'{gaps[0]:.3f} s, last at {gaps[-1]:.3f} s): the bag does not hold everything '
+              f'the sim was sent there')
     worst = max(result.max_deviation.values(), default=0.0)
     return 0 if worst <= tolerance else 1
 

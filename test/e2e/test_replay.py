@@ -6,6 +6,7 @@ cut short, and republishing into a running rmc_controller with use_sim_time.
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -79,6 +80,28 @@ def test_a_bag_cut_short_is_reported_plainly(paper_stepover_run, tmp_path):
     proc = _replay(cut, '--check')
     assert proc.returncode == 1
     assert 'incomplete' in proc.stderr and 'need the whole run' in proc.stderr
+
+
+def test_a_cut_anywhere_is_read_as_far_as_it_goes(paper_stepover_run, tmp_path):
+    """Wherever the cut falls (a chunk, a message index, a record header: each makes the
+    mcap reader raise something else; CI once cut into an index), the info and the raw
+    messages stop at the break and say so."""
+    from hrp2_bringup.bag_replay import ReplayError, bag_info, raw_messages
+    _, _, run = paper_stepover_run
+    data = (run / 'bag' / 'bag_0.mcap').read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    seen = set()
+    for end in range(40_000, min(len(data), 1_200_000), 7_919):
+        cut.write_bytes(data[:end])
+        try:
+            info = bag_info(cut)
+        except ReplayError as exc:   # the cut falls in the first chunk
+            assert 'holds no readable MCAP messages' in str(exc)
+            continue
+        assert not info.complete and 'cut short' in info.problem
+        seen.update(re.findall(r'breaks off after \d+ messages \((\w+)\)', info.problem))
+        assert sum(1 for _ in raw_messages(cut)) <= info.message_count
+    print(sorted(seen))
 
 
 def test_plot_redraws_the_task_scripts_figures(paper_stepover_run, tmp_path):

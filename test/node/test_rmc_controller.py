@@ -285,3 +285,23 @@ def test_a_sim_reset_restarts_the_controller(graph):
     assert len(ran) > 0.9 * plan.n
     assert min(s.com_margin for s in ran) > 0.01
     assert rec.odom[-1].pose.pose.position.z > 0.6        # standing
+
+
+def test_the_first_command_waits_for_every_command_subscriber(graph):
+    """With command_subscribers 2 the controller sends nothing (the sim does not step) until
+    a second /joint_commands subscriber is matched, and that one gets the t = 0 command: a
+    recorder that joins late loses nothing (CI lost the first second of commands)."""
+    graph.start(bridge())
+    graph.start(NodeSpec('rmc_controller', 'rmc_controller',
+                         wait_for_services=('/wbc/execute',),
+                         wait_for_topics=('/joint_commands',),
+                         parameters={'command_subscribers': 2}))
+    rec = Recorder(graph.node)
+    graph.spin_until(lambda: False, timeout_s=3.0)
+    assert rec.odom, 'the sim publishes its t = 0 state while it waits'
+    assert all(m.header.stamp.sec == 0 and m.header.stamp.nanosec == 0 for m in rec.odom)
+    assert not rec.wbc
+    commands = []
+    graph.node.create_subscription(JointState, '/joint_commands', commands.append, QOS)
+    assert graph.spin_until(lambda: rec.time >= 1.0, timeout_s=60), rec.time
+    assert commands[0].header.stamp.sec == 0 and commands[0].header.stamp.nanosec == 0

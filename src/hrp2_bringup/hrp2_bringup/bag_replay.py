@@ -123,6 +123,15 @@ class BagInfo:
         return '\n'.join(lines)
 
 
+def _broken_bag_errors() -> tuple[type[Exception], ...]:
+    """What the ``mcap`` readers raise where a file that was cut short breaks off: which one
+    depends on the record the cut falls in (a chunk, a message index, the summary)."""
+    import struct
+
+    from mcap.exceptions import McapError
+    return (McapError, ValueError, EOFError, OSError, KeyError, struct.error)
+
+
 def _qos_list(channel) -> list[dict]:
     text = channel.metadata.get('offered_qos_profiles', '')
     try:
@@ -139,14 +148,14 @@ def bag_info(mcap: str | Path) -> BagInfo:
     Raises:
         ReplayError: not an MCAP file at all.
     """
-    from mcap.exceptions import McapError
     from mcap.reader import NonSeekingReader, make_reader
+    broken = _broken_bag_errors()
     path = Path(mcap)
     size = path.stat().st_size
     with path.open('rb') as stream:
         try:
             summary = make_reader(stream).get_summary()
-        except (McapError, ValueError, EOFError, OSError) as exc:
+        except broken as exc:
             summary, problem = None, f'no readable summary at the end of the file ({exc})'
         else:
             problem = '' if summary is not None else 'no summary at the end of the file'
@@ -173,7 +182,7 @@ def bag_info(mcap: str | Path) -> BagInfo:
                 first = message.log_time if first is None else min(first, message.log_time)
                 last = max(last, message.log_time)
                 total += 1
-        except (McapError, ValueError, EOFError, OSError, KeyError) as exc:
+        except broken as exc:
             problem += f'; the data breaks off after {total} messages ({type(exc).__name__})'
         if total == 0 and not channels:
             raise ReplayError(f'{path} holds no readable MCAP messages ({problem})')
@@ -188,14 +197,14 @@ def raw_messages(mcap: str | Path, topics: list[str] | None = None,
                  ) -> Iterator[tuple[str, int, bytes]]:
     """(topic, log time [ns], CDR bytes) in log-time order; stops quietly where a bag that
     was cut short breaks."""
-    from mcap.exceptions import McapError
     from mcap.reader import make_reader
+    broken = _broken_bag_errors()
     with Path(mcap).open('rb') as stream:
         try:
             for _, channel, message in make_reader(stream).iter_messages(
                     topics=topics, start_time=start_ns, end_time=end_ns, log_time_order=True):
                 yield channel.topic, message.log_time, message.data
-        except (McapError, ValueError, EOFError, KeyError):
+        except broken:
             return
 
 

@@ -48,7 +48,9 @@ from hrp2_sim_bridge.simulation import CommandError, Simulation, SimulationDiver
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
-STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# 100 deep (0.5 s of sim time): a reliable writer drops what a lagging reader (the recorder
+# on a loaded machine) has not acknowledged once its history is full
+STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -7,7 +7,9 @@ Idle, it holds a balanced half-sitting stance. ``/wbc/execute`` validates a Whol
 (lengths, NaN, start close to the current state, feet within reach) and executes it, or
 refuses it with a message and keeps standing. A plan is aborted, holding the posture, when
 the CoM leaves the support polygon beyond a margin, the QP fails, or the state messages stop
-for ``state_timeout_s`` of wall time.
+for ``state_timeout_s`` of wall time. With ``command_subscribers`` N > 0 the first command
+waits until N subscribers of ``/joint_commands`` are matched (the task scripts pass 2: the sim
+and the recorder, so that the bag holds every command from t = 0).
 """
 
 from __future__ import annotations
@@ -32,6 +34,9 @@ from hrp2_tasks.plan import PlanError, plan_from_msg
 from hrp2_tasks.stamps import header_seconds
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# 100 deep (0.5 s of sim time): a reliable writer drops what a lagging reader (the recorder
+# on a loaded machine) has not acknowledged once its history is full
+PUBLISHER_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 FT_TOPICS = ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')
 
 
@@ -43,6 +48,7 @@ class NodeConfig:
     com_abort_margin_m: float  # CoM outside the support polygon by more than this aborts [m]
     gravity_feedforward: bool
     static_balancing: bool     # keep the static balancing point at the plan's CoM reference
+    command_subscribers: int   # matched /joint_commands subscribers before the first command
 
 
 def _point(v) -> Point:
@@ -59,12 +65,13 @@ class RmcControllerNode(Node):
             state_timeout_s=p('state_timeout_s', 1.0).value,
             com_abort_margin_m=p('com_abort_margin_m', 0.02).value,
             gravity_feedforward=p('gravity_feedforward', True).value,
-            static_balancing=p('static_balancing', True).value)
+            static_balancing=p('static_balancing', True).value,
+            command_subscribers=p('command_subscribers', 0).value)
         self._restart()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_state_wall = self._wall.now()
-        self.pub_command = self.create_publisher(JointState, '/joint_commands', QOS)
-        self.pub_state = self.create_publisher(WbcState, '/wbc/state', QOS)
+        self.pub_command = self.create_publisher(JointState, '/joint_commands', PUBLISHER_QOS)
+        self.pub_state = self.create_publisher(WbcState, '/wbc/state', PUBLISHER_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_joints, QOS)
         self.create_subscription(Odometry, '/odom', self._on_odom, QOS)
         for name in FT_TOPICS:
@@ -86,6 +93,7 @@ class RmcControllerNode(Node):
         self._ft: dict[str, dict[float, WrenchStamped]] = {n: {} for n in FT_TOPICS}
         self._last_tick = -1.0
         self._last_command: JointState | None = None
+        self._waiting_logged = False
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_joints(self, msg: JointState) -> None:
@@ -124,12 +132,32 @@ class RmcControllerNode(Node):
             for key in [k for k in store if k <= stamp]:
                 del store[key]
         self._last_state_wall = self._wall.now()
+        if self._last_command is None and not self._command_subscribers_matched():
+            return      # the sim repeats t = 0 until it has a command: nothing is lost
         if stamp <= self._last_tick and self._last_command is not None:
             self._last_command.header.stamp = joints.header.stamp  # the sim repeats t = 0
             self.pub_command.publish(self._last_command)
             return
         self._last_tick = stamp
         self.tick(stamp, joints, odom, wrenches)
+
+    def _command_subscribers_matched(self) -> bool:
+        """Whether ``/joint_commands`` reaches everyone it must before the first command.
+
+        A volatile subscriber matched after a message was published never gets it: a recorder
+        that matched late lost the first commands (CI, under load) and the bag could not be
+        re-simulated. So the first command waits until ``command_subscribers`` subscriptions
+        (the sim, and the recorder when one runs) are matched; later commands never wait.
+        """
+        matched = self.pub_command.get_subscription_count()
+        if matched >= self.config.command_subscribers:
+            return True
+        if not self._waiting_logged:
+            self._waiting_logged = True
+            self.get_logger().info(
+                f'waiting for {self.config.command_subscribers} subscribers of '
+                f'/joint_commands before the first command ({matched} matched so far)')
+        return False
 
     # -- control --------------------------------------------------------------------------
     def tick(self, now: float, joints: JointState, odom: Odometry, wrenches: dict) -> None:
