@@ -60,13 +60,21 @@ def run_statistics(bag: dict, contact_kind: str | None = 'robot_obstacle',
     return out
 
 
+CORNER_TOLERANCE_M = 0.001   # a touching sole's corner this close to the floor supports
+
+
 def measured_com_margin(bag: dict, every: int = 10) -> dict:
     """CoM margin measured in the simulation, independent of the controller's view.
 
     The CoM is recomputed (Pinocchio) from each recorded ``/joint_states`` and the ``/odom``
     base pose of the same stamp; the support polygon is the convex hull of the sole–floor
     contact points the sim measured at that stamp (``/sim/contacts``, kind ``sole_floor``),
-    so a sole that lifts, tilts onto an edge or slides changes it.
+    so a sole that lifts, tilts onto an edge or slides changes it. MuJoCo reports only the
+    corners that sink into its soft floor: a loaded sole rolled by 0.8 deg sinks its outer
+    edge 1.7 mm and holds its inner one 0.05 mm above the floor, which alone would read as a
+    support line and a CoM 120 mm outside it. So the corners of a touching sole that are
+    within ``CORNER_TOLERANCE_M`` of the floor (the recorded pose put into the model) count
+    as support too.
 
     Args:
         bag: topic -> messages, with '/joint_states', '/odom' and '/sim/contacts'.
@@ -79,7 +87,8 @@ def measured_com_margin(bag: dict, every: int = 10) -> dict:
     import pinocchio as pin
 
     from hrp2_description.joint_names import JOINT_NAMES
-    from hrp2_description.robot_model import configuration, load_pinocchio_model
+    from hrp2_description.robot_model import configuration, load_pinocchio_model, \
+        robot_geometry
     from hrp2_tasks.balance import convex_hull, polygon_margin
 
     def key(msg):
@@ -87,8 +96,14 @@ def measured_com_margin(bag: dict, every: int = 10) -> dict:
     model = load_pinocchio_model()
     data = model.createData()
     odom = {key(m): m for m in bag['/odom']}
-    support = {key(m): [(c.position.x, c.position.y) for c in m.contacts
+    support = {key(m): [(c.geom2 if c.geom1 == 'floor' else c.geom1,
+                         (c.position.x, c.position.y)) for c in m.contacts
                         if c.kind == 'sole_floor'] for m in bag['/sim/contacts']}
+    g = robot_geometry()
+    soles = {f'{side}_sole_collision': (model.getFrameId(f'{side}_sole'), np.array(
+        [[g.foot_front, sign * w, 0.0] for w in (g.foot_outer, -g.foot_inner)]
+        + [[-g.foot_back, sign * w, 0.0] for w in (g.foot_outer, -g.foot_inner)]))
+        for side, sign in (('l', 1.0), ('r', -1.0))}
     times, margins, coms = [], [], []
     for js in bag['/joint_states'][::every]:
         od, points = odom.get(key(js)), support.get(key(js))
@@ -99,7 +114,14 @@ def measured_com_margin(bag: dict, every: int = 10) -> dict:
         q = configuration(model, [js.position[index[n]] for n in JOINT_NAMES],
                           (p.x, p.y, p.z), (r.x, r.y, r.z, r.w))
         com = pin.centerOfMass(model, data, q)
-        hull = convex_hull(np.array(points))
+        pin.framesForwardKinematics(model, data, q)
+        flat = [xy for _, xy in points]
+        for geom in {name for name, _ in points} & soles.keys():
+            frame, corners = soles[geom]
+            pose = data.oMf[frame]
+            world = pose.translation + corners @ pose.rotation.T
+            flat += [tuple(c[:2]) for c in world if c[2] <= CORNER_TOLERANCE_M]
+        hull = convex_hull(np.array(flat))
         times.append(header_seconds(js))
         margins.append(polygon_margin(com[:2], hull) if len(hull) >= 3 else
                        -float(np.min(np.linalg.norm(hull - com[:2], axis=1))))  # on an edge
