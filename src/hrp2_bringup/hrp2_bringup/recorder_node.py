@@ -6,6 +6,12 @@ appearing later loses no first message) and subscribed with ``raw=True``: the CD
 to the file untouched. The QoS of each subscription is chosen to match every publisher
 (best effort if any publisher is best effort, transient local only if all are), with a deep
 queue so that bursts are not dropped.
+
+No executor: every ``drain_period_s`` the recorder takes whatever has arrived on every
+subscription (an executor pass per message cost 80 % of the recorder's CPU, measured with
+py-spy during a pivot run, and the recorder shares two cores with the lockstep graph). Each
+message is logged at the time the middleware received it. The node serves no parameter
+services (nothing would answer them).
 SIGINT or SIGTERM close the bag cleanly; per-topic counts are printed at exit.
 """
 
@@ -20,7 +26,7 @@ import time
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -36,6 +42,7 @@ class RecorderConfig:
 
     output_dir: str             # bag directory to create
     discovery_period_s: float   # how often to look for new topics [s]
+    drain_period_s: float       # how often to take what has arrived [s]
     queue_depth: int            # subscription queue depth [messages]
     exclude: tuple[str, ...]    # topic names not to record
 
@@ -50,18 +57,19 @@ class Recorder(Node):
     """Raw subscriptions to every topic, written to a :class:`Ros2BagWriter`."""
 
     def __init__(self) -> None:
-        super().__init__('recorder')
+        super().__init__('recorder', start_parameter_services=False)
         self.config = RecorderConfig(
             output_dir=self.declare_parameter('output_dir', 'bag').value,
             discovery_period_s=self.declare_parameter('discovery_period_s', 0.1).value,
+            drain_period_s=self.declare_parameter('drain_period_s', 0.01).value,
             queue_depth=self.declare_parameter('queue_depth', 5000).value,
             exclude=tuple(self.declare_parameter('exclude', ['']).value or ()),
         )
         self.writer = Ros2BagWriter(Path(self.config.output_dir))
         self._recorded: dict[str, object] = {}
+        self._writers: dict[str, object] = {}  # topic -> what writes one message of it
         self._registered: set[str] = set()     # topics with a channel in the bag
         self.received = 0
-        self.create_timer(self.config.discovery_period_s, self.discover)
         self.discover()
         self.get_logger().info(f'recording to {self.writer.mcap_path}')
 
@@ -121,8 +129,9 @@ class Recorder(Node):
                 continue
             if publishers:
                 self._register(topic, type_name)
+            self._writers[topic] = self._writer_for(topic, type_name)
             self._recorded[topic] = self.create_subscription(
-                cls, topic, self._callback_for(topic, type_name), qos, raw=True)
+                cls, topic, lambda _: None, qos, raw=True)   # taken by drain(), no executor
             self.get_logger().debug(f'recording {topic} [{type_name}]')
 
     def _register(self, topic: str, type_name: str) -> None:
@@ -131,15 +140,32 @@ class Recorder(Node):
         self.writer.add_topic(topic, type_name, full_definition(type_name), offered, type_hash)
         self._registered.add(topic)
 
-    def _callback_for(self, topic: str, type_name: str):
+    def _writer_for(self, topic: str, type_name: str):
         writer = self.writer
 
-        def callback(data: bytes) -> None:
+        def write(data: bytes, received_ns: int) -> None:
             if topic not in self._registered:
                 self._register(topic, type_name)
-            writer.write(topic, data, time.time_ns())
+            writer.write(topic, data, received_ns)
             self.received += 1
-        return callback
+        return write
+
+    def drain(self) -> int:
+        """Write every message that has arrived on any subscription; how many."""
+        taken = 0
+        for topic, subscription in list(self._recorded.items()):
+            if subscription is None:
+                continue
+            write = self._writers[topic]
+            with subscription.handle:
+                while True:
+                    got = subscription.handle.take_message(subscription.msg_type, True)
+                    if got is None:
+                        break
+                    data, info = got
+                    write(data, int(info.get('received_timestamp') or time.time_ns()))
+                    taken += 1
+        return taken
 
     def close(self) -> None:
         """Close the bag and print what it holds."""
@@ -151,7 +177,8 @@ class Recorder(Node):
 
 
 def spin_until_signal(node: Recorder, drain_quiet_s: float = 0.3) -> None:
-    """Spin until SIGINT/SIGTERM, then take what is still queued before returning.
+    """Drain and discover until SIGINT/SIGTERM, then take what is still arriving until the
+    graph has been quiet for ``drain_quiet_s``.
 
     rclpy's own handlers would shut the context down at once and drop the messages that
     arrived but were not taken yet; ours only set a flag.
@@ -159,16 +186,19 @@ def spin_until_signal(node: Recorder, drain_quiet_s: float = 0.3) -> None:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    period = node.config.drain_period_s
+    next_discovery = time.monotonic() + node.config.discovery_period_s
     while not stop.is_set() and rclpy.ok():
-        executor.spin_once(timeout_sec=0.05)
-    last, quiet_since = node.received, time.monotonic()
+        node.drain()
+        if time.monotonic() >= next_discovery:
+            node.discover()
+            next_discovery = time.monotonic() + node.config.discovery_period_s
+        stop.wait(period)
+    quiet_since = time.monotonic()
     while time.monotonic() - quiet_since < drain_quiet_s and rclpy.ok():
-        executor.spin_once(timeout_sec=0.01)
-        if node.received != last:
-            last, quiet_since = node.received, time.monotonic()
-    executor.remove_node(node)
+        if node.drain():
+            quiet_since = time.monotonic()
+        time.sleep(0.01)
 
 
 def main(args: list[str] | None = None) -> None:
