@@ -115,7 +115,7 @@ def main(argv=None) -> int:
         graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'pivot'},
                              wait_for_topics=('/joint_states',),
                              wait_for_services=('/sim/reset',)))
-        graph.start(NodeSpec('rmc_controller', 'rmc_controller', parameters={
+        graph.start(NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=False, parameters={
             'static_balancing': not args.no_balancing_point,
             'command_subscribers': 2},     # the sim and the recorder: every command is in the bag
             wait_for_services=('/wbc/execute',)))

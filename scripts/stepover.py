@@ -88,7 +88,7 @@ def main(argv=None) -> int:
         # use_sim_time node decodes /clock at 200 Hz
         graph.start(NodeSpec('feasibility_service', 'feasibility_server', use_sim_time=False,
                              wait_for_services=('/feasibility/check',)))
-        graph.start(NodeSpec('rmc_controller', 'rmc_controller', parameters={
+        graph.start(NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=False, parameters={
             'command_subscribers': 2},     # the sim and the recorder: every command is in the bag
             wait_for_services=('/wbc/execute',)))
         graph.start(NodeSpec('stepover_planner', 'stepover_planner',

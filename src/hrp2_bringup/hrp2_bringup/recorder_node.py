@@ -10,8 +10,9 @@ queue so that bursts are not dropped.
 No executor: every ``drain_period_s`` the recorder takes whatever has arrived on every
 subscription (an executor pass per message cost 80 % of the recorder's CPU, measured with
 py-spy during a pivot run, and the recorder shares two cores with the lockstep graph). Each
-message is logged at the time the middleware received it. The node serves no parameter
-services (nothing would answer them).
+message is logged at the time the middleware received it; its MCAP ``publish_time`` is the
+publisher's source timestamp (what ``scripts/bench.py tick_profile`` reads). The node serves
+no parameter services (nothing would answer them).
 SIGINT or SIGTERM close the bag cleanly; per-topic counts are printed at exit.
 """
 
@@ -143,10 +144,10 @@ class Recorder(Node):
     def _writer_for(self, topic: str, type_name: str):
         writer = self.writer
 
-        def write(data: bytes, received_ns: int) -> None:
+        def write(data: bytes, received_ns: int, sent_ns: int) -> None:
             if topic not in self._registered:
                 self._register(topic, type_name)
-            writer.write(topic, data, received_ns)
+            writer.write(topic, data, received_ns, sent_ns)
             self.received += 1
         return write
 
@@ -163,7 +164,8 @@ class Recorder(Node):
                     if got is None:
                         break
                     data, info = got
-                    write(data, int(info.get('received_timestamp') or time.time_ns()))
+                    received = int(info.get('received_timestamp') or time.time_ns())
+                    write(data, received, int(info.get('source_timestamp') or received))
                     taken += 1
         return taken
 

@@ -311,7 +311,6 @@ class SimBridge(Node):
         contact-free tick.
         """
         stamp = seconds_to_stamp(s.time)
-        self.pub_clock.publish(Clock(clock=stamp))
         js = self._js
         js.header.stamp = stamp
         js.position = array('d', s.joint_positions.tobytes())
@@ -331,6 +330,8 @@ class SimBridge(Node):
             _set_vec(msg.wrench.force, wrench.force)
             _set_vec(msg.wrench.torque, wrench.torque)
             self.pub_ft[name].publish(msg)
+        # what the controller waits for went out first; the rest while it computes
+        self.pub_clock.publish(Clock(clock=stamp))
         imu = self._imu
         imu.header.stamp = stamp
         _set_quat(imu.orientation, s.base_quat_xyzw)
