@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SimStatus.msg"
   "msg/Contact.msg"
   "msg/ContactArray.msg"
+  "msg/RobotState.msg"
   "srv/CheckFeasibility.srv"
   "srv/RequestStepOver.srv"
   "srv/RequestPivot.srv"

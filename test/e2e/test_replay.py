@@ -151,8 +151,8 @@ def test_republished_bag_drives_a_second_controller(paper_stepover_run, graph):
     states, joints, latched = [], [], []
     graph.node.create_subscription(WbcState, '/wbc/state', states.append, qos)
     graph.node.create_subscription(JointState, '/joint_states', joints.append, qos)
-    topics = '/clock,/joint_states,/odom,/ft/l_ankle,/ft/r_ankle,/ft/l_wrist,/ft/r_wrist,' \
-             '/robot_description'
+    topics = '/clock,/sim/robot_state,/joint_states,/odom,/ft/l_ankle,/ft/r_ankle,' \
+             '/ft/l_wrist,/ft/r_wrist,/robot_description'
     replay = subprocess.Popen(
         [sys.executable, str(SCRIPT), str(run), '--topics', topics, '--start', '10',
          '--end', '14', '--delay', '3'], env=graph.env, stdout=subprocess.PIPE,

@@ -4,17 +4,18 @@ The recorder stores every message's source timestamp (the publisher's clock at t
 MCAP ``publish_time``); sim and controller run on one machine, so the timestamps of one
 tick, matched by their header stamps, lay out its critical path:
 
-* ``sim_state_out``   first state message (``/joint_states``) to the last one the controller
-  waits for (``/odom`` and the four ``/ft/*``): building and publishing the state.
-* ``controller``      that last input to ``/joint_commands``: delivery to the controller,
-  its executor taking six messages, and the tick (QP, impedance, balance).
-* ``command_to_state`` ``/joint_commands`` to the next tick's ``/joint_states``: delivery to
-  the sim, its wake-up, five physics steps and reading the new state.
-* ``tick``            the whole period, ``/joint_states`` to the next ``/joint_states``.
+* ``controller``       ``/sim/robot_state`` (the one message the controller reads, which the
+  sim publishes first) to ``/joint_commands``: delivery to the controller, its executor,
+  the tick (QP, impedance, balance) and the publish.
+* ``command_to_state`` ``/joint_commands`` to the next tick's ``/sim/robot_state``: delivery
+  to the sim, its wake-up, five physics steps, reading and publishing the new state.
+* ``tick``             the whole period, one ``/sim/robot_state`` to the next.
 
-Off the critical path (in parallel with the next part): ``sim_rest_out`` (``/clock``,
-``/imu``, ``/scene/object``, ``/sim/contacts`` after the controller's inputs) and
-``controller_state_out`` (``/wbc/state`` after the command).
+In parallel with the controller: ``sim_rest_out``, the sim publishing the standard topics
+(``/joint_states``, ``/odom``, ``/ft/*``, ``/clock``, ``/imu``, ``/scene/object``,
+``/sim/contacts``) after ``/sim/robot_state``; in parallel with the sim:
+``controller_state_out``, ``/wbc/state`` after the command. A bag recorded before
+``/sim/robot_state`` existed has no profile.
 """
 
 from __future__ import annotations
@@ -23,11 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-CONTROLLER_INPUTS = ('/odom', '/ft/l_ankle', '/ft/r_ankle', '/ft/l_wrist', '/ft/r_wrist')
-SIM_REST = ('/clock', '/imu', '/scene/object', '/sim/contacts')
-TOPICS = ('/joint_states', *CONTROLLER_INPUTS, *SIM_REST, '/joint_commands', '/wbc/state')
-PARTS = ('sim_state_out', 'controller', 'command_to_state', 'tick', 'sim_rest_out',
-         'controller_state_out')
+SIM_REST = ('/joint_states', '/odom', '/ft/l_ankle', '/ft/r_ankle', '/ft/l_wrist', '/ft/r_wrist',
+            '/clock', '/imu', '/scene/object', '/sim/contacts')
+TOPICS = ('/sim/robot_state', *SIM_REST, '/joint_commands', '/wbc/state')
+CRITICAL_PATH = ('controller', 'command_to_state')
+PARTS = (*CRITICAL_PATH, 'tick', 'sim_rest_out', 'controller_state_out')
 
 
 def _stamp_ns(msg) -> int:
@@ -49,20 +50,16 @@ def tick_profile(mcap: str | Path, period_ns: int = 5_000_000) -> dict[str, np.n
     tick and the next tick's state recorded; the sim's repeated t = 0 is left out)."""
     sent = sent_times(mcap)
     parts: dict[str, list[float]] = {p: [] for p in PARTS}
-    states = sent['/joint_states']
+    states = sent['/sim/robot_state']
     for stamp in sorted(states):
-        if stamp == 0 or stamp + period_ns not in states:
-            continue
-        inputs = [sent[t].get(stamp) for t in CONTROLLER_INPUTS]
-        rest = [sent[t].get(stamp) for t in SIM_REST if stamp in sent[t]]
         command, wbc = sent['/joint_commands'].get(stamp), sent['/wbc/state'].get(stamp)
-        if None in inputs or command is None or wbc is None:
+        if stamp == 0 or stamp + period_ns not in states or command is None or wbc is None:
             continue
-        start, ready = states[stamp], max(inputs)
-        values = {'sim_state_out': ready - start, 'controller': command - ready,
-                  'command_to_state': states[stamp + period_ns] - command,
-                  'tick': states[stamp + period_ns] - start,
-                  'sim_rest_out': max(rest) - ready if rest else 0,
+        rest = [sent[t][stamp] for t in SIM_REST if stamp in sent[t]]
+        start, following = states[stamp], states[stamp + period_ns]
+        values = {'controller': command - start, 'command_to_state': following - command,
+                  'tick': following - start,
+                  'sim_rest_out': max(rest) - start if rest else 0,
                   'controller_state_out': wbc - command}
         for name, value in values.items():
             parts[name].append(value * 1e-9)
@@ -83,7 +80,7 @@ def format_table(profile: dict[str, np.ndarray]) -> str:
     lines = ['| part | median [ms] | p99 [ms] | mean [ms] | share of the tick |',
              '|---|---|---|---|---|']
     for name, r in rows.items():
-        share = f'{100 * r["mean_s"] / tick:.0f} %' if name in PARTS[:3] else \
+        share = f'{100 * r["mean_s"] / tick:.0f} %' if name in CRITICAL_PATH else \
             ('100 %' if name == 'tick' else 'in parallel')
         lines.append(f'| {name} | {r["median_s"] * 1e3:.2f} | {r["p99_s"] * 1e3:.2f} | '
                      f'{r["mean_s"] * 1e3:.2f} | {share} |')
@@ -98,7 +95,7 @@ def plot(profile: dict[str, np.ndarray], path: str | Path, title: str = '') -> N
     fig, (ax, hist) = plt.subplots(1, 2, figsize=(13, 4.5), gridspec_kw={'width_ratios': [2, 1]})
     n = np.arange(profile['tick'].size)
     bottom = np.zeros(n.size)
-    for name in PARTS[:3]:
+    for name in CRITICAL_PATH:
         ms = profile[name] * 1e3
         ax.fill_between(n, bottom, bottom + ms, step='mid', label=name, linewidth=0)
         bottom = bottom + ms

@@ -1,9 +1,10 @@
 """Node ``sim_bridge``: the MuJoCo world as ROS topics, in lockstep with the controller.
 
 Each control tick k (5 ms of simulated time) the bridge publishes the state stamped t_k
-(``/clock``, ``/joint_states``, ``/odom``, ``/ft/*``, ``/imu``, ``/scene/object``,
-``/sim/contacts`` — every contact point, the soles on the floor (``sole_floor``) included),
-then, with ``lockstep`` on, waits up to ``lockstep_timeout_s`` of wall
+(``/sim/robot_state`` first: joints, base pose and the four wrenches in one message, what
+the controller reads; then ``/joint_states``, ``/odom``, ``/ft/*``, ``/clock``, ``/imu``,
+``/scene/object``, ``/sim/contacts`` — every contact point, the soles on the floor
+(``sole_floor``) included), then, with ``lockstep`` on, waits up to ``lockstep_timeout_s`` of wall
 time for a ``/joint_commands`` message stamped t_k; on time-out it holds the last command and
 counts a miss (``/sim/status``). Until the first command arrives it does not step at all
 (the world waits for its controller). With ``lockstep`` off it steps at
@@ -24,11 +25,13 @@ import threading
 import time
 from array import array
 
-from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Vector3, WrenchStamped
-from hrp2_interfaces.msg import Contact, ContactArray, Obstacle, SimStatus
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Vector3, Wrench, \
+    WrenchStamped
+from hrp2_interfaces.msg import Contact, ContactArray, Obstacle, RobotState, SimStatus
 from hrp2_interfaces.srv import ResetSim
 from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -168,6 +171,7 @@ class SimBridge(Node):
         self._status_message = 'running'
 
         self.pub_clock = self.create_publisher(Clock, '/clock', STATE_QOS)
+        self.pub_robot_state = self.create_publisher(RobotState, '/sim/robot_state', STATE_QOS)
         self.pub_joints = self.create_publisher(JointState, '/joint_states', STATE_QOS)
         self.pub_odom = self.create_publisher(Odometry, '/odom', STATE_QOS)
         self.pub_ft = {name: self.create_publisher(WrenchStamped, f'/ft/{name}', STATE_QOS)
@@ -180,8 +184,14 @@ class SimBridge(Node):
         self.pub_description = self.create_publisher(String, '/robot_description', LATCHED)
         self.pub_scene = self.create_publisher(String, '/sim/scene', LATCHED)
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/scene', STATE_QOS)
-        self.create_subscription(JointState, '/joint_commands', self._on_command, STATE_QOS,
-                                 callback_group=MutuallyExclusiveCallbackGroup())
+        # the commands are taken on the sim thread itself, by an executor of its own: handing
+        # each one over from this node's executor cost 0.65 ms per tick (median, measured)
+        self._command_node = Node('sim_bridge_commands', context=self.context,
+                                  start_parameter_services=False)
+        self._command_node.create_subscription(JointState, '/joint_commands', self._on_command,
+                                               STATE_QOS)
+        self._command_executor = SingleThreadedExecutor(context=self.context)
+        self._command_executor.add_node(self._command_node)
         self.create_service(ResetSim, '/sim/reset', service_guard(
                                 self.get_logger(), '/sim/reset', self._on_reset),
                             callback_group=MutuallyExclusiveCallbackGroup())
@@ -273,11 +283,14 @@ class SimBridge(Node):
             return
         if self.config.lockstep:
             if not self._got_first_command:
-                self._command_event.wait(0.1)  # the world waits for its controller
+                self._wait_for_command(0.1)  # the world waits for its controller
                 return
-            if not self._command_event.wait(self.config.lockstep_timeout_s):
+            if not self._wait_for_command(self.config.lockstep_timeout_s):
                 with self._lock:
                     self.lockstep_misses += 1
+        elif self._running:
+            for _ in range(3):   # whatever commands came meanwhile (one per tick, normally)
+                self._command_executor.spin_once(timeout_sec=0.0)
         with self._lock:
             try:
                 self.sim.step()
@@ -286,10 +299,22 @@ class SimBridge(Node):
                 self.get_logger().error(str(exc))
             self.ticks += 1
 
+    def _wait_for_command(self, timeout_s: float) -> bool:
+        """Take commands on this thread until the awaited one came (True) or time ran out."""
+        deadline = time.monotonic() + timeout_s
+        while not self._command_event.is_set() and self._running:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                break
+            self._command_executor.spin_once(timeout_sec=remaining)
+        return self._command_event.is_set()
+
     # -- publishing ---------------------------------------------------------------------
     def _prepare_messages(self) -> None:
         """Allocate the per-tick messages once; each tick only writes their numbers."""
         self._js = JointState(name=list(JOINT_NAMES))
+        self._robot_state = RobotState(joint_names=list(JOINT_NAMES))
+        self._robot_state.header.frame_id = WORLD_FRAME
         self._odom = Odometry(child_frame_id='base_link')
         self._odom.header.frame_id = WORLD_FRAME
         self._wrench_msgs = {}
@@ -311,10 +336,23 @@ class SimBridge(Node):
         contact-free tick.
         """
         stamp = seconds_to_stamp(s.time)
+        # the controller's one message first: it starts while the standard topics go out
+        bundle = self._robot_state
+        bundle.header.stamp = stamp
+        bundle.joint_positions = array('d', s.joint_positions.tobytes())
+        bundle.joint_velocities = array('d', s.joint_velocities.tobytes())
+        _set_pose(bundle.base_pose, s.base_position, s.base_quat_xyzw)
+        bundle.wrench_frames = list(s.wrenches)
+        bundle.wrenches = [Wrench(force=Vector3(x=float(w.force[0]), y=float(w.force[1]),
+                                                z=float(w.force[2])),
+                                  torque=Vector3(x=float(w.torque[0]), y=float(w.torque[1]),
+                                                 z=float(w.torque[2])))
+                           for w in s.wrenches.values()]
+        self.pub_robot_state.publish(bundle)
         js = self._js
         js.header.stamp = stamp
-        js.position = array('d', s.joint_positions.tobytes())
-        js.velocity = array('d', s.joint_velocities.tobytes())
+        js.position = bundle.joint_positions
+        js.velocity = bundle.joint_velocities
         js.effort = array('d', s.joint_efforts.tobytes())
         self.pub_joints.publish(js)
         odom = self._odom
@@ -406,6 +444,8 @@ class SimBridge(Node):
         self._command_event.set()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
+        self._command_executor.shutdown(timeout_sec=0.5)
+        self._command_node.destroy_node()
 
 
 def main(args: list[str] | None = None) -> None:

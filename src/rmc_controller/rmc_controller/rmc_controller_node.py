@@ -1,7 +1,7 @@
 """Node ``rmc_controller``: the whole-body controller in lockstep with ``sim_bridge``.
 
-For every simulated instant t_k it waits until ``/joint_states``, ``/odom`` and the four
-``/ft/*`` wrenches stamped t_k have all arrived, runs one tick of
+For every ``/sim/robot_state`` stamped t_k (joints, base pose and the four F/T wrenches in
+one message, which sim_bridge publishes first each tick) it runs one tick of
 :class:`ControllerCore` and publishes ``/joint_commands`` stamped t_k and ``/wbc/state``.
 Idle, it holds a balanced half-sitting stance. ``/wbc/execute`` validates a WholeBodyPlan
 (lengths, NaN, start close to the current state, feet within reach) and executes it, or
@@ -17,10 +17,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from geometry_msgs.msg import Point, WrenchStamped
-from hrp2_interfaces.msg import WbcState
+from geometry_msgs.msg import Point
+from hrp2_interfaces.msg import RobotState, WbcState
 from hrp2_interfaces.srv import ExecutePlan
-from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -37,7 +36,7 @@ QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # 100 deep (0.5 s of sim time): a reliable writer drops what a lagging reader (the recorder
 # on a loaded machine) has not acknowledged once its history is full
 PUBLISHER_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-FT_TOPICS = ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')
+FT_FRAMES = ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,11 +71,7 @@ class RmcControllerNode(Node):
         self._last_state_wall = self._wall.now()
         self.pub_command = self.create_publisher(JointState, '/joint_commands', PUBLISHER_QOS)
         self.pub_state = self.create_publisher(WbcState, '/wbc/state', PUBLISHER_QOS)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, QOS)
-        self.create_subscription(Odometry, '/odom', self._on_odom, QOS)
-        for name in FT_TOPICS:
-            self.create_subscription(WrenchStamped, f'/ft/{name}',
-                                     lambda m, n=name: self._on_ft(n, m), QOS)
+        self.create_subscription(RobotState, '/sim/robot_state', self._on_state, QOS)
         self.create_service(ExecutePlan, '/wbc/execute', service_guard(
             self.get_logger(), '/wbc/execute', self._on_execute))
         self.create_timer(0.1, self._watchdog, clock=self._wall)
@@ -88,15 +83,12 @@ class RmcControllerNode(Node):
             com_abort_margin_m=self.config.com_abort_margin_m,
             gravity_feedforward=self.config.gravity_feedforward,
             static_balancing=self.config.static_balancing))
-        self._joints: dict[float, JointState] = {}
-        self._odom: dict[float, Odometry] = {}
-        self._ft: dict[str, dict[float, WrenchStamped]] = {n: {} for n in FT_TOPICS}
         self._last_tick = -1.0
         self._last_command: JointState | None = None
         self._waiting_logged = False
 
-    # -- inputs ---------------------------------------------------------------------------
-    def _on_joints(self, msg: JointState) -> None:
+    # -- input ----------------------------------------------------------------------------
+    def _on_state(self, msg: RobotState) -> None:
         stamp = header_seconds(msg)
         if stamp < self._last_tick - 0.5 * CONTROL_PERIOD_S:
             # the sim's clock went back: it was reset (/sim/reset) and stands in half-sitting
@@ -107,39 +99,15 @@ class RmcControllerNode(Node):
                 f'reset): controller restarted, holding half-sitting'
                 + (f'; plan {running!r} dropped' if running else ''))
             self._restart()
-        self._joints[stamp] = msg
-        self._try_tick()
-
-    def _on_odom(self, msg: Odometry) -> None:
-        self._odom[header_seconds(msg)] = msg
-        self._try_tick()
-
-    def _on_ft(self, name: str, msg: WrenchStamped) -> None:
-        self._ft[name][header_seconds(msg)] = msg
-        self._try_tick()
-
-    def _try_tick(self) -> None:
-        if not self._joints:
-            return
-        stamp = max(self._joints)
-        if stamp not in self._odom or any(stamp not in self._ft[n] for n in FT_TOPICS):
-            return
-        joints, odom = self._joints[stamp], self._odom[stamp]
-        wrenches = {n: np.array([self._ft[n][stamp].wrench.force.x,
-                                 self._ft[n][stamp].wrench.force.y,
-                                 self._ft[n][stamp].wrench.force.z]) for n in FT_TOPICS}
-        for store in (self._joints, self._odom, *self._ft.values()):
-            for key in [k for k in store if k <= stamp]:
-                del store[key]
         self._last_state_wall = self._wall.now()
         if self._last_command is None and not self._command_subscribers_matched():
             return      # the sim repeats t = 0 until it has a command: nothing is lost
         if stamp <= self._last_tick and self._last_command is not None:
-            self._last_command.header.stamp = joints.header.stamp  # the sim repeats t = 0
+            self._last_command.header.stamp = msg.header.stamp  # the sim repeats t = 0
             self.pub_command.publish(self._last_command)
             return
         self._last_tick = stamp
-        self.tick(stamp, joints, odom, wrenches)
+        self.tick(stamp, msg)
 
     def _command_subscribers_matched(self) -> bool:
         """Whether ``/joint_commands`` reaches everyone it must before the first command.
@@ -160,12 +128,15 @@ class RmcControllerNode(Node):
         return False
 
     # -- control --------------------------------------------------------------------------
-    def tick(self, now: float, joints: JointState, odom: Odometry, wrenches: dict) -> None:
-        """One control period."""
-        index = {n: i for i, n in enumerate(joints.name)}
-        q_joints = np.array([joints.position[index[n]] for n in JOINT_NAMES])
-        p, o = odom.pose.pose.position, odom.pose.pose.orientation
+    def tick(self, now: float, state: RobotState) -> None:
+        """One control period on the robot state stamped ``now``."""
+        index = {n: i for i, n in enumerate(state.joint_names)}
+        q_joints = np.array([state.joint_positions[index[n]] for n in JOINT_NAMES])
+        p, o = state.base_pose.position, state.base_pose.orientation
         q = self.core.measured_configuration(q_joints, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
+        forces = {name: w.force for name, w in zip(state.wrench_frames, state.wrenches)}
+        wrenches = {name: np.array([forces[name].x, forces[name].y, forces[name].z])
+                    for name in FT_FRAMES}
         try:
             out = self.core.tick(now, q, wrenches)
         except Exception as exc:  # noqa: BLE001 - a bad plan must not end the node
@@ -178,10 +149,10 @@ class RmcControllerNode(Node):
         if out.event:
             self.get_logger().info(out.event)
         command = JointState(name=list(JOINT_NAMES), position=out.command.tolist())
-        command.header.stamp = joints.header.stamp
+        command.header.stamp = state.header.stamp
         self.pub_command.publish(command)
         self._last_command = command
-        state = WbcState(com=_point(out.com), com_reference=_point(out.com_reference),
+        wbc = WbcState(com=_point(out.com), com_reference=_point(out.com_reference),
                          static_balancing_point=_point(out.balancing_point),
                          balancing_point_reference=_point(out.balancing_point_reference),
                          balance_shift=_point(out.balance_shift),
@@ -193,9 +164,9 @@ class RmcControllerNode(Node):
                          hand_forces=[float(v) for v in out.hand_forces], phase=out.phase,
                          task_id=self.core.plan.task_id if self.core.plan else '',
                          plan_progress=float(out.progress))
-        state.header.stamp = joints.header.stamp
-        state.header.frame_id = 'world'
-        self.pub_state.publish(state)
+        wbc.header.stamp = state.header.stamp
+        wbc.header.frame_id = 'world'
+        self.pub_state.publish(wbc)
 
     def _on_execute(self, request: ExecutePlan.Request,
                     response: ExecutePlan.Response) -> ExecutePlan.Response:
