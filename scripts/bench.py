@@ -28,7 +28,12 @@ Benchmarks:
                         parameters); also stepover_plan_easy (100 x 100 mm).
   stepover_e2e_wall_per_sim  scripts/stepover.py, paper case, 3 runs: wall / simulated time
                         while the plan executes in the whole graph.
-  pivot_plan, pivot_sequence_piece, pivot_e2e_wall_per_sim  the same for the pivot.
+  tick_profile_<part>   where each lockstep tick of the first of those runs went, from its
+                        bag (hrp2_bringup.tick_profile: controller, command_to_state, tick,
+                        and in parallel sim_rest_out, controller_state_out), median and p99;
+                        figure docs/figures/tick_profile.png.
+  pivot_plan, pivot_sequence_piece, pivot_e2e_wall_per_sim, pivot_tick_profile_<part>
+                        the same for the pivot.
   replay_check_s        replay.py --check's re-derivation of a paper step-over bag; baseline
                         replay_bag_read_s (decoding the same topics).
   replay_rate_accuracy  republishing rate achieved against requested (x1 .. x32, a 4 s
@@ -313,9 +318,11 @@ def bench_stepover_plan(results: list[dict]) -> None:
                           note='100 x 100 mm box'))
 
 
-def _task_e2e_wall_per_sim(results: list[dict], name: str, script: str) -> None:
+def _task_e2e_wall_per_sim(results: list[dict], name: str, script: str,
+                           profile: str = '') -> None:
     """Three runs of a task script with its defaults: wall time / simulated time while the
-    task executes (whole graph, lockstep), from each run's report.json."""
+    task executes (whole graph, lockstep), from each run's report.json; with ``profile``
+    (a result name prefix) also the tick profile of the first run's bag."""
     import subprocess
     ratios, walls = [], []
     for i in range(3):
@@ -323,6 +330,8 @@ def _task_e2e_wall_per_sim(results: list[dict], name: str, script: str) -> None:
             subprocess.run([sys.executable, str(Path(__file__).resolve().parent / script),
                             '--out', tmp], check=False, capture_output=True, timeout=900)
             report = json.loads((Path(tmp) / 'report.json').read_text())
+            if profile and i == 0:
+                _tick_profile(results, profile, Path(tmp) / 'bag' / 'bag_0.mcap')
         if report.get('execution_wall_per_sim'):
             ratios.append(report['execution_wall_per_sim'])
             walls.append(report['wall_s'])
@@ -333,9 +342,25 @@ def _task_e2e_wall_per_sim(results: list[dict], name: str, script: str) -> None:
                           note='target <= 1 (at least as fast as real time)'))
 
 
+def _tick_profile(results: list[dict], prefix: str, mcap: Path) -> None:
+    """Where the lockstep ticks of a recorded run went (hrp2_bringup.tick_profile): one
+    result per part, its table printed and its figure in docs/figures."""
+    from hrp2_bringup.tick_profile import format_table, plot, summary, tick_profile
+    profile = tick_profile(mcap)
+    print(format_table(profile), flush=True)
+    figure = Path(__file__).resolve().parent.parent / 'docs' / 'figures' / f'{prefix}.png'
+    plot(profile, figure, title=f'{prefix}: critical path of each lockstep tick')
+    for part, row in summary(profile).items():
+        results.append({'name': f'{prefix}_{part}', 'median_s': row['median_s'],
+                        'p99_s': row['p99_s'], 'n': row['n'], 'baseline': None,
+                        'mean_s': row['mean_s'], 'figure': str(figure.name)})
+
+
 def bench_stepover_e2e(results: list[dict]) -> None:
-    """scripts/stepover.py on the paper case (see :func:`_task_e2e_wall_per_sim`)."""
-    _task_e2e_wall_per_sim(results, 'stepover_e2e_wall_per_sim', 'stepover.py')
+    """scripts/stepover.py on the paper case (see :func:`_task_e2e_wall_per_sim`), and the
+    tick profile of its first run."""
+    _task_e2e_wall_per_sim(results, 'stepover_e2e_wall_per_sim', 'stepover.py',
+                           profile='tick_profile')
 
 
 def bench_pivot_plan(results: list[dict]) -> None:
@@ -364,7 +389,8 @@ def bench_pivot_plan(results: list[dict]) -> None:
 def bench_pivot_e2e(results: list[dict]) -> None:
     """scripts/pivot.py with the paper's values: two sequences and the robot motion phase
     (see :func:`_task_e2e_wall_per_sim`)."""
-    _task_e2e_wall_per_sim(results, 'pivot_e2e_wall_per_sim', 'pivot.py')
+    _task_e2e_wall_per_sim(results, 'pivot_e2e_wall_per_sim', 'pivot.py',
+                           profile='pivot_tick_profile')
 
 
 def bench_replay(results: list[dict]) -> None:
@@ -437,6 +463,7 @@ BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
     'pink_diff_ik': bench_controller,
     'stepover_plan': bench_stepover_plan,
     'stepover_e2e_wall_per_sim': bench_stepover_e2e,
+    'tick_profile': bench_stepover_e2e,
     'pivot_plan': bench_pivot_plan,
     'replay_check_s': bench_replay,
     'replay_rate_accuracy': bench_replay,
