@@ -11,7 +11,8 @@ paper's 50 x 150 mm case. It writes into --out (new or empty):
   envelope.json   every grid point (database answer, planner answer with its reason) and every
                   executed run (success, contacts, measured clearance, report path)
   envelope.png    the database's h_max(w), the planned envelope, the grid (planned / refused),
-                  the executed runs (stepped over / failed) and the paper's point (50, 242.1)
+                  the whole-graph runs (stepped over / executed but failed / refused by the
+                  planner node) and the paper's point (50, 242.1)
   runs/           the executed runs' directories (report, bag, figures)
 
 and prints one table per depth: database h_max, highest planned height, what happened
@@ -147,12 +148,14 @@ def execute(depth: float, height: float, out: Path, progress=print) -> dict:
     r = json.loads(report_path.read_text())
     result = {'depth_m': depth, 'height_m': height, 'success': bool(r['success']),
               'planned': bool(r.get('planned')), 'reason': r.get('reason', ''),
+              'outcome': ('stepped over' if r['success'] else
+                          'executed, failed' if r.get('planned') else 'refused by the planner'),
               'collisions': r.get('collisions'), 'fell': r.get('fell'),
               'min_clearance_m': r.get('min_clearance_m'),
               'planned_min_clearance_m': r.get('planned_min_clearance_m'),
               'min_com_margin_m': r.get('min_com_margin_m'), 'run': str(run),
               'wall_s': time.monotonic() - t0}
-    progress(f'envelope:   {"stepped over" if result["success"] else "FAILED"}'
+    progress(f'envelope:   {result["outcome"]}'
              f'{"" if result["success"] else ": " + result["reason"]}')
     return result
 
@@ -177,18 +180,20 @@ def figure(points: list[dict], runs: list[dict], path: Path) -> None:
                c='g', alpha=0.4, label='planned')
     ax.scatter([p['depth_m'] * mm for p in no], [p['height_m'] * mm for p in no], s=6,
                c='0.7', alpha=0.4, label='refused by the planner')
-    for success, marker, colour, label in ((True, 'o', 'g', 'executed: stepped over'),
-                                           (False, 'X', 'r', 'executed: failed')):
-        sel = [r for r in runs if r['success'] == success]
+    for outcome, marker, colour, hollow in (('stepped over', 'o', 'g', True),
+                                            ('executed, failed', 'X', 'r', False),
+                                            ('refused by the planner', 's', '0.4', True)):
+        sel = [r for r in runs if r.get('outcome') == outcome]
         if sel:
             ax.scatter([r['depth_m'] * mm for r in sel], [r['height_m'] * mm for r in sel],
-                       s=90, marker=marker, facecolors='none' if success else colour,
-                       edgecolors=colour, linewidths=2, label=label, zorder=5)
+                       s=90, marker=marker, facecolors='none' if hollow else colour,
+                       edgecolors=colour, linewidths=2, label=f'whole graph: {outcome}',
+                       zorder=5)
     ax.scatter([PAPER_H_MAX[0] * mm], [PAPER_H_MAX[1] * mm], marker='*', s=200, c='k',
                label='paper: h_max(50 mm) = 242.1 mm', zorder=6)
     ax.set_xlabel('obstacle depth w [mm]'), ax.set_ylabel('obstacle height h [mm]')
     ax.set_title('step-over envelope: database vs planner vs MuJoCo')
-    ax.grid(alpha=0.3), ax.legend(fontsize=8, loc='upper right')
+    ax.grid(alpha=0.3), ax.legend(fontsize=8, loc='center right')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -211,8 +216,10 @@ def table(points: list[dict], runs: list[dict]) -> str:
         done = [r for r in runs if abs(r['depth_m'] - d) < 1e-9]
         executed = '; '.join(
             f'{r["height_m"] * 1000:.0f} mm: ' + (
-                f'stepped over, clearance {r["min_clearance_m"] * 1000:.1f} mm'
-                if r['success'] else f'failed ({r["reason"][:60]})') for r in done) or '—'
+                f'stepped over, clearance {r["min_clearance_m"] * 1000:.1f} mm (planned '
+                f'{r["planned_min_clearance_m"] * 1000:.1f})' if r['success'] else
+                r.get('outcome', 'failed') if not r.get('planned') else
+                f'executed, failed: {r["reason"][:60]}') for r in done) or '—'
         refusal = first_refusal(points, d)
         why = (f'{refusal["height_m"] * 1000:.0f} mm: {_closest(refusal["reason"])}'
                if refusal else '—')
