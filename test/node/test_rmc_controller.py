@@ -305,3 +305,36 @@ def test_the_first_command_waits_for_every_command_subscriber(graph):
     graph.node.create_subscription(JointState, '/joint_commands', commands.append, QOS)
     assert graph.spin_until(lambda: rec.time >= 1.0, timeout_s=60), rec.time
     assert commands[0].header.stamp.sec == 0 and commands[0].header.stamp.nanosec == 0
+
+
+def test_a_malformed_robot_state_is_ignored_not_fatal(graph):
+    """/sim/robot_state with missing frames or mismatched arrays (someone else's publisher)
+    is logged and skipped; the controller keeps running and answers a good one."""
+    from geometry_msgs.msg import Wrench
+    from hrp2_interfaces.msg import RobotState
+    from hrp2_description.robot_model import half_sitting_joint_positions
+    controller = graph.start(CONTROLLER)
+    pub = graph.node.create_publisher(RobotState, '/sim/robot_state', QOS)
+    commands = []
+    graph.node.create_subscription(JointState, '/joint_commands', commands.append, QOS)
+    assert graph.spin_until(lambda: pub.get_subscription_count() > 0, timeout_s=30)
+    good = RobotState(joint_names=list(JOINT_NAMES),
+                      joint_positions=[float(v) for v in half_sitting_joint_positions()],
+                      joint_velocities=[0.0] * len(JOINT_NAMES),
+                      wrench_frames=['l_ankle', 'r_ankle', 'l_wrist', 'r_wrist'],
+                      wrenches=[Wrench() for _ in range(4)])
+    good.base_pose.position.z = 0.6
+    bad = [RobotState(joint_names=list(JOINT_NAMES)),                       # no positions
+           RobotState(joint_names=['x'], joint_positions=[0.0])]            # unknown joints
+    no_wrists = RobotState(joint_names=good.joint_names, joint_positions=good.joint_positions,
+                           wrench_frames=['l_ankle'], wrenches=[Wrench()])
+    for k, msg in enumerate([*bad, no_wrists]):
+        msg.header.stamp.nanosec = 5_000_000 * (k + 1)
+        pub.publish(msg)
+        graph.spin_until(lambda: False, timeout_s=0.3)
+    assert graph.spin_until(lambda: 'ignored' in controller.stderr_tail(), timeout_s=10)
+    assert controller.alive and not commands
+    good.header.stamp.nanosec = 50_000_000
+    pub.publish(good)
+    assert graph.spin_until(lambda: commands, timeout_s=10), controller.stderr_tail()
+    assert commands[0].header.stamp.nanosec == 50_000_000 and controller.alive

@@ -128,15 +128,38 @@ class RmcControllerNode(Node):
         return False
 
     # -- control --------------------------------------------------------------------------
-    def tick(self, now: float, state: RobotState) -> None:
-        """One control period on the robot state stamped ``now``."""
+    def _inputs(self, state: RobotState) -> tuple[np.ndarray, dict]:
+        """Measured configuration and wrist/ankle forces of a robot state message.
+
+        Raises:
+            ValueError: a joint or F/T frame is missing, or the arrays do not match.
+        """
+        if len(state.joint_positions) != len(state.joint_names) or \
+                len(state.wrenches) != len(state.wrench_frames):
+            raise ValueError(f'{len(state.joint_names)} joint names for '
+                             f'{len(state.joint_positions)} positions, '
+                             f'{len(state.wrench_frames)} wrench frames for '
+                             f'{len(state.wrenches)} wrenches')
         index = {n: i for i, n in enumerate(state.joint_names)}
+        forces = {name: w.force for name, w in zip(state.wrench_frames, state.wrenches)}
+        missing = [n for n in JOINT_NAMES if n not in index] + \
+            [n for n in FT_FRAMES if n not in forces]
+        if missing:
+            raise ValueError(f'missing {missing}')
         q_joints = np.array([state.joint_positions[index[n]] for n in JOINT_NAMES])
         p, o = state.base_pose.position, state.base_pose.orientation
         q = self.core.measured_configuration(q_joints, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
-        forces = {name: w.force for name, w in zip(state.wrench_frames, state.wrenches)}
-        wrenches = {name: np.array([forces[name].x, forces[name].y, forces[name].z])
-                    for name in FT_FRAMES}
+        return q, {name: np.array([forces[name].x, forces[name].y, forces[name].z])
+                   for name in FT_FRAMES}
+
+    def tick(self, now: float, state: RobotState) -> None:
+        """One control period on the robot state stamped ``now``."""
+        try:
+            q, wrenches = self._inputs(state)
+        except ValueError as exc:
+            self.get_logger().error(f'/sim/robot_state at t = {now:.3f} s ignored: {exc}',
+                                    throttle_duration_sec=1.0)
+            return
         try:
             out = self.core.tick(now, q, wrenches)
         except Exception as exc:  # noqa: BLE001 - a bad plan must not end the node
