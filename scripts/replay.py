@@ -78,7 +78,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help='republish up to this many seconds into the bag')
     parser.add_argument('--delay', type=float, default=1.0,
                         help='wait this long before the first message, so that subscribers '
-                             'discover the publishers [s] (default 1)')
+                             'discover the publishers, then up to as long again until every '
+                             'subscriber the graph shows is matched [s] (default 1)')
     parser.add_argument('--tolerance', type=float, default=None,
                         help='--check: largest accepted difference (SI units, default 1e-9: '
                              'the same bag gives the same numbers); --resim: largest '
@@ -188,6 +189,31 @@ def run_resim(files, tolerance: float) -> int:
     return 0 if worst <= tolerance else 1
 
 
+def _await_subscribers(node, pubs: dict, delay_s: float) -> None:
+    """Let subscribers discover the publishers: ``delay_s``, then up to ``delay_s`` more until
+    every subscription the graph shows on a topic is matched by its publisher (a message
+    published before that is lost to a volatile subscriber)."""
+    time.sleep(delay_s)
+    deadline = time.monotonic() + delay_s
+    while time.monotonic() < deadline:
+        if all(pub.get_subscription_count() >= len(node.get_subscriptions_info_by_topic(topic))
+               for topic, pub in pubs.items()):
+            return
+        time.sleep(0.05)
+
+
+def _await_acknowledgements(pubs: dict, timeout_s: float) -> None:
+    """Before the process ends: let reliable subscribers acknowledge what was published
+    (the last messages were lost to a subscriber when the replay exited right away)."""
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + timeout_s
+    for pub in pubs.values():
+        left = deadline - time.monotonic()
+        if left <= 0.0:
+            return
+        pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+
+
 def run_republish(files, info, args) -> int:
     import rclpy
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -227,7 +253,7 @@ def run_republish(files, info, args) -> int:
     if latched and args.start > 0.0:
         for topic, _, data in raw_messages(files.mcap, latched, None, start_ns):
             before[topic] = data
-    time.sleep(args.delay)   # let subscribers discover the publishers first
+    _await_subscribers(node, pubs, args.delay)
     for topic, data in before.items():
         pubs[topic].publish(data)
     total = 0
@@ -258,6 +284,7 @@ def run_republish(files, info, args) -> int:
     except KeyboardInterrupt:
         print(f'replay: stopped after {total} messages', flush=True)
     finally:
+        _await_acknowledgements(pubs, timeout_s=2.0)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -64,6 +64,17 @@ def _com_reference(rec):
     return np.array([last.x, last.y, last.z])
 
 
+def _plan_start(graph, rec, plan):
+    """Where the plan really started, from the controller's own states: this process may
+    lag behind the lockstep graph, so its newest message is not "now" (a window taken from
+    it included the palms' approach and read 21.6 N; a sole error against a plan shifted by
+    the lag read 8.9 mm in CI)."""
+    assert graph.spin_until(lambda: any(s.task_id == plan.task_id for s in rec.wbc), 60)
+    first = next(s for s in rec.wbc if s.task_id == plan.task_id)
+    return (first.header.stamp.sec + first.header.stamp.nanosec * 1e-9
+            - first.plan_progress * plan.duration)
+
+
 def _wait(graph, rec, seconds, timeout=180):
     """Spin until the controller state reached ``seconds`` and every stream has data."""
     assert graph.spin_until(lambda: rec.time >= seconds and rec.joints and rec.odom,
@@ -107,10 +118,10 @@ def test_weight_shift_and_foot_lift_both_sides(graph):
     for stance in ('left', 'right'):
         plan = weight_shift_and_lift(com_ref, poses['l_sole'], poses['r_sole'],
                                      poses['base_link'], stance=stance, task_id=stance)
+        n_before = len(rec.wbc)
         resp = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(plan=plan_to_msg(plan)))
         assert resp.accepted, resp.message
-        start = rec.time + 0.005
-        n_before = len(rec.wbc)
+        start = _plan_start(graph, rec, plan)
         _wait(graph, rec, start + plan.duration + 0.5)
         states = [s for s in rec.wbc[n_before:] if s.task_id == stance]
         assert len(states) > 0.9 * plan.n
@@ -213,13 +224,7 @@ def test_both_hands_squeeze_a_fixed_box_at_25_newtons(graph):
                              squeeze_s=4.0, force=25.0)
     resp = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(plan=plan_to_msg(plan)))
     assert resp.accepted, resp.message
-    # where the plan really started, from the controller's own states: this process may
-    # lag behind the lockstep graph, so its newest message is not "now" (a window taken
-    # from it included the palms' approach and read 21.6 N on a loaded machine)
-    assert graph.spin_until(lambda: any(s.task_id == plan.task_id for s in rec.wbc), 60)
-    first = next(s for s in rec.wbc if s.task_id == plan.task_id)
-    start = (first.header.stamp.sec + first.header.stamp.nanosec * 1e-9
-             - first.plan_progress * plan.duration)
+    start = _plan_start(graph, rec, plan)
     squeeze_start = start + plan.phase.index('squeeze') * plan.dt
     _wait(graph, rec, start + plan.duration)
     results = {}
@@ -279,7 +284,7 @@ def test_a_sim_reset_restarts_the_controller(graph):
                                  poses['base_link'], task_id='after')
     resp = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(plan=plan_to_msg(plan)))
     assert resp.accepted, resp.message
-    start = rec.time
+    start = _plan_start(graph, rec, plan)
     _wait(graph, rec, start + plan.duration + 0.2)
     ran = [s for s in rec.wbc if s.task_id == 'after']
     assert len(ran) > 0.9 * plan.n
