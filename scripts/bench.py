@@ -22,7 +22,8 @@ Benchmarks:
   controller_tick       one controller tick (state in, command out, no DDS) over a weight
                         shift and foot lift on each side; baseline pink_diff_ik.
   pink_diff_ik          a Pink differential-IK step (CoM, both feet, posture tasks) on the
-                        same URDF and configurations, fastest of its QP backends here.
+                        same URDF and configurations, fastest of its QP backends here
+                        (daqp, osqp, quadprog, proxqp); pink_diff_ik_<backend> each.
   stepover_plan         the whole step-over plan search for the paper's 50 x 150 mm box;
                         baseline stepover_plan_attempt (one build-and-check of the accepted
                         parameters); also stepover_plan_easy (100 x 100 mm).
@@ -222,7 +223,8 @@ def bench_controller(results: list[dict]) -> None:
     The motion: stand 0.5 s, then the weight shift and 5 cm foot lift plan on the left foot
     and its mirror, simulated in MuJoCo in this process (the simulation is not timed). Pink
     solves CoM + both feet + posture tasks on the same URDF and configurations, with the
-    fastest QP backend available to it here (daqp and osqp tried).
+    fastest QP backend available to it here (daqp, osqp, quadprog and proxqp tried, each with
+    qpsolvers' defaults).
     """
     import pinocchio as pin
     from hrp2_description.joint_names import JOINT_NAMES
@@ -255,14 +257,15 @@ def bench_controller(results: list[dict]) -> None:
         core.start_plan(plan, sim.time)
         for _ in range(plan.n + 20):
             out = tick()
-    results.append(_entry('controller_tick', samples,
-                          note='state in -> command out, RMC QP (OSQP) + feed-forwards, '
-                               'no DDS; weight shift + foot lift, both sides'))
+    controller = _entry('controller_tick', samples,
+                        note='state in -> command out, RMC QP (OSQP) + feed-forwards, '
+                             'no DDS; weight shift + foot lift, both sides')
+    results.append(controller)
     import pink
     from pink.tasks import ComTask, FrameTask, PostureTask
     model = core.model
     best = None
-    for solver in ('daqp', 'osqp'):
+    for solver in ('daqp', 'osqp', 'quadprog', 'proxqp'):
         tasks = [ComTask(cost=10.0), FrameTask('l_sole', 100.0, 100.0),
                  FrameTask('r_sole', 100.0, 100.0), PostureTask(cost=0.1)]
         data = model.createData()
@@ -280,10 +283,11 @@ def bench_controller(results: list[dict]) -> None:
         entry = _entry('pink_diff_ik', pink_samples, solver=solver,
                        note='pink.Configuration + solve_ik, CoM + 2 feet + posture')
         print(f'  pink with {solver}: median {entry["median_s"] * 1e3:.3f} ms', flush=True)
+        results.append(dict(entry, name=f'pink_diff_ik_{solver}'))
         if best is None or entry['median_s'] < best['median_s']:
             best = entry
     results.append(best)
-    results[-2]['baseline'] = 'pink_diff_ik'
+    controller['baseline'] = 'pink_diff_ik'
 
 
 def bench_stepover_plan(results: list[dict]) -> None:

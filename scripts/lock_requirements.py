@@ -22,7 +22,8 @@ HEADER = """\
 #   ros-jazzy-python-cmake-module ros-jazzy-fastrtps-cmake-module               interface build
 #   colcon-common-extensions pin mujoco osqp numpy scipy mcap mcap-ros2-support
 #   rosbags matplotlib pytest
-#   pin-pink daqp: only the controller benchmark's peer baseline (issue #5)
+#   pin-pink daqp quadprog proxsuite: only the controller benchmark's peer baseline (Pink
+#   with each QP backend; issues #5, #13)
 # Everything else is a transitive dependency of those, pinned so that a fresh machine gets
 # the same set. Regenerate with: scripts/lock_requirements.py
 """
