@@ -4,10 +4,10 @@ Each control tick k (5 ms of simulated time) the bridge publishes the state stam
 (``/sim/robot_state`` first: joints, base pose and the four wrenches in one message, what
 the controller reads; then ``/joint_states``, ``/odom``, ``/ft/*``, ``/clock``, ``/imu``,
 ``/scene/object``, ``/sim/contacts`` — every contact point, the soles on the floor
-(``sole_floor``) included), then, with ``lockstep`` on, waits up to ``lockstep_timeout_s`` of wall
-time for a ``/joint_commands`` message stamped t_k; on time-out it holds the last command and
-counts a miss (``/sim/status``). Until the first command arrives it does not step at all
-(the world waits for its controller). With ``lockstep`` off it steps at
+(``sole_floor``) included), then, with ``lockstep`` on, waits up to ``lockstep_timeout_s``
+of wall time for a ``/joint_commands`` message stamped t_k; on time-out it holds the last
+command and counts a miss (``/sim/status``). Until the first command arrives it does not
+step at all (the world waits for its controller). With ``lockstep`` off it steps at
 ``real_time_factor`` (0 = as fast as possible) whatever the commands.
 
 Commands with NaN/inf, mismatched lengths or unknown joint names are rejected (logged,
@@ -368,7 +368,7 @@ class SimBridge(Node):
             _set_vec(msg.wrench.force, wrench.force)
             _set_vec(msg.wrench.torque, wrench.torque)
             self.pub_ft[name].publish(msg)
-        # what the controller waits for went out first; the rest while it computes
+        # /clock after the state topics: nothing in the lockstep waits for it
         self.pub_clock.publish(Clock(clock=stamp))
         imu = self._imu
         imu.header.stamp = stamp
