@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import traceback
 from typing import Any, Callable
@@ -21,9 +22,12 @@ def answered_help(doc: str, argv: list[str]) -> bool:
     ours = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
     if '-h' not in ours and '--help' not in ours:
         return False
-    print((doc or '').strip())
-    print("\nParameters: --ros-args -p name:=value (see the README for each node's parameters "
-          'and topics).')
+    try:
+        print((doc or '').strip())
+        print("\nParameters: --ros-args -p name:=value (see the README for each node's "
+              'parameters and topics).', flush=True)
+    except BrokenPipeError:          # `--help | head`: the reader stopped early, not an error
+        sys.stdout = open(os.devnull, 'w')
     return True
 
 
