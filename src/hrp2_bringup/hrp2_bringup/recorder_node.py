@@ -67,10 +67,9 @@ class Recorder(Node):
             exclude=tuple(self.declare_parameter('exclude', ['']).value or ()),
         )
         self.writer = Ros2BagWriter(Path(self.config.output_dir))
-        self._recorded: dict[str, object] = {}
-        self._writers: dict[str, object] = {}  # topic -> what writes one message of it
+        # topic -> (its subscription, what writes one message of it); None: not recordable
+        self._recorded: dict[str, tuple | None] = {}
         self._registered: set[str] = set()     # topics with a channel in the bag
-        self.received = 0
         self.discover()
         self.get_logger().info(f'recording to {self.writer.mcap_path}')
 
@@ -130,9 +129,9 @@ class Recorder(Node):
                 continue
             if publishers:
                 self._register(topic, type_name)
-            self._writers[topic] = self._writer_for(topic, type_name)
-            self._recorded[topic] = self.create_subscription(
+            subscription = self.create_subscription(
                 cls, topic, lambda _: None, qos, raw=True)   # taken by drain(), no executor
+            self._recorded[topic] = (subscription, self._writer_for(topic, type_name))
             self.get_logger().debug(f'recording {topic} [{type_name}]')
 
     def _register(self, topic: str, type_name: str) -> None:
@@ -148,16 +147,15 @@ class Recorder(Node):
             if topic not in self._registered:
                 self._register(topic, type_name)
             writer.write(topic, data, received_ns, sent_ns)
-            self.received += 1
         return write
 
     def drain(self) -> int:
         """Write every message that has arrived on any subscription; how many."""
         taken = 0
-        for topic, subscription in list(self._recorded.items()):
-            if subscription is None:
+        for entry in list(self._recorded.values()):
+            if entry is None:
                 continue
-            write = self._writers[topic]
+            subscription, write = entry
             with subscription.handle:
                 while True:
                     got = subscription.handle.take_message(subscription.msg_type, True)
