@@ -10,13 +10,19 @@ import numpy as np
 from hrp2_description.world_constants import GRAVITY
 
 
+def sole_corner_offsets(front: float, back: float, inner: float, outer: float,
+                        left: bool) -> np.ndarray:
+    """The 4 corners of a sole rectangle in its sole frame, (4, 3) [m]."""
+    lateral_out = outer if left else -outer
+    lateral_in = -inner if left else inner
+    return np.array([[front, lateral_out, 0.0], [front, lateral_in, 0.0],
+                     [-back, lateral_in, 0.0], [-back, lateral_out, 0.0]])
+
+
 def sole_corners(position, rotation, front: float, back: float, inner: float, outer: float,
                  left: bool) -> np.ndarray:
     """The 4 floor corners (x, y) of a sole rectangle at a sole frame pose."""
-    lateral_out = outer if left else -outer
-    lateral_in = -inner if left else inner
-    local = np.array([[front, lateral_out, 0.0], [front, lateral_in, 0.0],
-                      [-back, lateral_in, 0.0], [-back, lateral_out, 0.0]])
+    local = sole_corner_offsets(front, back, inner, outer, left)
     return (np.asarray(position) + local @ np.asarray(rotation).T)[:, :2]
 
 

@@ -89,7 +89,7 @@ def measured_com_margin(bag: dict, every: int = 10) -> dict:
     from hrp2_description.joint_names import JOINT_NAMES
     from hrp2_description.robot_model import configuration, load_pinocchio_model, \
         robot_geometry
-    from hrp2_tasks.balance import convex_hull, polygon_margin
+    from hrp2_tasks.balance import convex_hull, polygon_margin, sole_corner_offsets
 
     def key(msg):
         return msg.header.stamp.sec, msg.header.stamp.nanosec
@@ -100,10 +100,9 @@ def measured_com_margin(bag: dict, every: int = 10) -> dict:
                          (c.position.x, c.position.y)) for c in m.contacts
                         if c.kind == 'sole_floor'] for m in bag['/sim/contacts']}
     g = robot_geometry()
-    soles = {f'{side}_sole_collision': (model.getFrameId(f'{side}_sole'), np.array(
-        [[g.foot_front, sign * w, 0.0] for w in (g.foot_outer, -g.foot_inner)]
-        + [[-g.foot_back, sign * w, 0.0] for w in (g.foot_outer, -g.foot_inner)]))
-        for side, sign in (('l', 1.0), ('r', -1.0))}
+    soles = {f'{side}_sole_collision': (model.getFrameId(f'{side}_sole'), sole_corner_offsets(
+        g.foot_front, g.foot_back, g.foot_inner, g.foot_outer, left=side == 'l'))
+        for side in 'lr'}
     times, margins, coms = [], [], []
     for js in bag['/joint_states'][::every]:
         od, points = odom.get(key(js)), support.get(key(js))
