@@ -19,6 +19,7 @@ from rclpy.node import Node
 from feasibility_service.database import (
     DatabaseModelMismatch, FeasibilityDatabase, QueryError, default_path)
 from hrp2_description.node_main import run_node, service_guard
+from hrp2_description.parameters import Param, declare
 
 
 @dataclasses.dataclass(frozen=True)
@@ -28,13 +29,17 @@ class FeasibilityServerConfig:
     database: str  # path of the database JSON; '' = the shipped one
 
 
+PARAMETERS = (
+    Param('database', '', "path of the feasibility database JSON ('' = the shipped one)"),
+)
+
+
 class FeasibilityServer(Node):
     """Serves /feasibility/check."""
 
     def __init__(self) -> None:
         super().__init__('feasibility_server')
-        self.config = FeasibilityServerConfig(
-            database=self.declare_parameter('database', '').value)
+        self.config = FeasibilityServerConfig(**declare(self, PARAMETERS))
         path = Path(self.config.database) if self.config.database else default_path()
         self.db: FeasibilityDatabase | None = None
         self.load_error = ''

@@ -33,7 +33,8 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hrp2_bringup.message_definition import full_definition
-from hrp2_description.node_main import answered_help
+from hrp2_description.node_main import answered_help, construct
+from hrp2_description.parameters import Param, declare
 from hrp2_bringup.ros2_bag_writer import QosProfile, Ros2BagWriter
 
 
@@ -54,18 +55,22 @@ def message_class(type_name: str) -> type:
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
+PARAMETERS = (
+    Param('output_dir', 'bag', 'bag directory to create (must not hold a bag already)'),
+    Param('discovery_period_s', 0.1, 'how often to look for new topics', 's', 0.01, 10.0),
+    Param('drain_period_s', 0.01, 'how often to take what has arrived', 's', 0.001, 1.0),
+    Param('queue_depth', 5000, 'subscription queue depth', 'messages', 10, 1000000),
+    Param('exclude', [''], 'topic names not to record'),
+)
+
+
 class Recorder(Node):
     """Raw subscriptions to every topic, written to a :class:`Ros2BagWriter`."""
 
     def __init__(self) -> None:
         super().__init__('recorder', start_parameter_services=False)
-        self.config = RecorderConfig(
-            output_dir=self.declare_parameter('output_dir', 'bag').value,
-            discovery_period_s=self.declare_parameter('discovery_period_s', 0.1).value,
-            drain_period_s=self.declare_parameter('drain_period_s', 0.01).value,
-            queue_depth=self.declare_parameter('queue_depth', 5000).value,
-            exclude=tuple(self.declare_parameter('exclude', ['']).value or ()),
-        )
+        v = declare(self, PARAMETERS)
+        self.config = RecorderConfig(**{**v, 'exclude': tuple(e for e in v['exclude'] if e)})
         self.writer = Ros2BagWriter(Path(self.config.output_dir))
         # topic -> (its subscription, what writes one message of it); None: not recordable
         self._recorded: dict[str, tuple | None] = {}
@@ -203,12 +208,13 @@ def spin_until_signal(node: Recorder, drain_quiet_s: float = 0.3) -> None:
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run hrp2_bringup recorder``."""
-    if answered_help(__doc__, sys.argv if args is None else args):
+    argv = sys.argv if args is None else args
+    if answered_help(__doc__, argv, PARAMETERS):
         return
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        node = Recorder()
+        node = construct(Recorder, argv)
         spin_until_signal(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

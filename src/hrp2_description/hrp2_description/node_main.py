@@ -11,9 +11,12 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from hrp2_description.parameters import ParameterError, help_text
 
-def answered_help(doc: str, argv: list[str]) -> bool:
-    """Print the node's description for ``-h``/``--help`` (before any ``--ros-args``).
+
+def answered_help(doc: str, argv: list[str], parameters: tuple = ()) -> bool:
+    """Print the node's description and its parameter table (``parameters``: the node
+    module's ``PARAMETERS``) for ``-h``/``--help`` (before any ``--ros-args``).
 
     Returns:
         True when help was asked for: the caller exits without starting the node (it would
@@ -24,8 +27,7 @@ def answered_help(doc: str, argv: list[str]) -> bool:
         return False
     try:
         print((doc or '').strip())
-        print("\nParameters: --ros-args -p name:=value (see the README for each node's "
-              'parameters and topics).', flush=True)
+        print('\n' + help_text(parameters), flush=True)
     except BrokenPipeError:          # `--help | head`: the reader stopped early, not an error
         sys.stdout = open(os.devnull, 'w')
     return True
@@ -53,6 +55,17 @@ def service_guard(logger: Any, name: str, callback: Callable) -> Callable:
     return guarded
 
 
+def construct(factory: Callable[[], Node], argv: list[str]) -> Node:
+    """``factory()``; a parameter the node cannot use ends the program with one line naming
+    the valid values and exit status 2 (as a bad command-line flag), not a traceback."""
+    try:
+        return factory()
+    except ParameterError as exc:
+        print(f"{os.path.basename(argv[0]) if argv else 'node'}: {exc}", file=sys.stderr,
+              flush=True)
+        raise SystemExit(2) from None
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
     """Init rclpy, spin the node built by ``factory`` until shutdown, clean up.
 
@@ -62,17 +75,23 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
     """
     argv = sys.argv if args is None else args
     module = sys.modules.get(getattr(factory, '__module__', ''), None)
-    if answered_help(module.__doc__ if module else '', argv):
+    if answered_help(module.__doc__ if module else '', argv,
+                     getattr(module, 'PARAMETERS', ())):
         return
     rclpy.init(args=argv)
     node = None
     try:
-        node = factory()
+        node = construct(factory, argv)
         # single-threaded on purpose: rclpy's MultiThreadedExecutor added ~0.2 s of latency
         # per message here and broke the 5 ms lockstep
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # SIGINT/SIGTERM shut the context down under a running callback (a publish then
+        # raises 'context is invalid'): that is the shutdown asked for, not an error
+        if node is None or node.context.ok():
+            raise
     finally:
         if node is not None:
             close = getattr(node, 'close', None)

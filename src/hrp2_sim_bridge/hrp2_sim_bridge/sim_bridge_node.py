@@ -31,7 +31,7 @@ from hrp2_interfaces.msg import Contact, ContactArray, Obstacle, RobotState, Sim
 from hrp2_interfaces.srv import ResetSim
 from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -41,8 +41,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
 from hrp2_description.mujoco_scene import (
-    ObjectSpec, ObstacleSpec, SceneError, SceneSpec, default_scene, validate_scene)
+    SCENARIOS, ObjectSpec, ObstacleSpec, SceneError, SceneSpec, default_scene, validate_scene)
 from hrp2_description.node_main import run_node, service_guard
+from hrp2_description.parameters import Param, ParameterError, declare
 from hrp2_description.quaternion import (
     matrix_to_quat_xyzw, quat_xyzw_to_matrix, quat_xyzw_yaw, yaw_quat_xyzw)
 from hrp2_description.robot_model import urdf_text
@@ -54,6 +55,30 @@ LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
 # 100 deep (0.5 s of sim time): a reliable writer drops what a lagging reader (the recorder
 # on a loaded machine) has not acknowledged once its history is full
 STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+PARAMETERS = (
+    Param('scenario', 'stand', 'world to build', choices=SCENARIOS),
+    Param('lockstep', True, 'wait for the command of each tick before stepping'),
+    Param('lockstep_timeout_s', 0.5, 'wall time to wait for a command before holding the '
+          'last one and counting a miss', 's', 0.01, 60.0),
+    Param('real_time_factor', 1.0, 'without lockstep: simulated over wall time '
+          '(0 = as fast as possible)', '', 0.0, 100.0),
+    Param('marker_period_ticks', 20, '/visualization/scene every N ticks', 'ticks', 1, 100000),
+    Param('status_period_ticks', 20, '/sim/status every N ticks', 'ticks', 1, 100000),
+    Param('obstacle_depth', ObstacleSpec.depth, 'step-over box: size along x', 'm', 0.005, 1.0),
+    Param('obstacle_height', ObstacleSpec.height, 'step-over box: height', 'm', 0.005, 1.0),
+    Param('obstacle_width', ObstacleSpec.width, 'step-over box: size along y', 'm', 0.01, 3.0),
+    Param('obstacle_x', ObstacleSpec.x, 'step-over box: x of its centre (the near face is at '
+          'obstacle_x - obstacle_depth / 2)', 'm', 0.15, 5.0),
+    Param('object_width', ObjectSpec.width, 'pivot box: size along y (between the hands)', 'm',
+          0.05, 1.0),
+    Param('object_depth', ObjectSpec.depth, 'pivot box: size along x', 'm', 0.05, 1.0),
+    Param('object_height', ObjectSpec.height, 'pivot box: height', 'm', 0.1, 2.0),
+    Param('object_mass', ObjectSpec.mass, 'pivot box: mass', 'kg', 0.1, 50.0),
+    Param('object_x', ObjectSpec.x, 'pivot box: x of its centre', 'm', 0.15, 5.0),
+    Param('object_fixed', False, 'pivot box welded to the world (controller tests only)'),
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,31 +158,27 @@ class SimBridge(Node):
             start_loop: start the stepping thread (benchmarks call :meth:`tick` themselves).
         """
         super().__init__('sim_bridge')
-        p = self.declare_parameter
+        v = declare(self, PARAMETERS)
         self.config = BridgeConfig(
-            scenario=p('scenario', 'stand').value,
-            lockstep=p('lockstep', True).value,
-            lockstep_timeout_s=p('lockstep_timeout_s', 0.5).value,
-            real_time_factor=p('real_time_factor', 1.0).value,
-            marker_period_ticks=p('marker_period_ticks', 20).value,
-            status_period_ticks=p('status_period_ticks', 20).value,
-            obstacle=ObstacleSpec(
-                depth=p('obstacle_depth', ObstacleSpec.depth).value,
-                height=p('obstacle_height', ObstacleSpec.height).value,
-                width=p('obstacle_width', ObstacleSpec.width).value,
-                x=p('obstacle_x', ObstacleSpec.x).value),
-            object=ObjectSpec(
-                width=p('object_width', ObjectSpec.width).value,
-                depth=p('object_depth', ObjectSpec.depth).value,
-                height=p('object_height', ObjectSpec.height).value,
-                mass=p('object_mass', ObjectSpec.mass).value,
-                x=p('object_x', ObjectSpec.x).value,
-                fixed=p('object_fixed', False).value),
+            scenario=v['scenario'], lockstep=v['lockstep'],
+            lockstep_timeout_s=v['lockstep_timeout_s'],
+            real_time_factor=v['real_time_factor'],
+            marker_period_ticks=v['marker_period_ticks'],
+            status_period_ticks=v['status_period_ticks'],
+            obstacle=ObstacleSpec(depth=v['obstacle_depth'], height=v['obstacle_height'],
+                                  width=v['obstacle_width'], x=v['obstacle_x']),
+            object=ObjectSpec(width=v['object_width'], depth=v['object_depth'],
+                              height=v['object_height'], mass=v['object_mass'],
+                              x=v['object_x'], fixed=v['object_fixed']),
         )
         scene = default_scene(self.config.scenario)
         scene = dataclasses.replace(
             scene, obstacle=self.config.obstacle if scene.obstacle else None,
             object=self.config.object if scene.object else None)
+        try:
+            validate_scene(scene)
+        except SceneError as exc:
+            raise ParameterError(f'scene parameters: {exc}') from None
         self.sim = Simulation(scene)
         self._lock = threading.Lock()
         self._command_event = threading.Event()
@@ -253,8 +274,10 @@ class SimBridge(Node):
         while self._running:
             try:
                 self.tick()
+            except ExternalShutdownException:
+                return          # SIGINT/SIGTERM shut the context down: the node is closing
             except Exception as exc:  # noqa: BLE001 - the loop must survive and report
-                if not self._running:
+                if not self._running or not self.context.ok():
                     return
                 self.get_logger().error(f'sim loop error: {exc!r}')
                 time.sleep(0.1)

@@ -37,6 +37,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.node_main import run_node, service_guard
+from hrp2_description.parameters import Param, declare
 from hrp2_description.quaternion import quat_xyzw_to_matrix
 from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
@@ -51,15 +52,21 @@ WBC_DECIMATION = 10     # decode every 10th /wbc/state (20 Hz)
 HOLD_MARGIN_S = 0.2     # the next piece is sent this long into the running piece's hold [s]
 
 
+PARAMETERS = (
+    Param('object_width', 0.35, 'the box to pivot: size along y (between the hands)', 'm',
+          0.05, 1.0),
+    Param('object_depth', 0.20, 'the box to pivot: size along x', 'm', 0.05, 1.0),
+    Param('object_height', 1.20, 'the box to pivot: height', 'm', 0.1, 2.0),
+)
+
+
 class PivotManagerNode(Node):
     """See the module docstring."""
 
     def __init__(self) -> None:
         super().__init__('pivot_manager')
-        p = self.declare_parameter
-        self.box_size = (float(p('object_width', 0.35).value),
-                         float(p('object_depth', 0.20).value),
-                         float(p('object_height', 1.20).value))
+        v = declare(self, PARAMETERS)
+        self.box_size = (v['object_width'], v['object_depth'], v['object_height'])
         self.planner = PivotPlanner()
         self.model = load_pinocchio_model()
         self.tracker = TaskTracker('pivot')

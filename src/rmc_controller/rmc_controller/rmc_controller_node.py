@@ -27,6 +27,7 @@ from sensor_msgs.msg import JointState
 
 from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.node_main import run_node, service_guard
+from hrp2_description.parameters import Param, declare
 from hrp2_description.world_constants import CONTROL_PERIOD_S
 from rmc_controller.controller import ControllerConfig, ControllerCore
 from hrp2_tasks.plan import PlanError, plan_from_msg
@@ -39,6 +40,21 @@ PUBLISHER_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 FT_FRAMES = ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')
 
 
+PARAMETERS = (
+    Param('state_timeout_s', 1.0, 'wall time without /sim/robot_state before an executing plan '
+          'aborts', 's', 0.05, 600.0),
+    Param('com_abort_margin_m', 0.02, 'a plan aborts when the CoM is this far outside the '
+          'support polygon', 'm', 0.0, 0.5),
+    Param('gravity_feedforward', True, 'add the static joint torques / kp to the commands'),
+    Param('static_balancing', True, "shift the CoM for the hand forces (static balancing "
+          "point at the plan's CoM reference); off only for comparisons"),
+    Param('sideways_compliance', True, 'both palms yield together to an unequal squeeze of '
+          'the box; off only for comparisons'),
+    Param('command_subscribers', 0, 'matched /joint_commands subscribers before the first '
+          'command (the task scripts pass 2: the sim and the recorder)', '', 0, 100),
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class NodeConfig:
     """Node parameters."""
@@ -47,6 +63,7 @@ class NodeConfig:
     com_abort_margin_m: float  # CoM outside the support polygon by more than this aborts [m]
     gravity_feedforward: bool
     static_balancing: bool     # keep the static balancing point at the plan's CoM reference
+    sideways_compliance: bool  # both palms yield together to an unequal squeeze
     command_subscribers: int   # matched /joint_commands subscribers before the first command
 
 
@@ -59,13 +76,7 @@ class RmcControllerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('rmc_controller')
-        p = self.declare_parameter
-        self.config = NodeConfig(
-            state_timeout_s=p('state_timeout_s', 1.0).value,
-            com_abort_margin_m=p('com_abort_margin_m', 0.02).value,
-            gravity_feedforward=p('gravity_feedforward', True).value,
-            static_balancing=p('static_balancing', True).value,
-            command_subscribers=p('command_subscribers', 0).value)
+        self.config = NodeConfig(**declare(self, PARAMETERS))
         self._restart()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_state_wall = self._wall.now()
@@ -82,7 +93,8 @@ class RmcControllerNode(Node):
         self.core = ControllerCore(ControllerConfig(
             com_abort_margin_m=self.config.com_abort_margin_m,
             gravity_feedforward=self.config.gravity_feedforward,
-            static_balancing=self.config.static_balancing))
+            static_balancing=self.config.static_balancing,
+            sideways_compliance=self.config.sideways_compliance))
         self._last_tick = -1.0
         self._last_command: JointState | None = None
         self._waiting_logged = False
