@@ -51,6 +51,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help='D: step when the box moved this far [m] (paper: 0.05)')
     parser.add_argument('--no-balancing-point', action='store_true',
                         help='controller without the static balancing point (for comparison)')
+    parser.add_argument('--no-sideways-compliance', action='store_true',
+                        help='palms without the common sideways yield to an unequal squeeze '
+                             '(only the paper\'s grip impedance; for comparison)')
     parser.add_argument('--out', default=None,
                         help='output directory (default runs/<timestamp>-pivot/)')
     parser.add_argument('--timeout', type=float, default=900.0,
@@ -102,7 +105,8 @@ def main(argv=None) -> int:
     request = {'sequences': args.sequences, 'rotation_deg': args.rotation_deg,
                'inclination_deg': args.inclination_deg, 'axis_deg': args.axis_deg,
                'grasp_force': args.grasp_force, 'step_trigger_m': args.step_trigger,
-               'static_balancing': not args.no_balancing_point}
+               'static_balancing': not args.no_balancing_point,
+               'sideways_compliance': not args.no_sideways_compliance}
     report = {'task': 'pivot', 'success': False, 'reason': '', 'request': request,
               'feasible': False, 'planned': False, 'collisions': 0, 'min_clearance_m': None,
               'fell': False, 'max_com_outside_support_m': 0.0, 'lockstep_misses': 0,
@@ -117,6 +121,7 @@ def main(argv=None) -> int:
                              wait_for_services=('/sim/reset',)))
         graph.start(NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=False, parameters={
             'static_balancing': not args.no_balancing_point,
+            'sideways_compliance': not args.no_sideways_compliance,
             'command_subscribers': 2},     # the sim and the recorder: every command is in the bag
             wait_for_services=('/wbc/execute',)))
         graph.start(NodeSpec('pivot_manager', 'pivot_manager',

@@ -108,6 +108,22 @@ def test_impedance_converges_to_the_desired_force():
     assert imp.filtered_force == pytest.approx(25.0, abs=0.5)
 
 
+def test_impedance_with_a_spring_yields_in_proportion():
+    """The sideways mode (f_xd = 0, k = 2000 N/m): a steady 10 N difference holds the palms
+    10 / 2000 = 5 mm off the plan instead of integrating it into a drift; a short push of
+    0.2 s moves them less than the steady offset and they come back once it ends."""
+    imp = HandImpedance(desired_force=0.0, stiffness=2000.0)
+    for _ in range(40):
+        short = imp.update(10.0)
+    assert -0.005 < short < -0.001
+    for _ in range(600):
+        imp.update(0.0)
+    assert abs(imp.offset) < 1e-4
+    for _ in range(600):
+        steady = imp.update(10.0)
+    assert steady == pytest.approx(-0.005, abs=1e-4)
+
+
 def test_static_balancing_point_and_its_inverse():
     com = np.array([0.02, 0.01, 0.8])
     points = np.array([[0.36, 0.175, 0.62], [0.36, -0.175, 0.62]])

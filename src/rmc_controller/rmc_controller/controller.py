@@ -47,6 +47,10 @@ class ControllerConfig:
     max_swing_correction_m: float = 0.02
     feedforward_filter: float = 0.1       # low-pass factor per tick of the gravity offsets
     max_balance_shift_m: float = 0.05
+    sideways_compliance: bool = True      # both palms yield together to an unequal squeeze
+    sideways_stiffness: float = 2000.0    # [N/m] its spring back to the planned hand poses
+    max_sideways_m: float = 0.003         # how far it may yield (more lets the box slide
+                                          # sideways instead of turning about its vertex)
 
 
 @dataclasses.dataclass
@@ -91,6 +95,14 @@ class ControllerCore:
         # force regulation would cancel every net push the manipulation needs (a box tilted
         # on its vertex needs ~7 N more on one side), integrating it into a common drift.
         self.grip = HandImpedance(dt=config.gains.dt)
+        # the other mode of the two palms: both move the same way along the grasp normal,
+        # driven by half the difference of the pressing forces, with a spring back to the
+        # plan. It yields to a squeeze that turns unequal (a palm rolling onto another edge
+        # of the box pushed the robot sideways by 22 N for 0.8 s) without cancelling the
+        # steady difference a tilted box needs (that stays as a few mm of offset).
+        self.sideways = HandImpedance(dt=config.gains.dt, desired_force=0.0,
+                                      stiffness=config.sideways_stiffness,
+                                      max_offset=config.max_sideways_m)
         self.balance_shift = np.zeros(2)
         self._polygon_cache: tuple = (None, None, None)  # key, polygon, centre
         self.swing_correction = {'l_sole': np.zeros(3), 'r_sole': np.zeros(3)}
@@ -162,6 +174,7 @@ class ControllerCore:
         self.plan, self.plan_start, self.mode, self.reason = plan, now - offset, 'executing', ''
         if not replaced:
             self.grip.reset()
+            self.sideways.reset()
         return (f'executing {plan.task_id!r}: {plan.n} samples, {plan.duration:.2f} s'
                 + (f' (replacing {replaced!r})' if replaced else ''))
 
@@ -313,6 +326,8 @@ class ControllerCore:
             achieved.append(float(self._inward(planned, side) @ (
                 self.wbc.frame_pose(f'{side}_gripper').translation - planned.translation)))
         self.grip.limit_to(float(np.mean(achieved)))
+        if self.config.sideways_compliance:
+            self.sideways.limit_to(0.5 * (achieved[0] - achieved[1]))
 
     def tick(self, now: float, q_meas: np.ndarray, wrenches: dict) -> TickOutput:
         """One control period: returns the joint commands (JOINT_NAMES order)."""
@@ -356,12 +371,16 @@ class ControllerCore:
             self.grip.mass = float(self.plan.impedance_mass[k])
             self.grip.damping = float(self.plan.impedance_damping[k])
             offset = self.grip.update(float(np.mean(normal)))
-            for side in 'lr':
+            sideways = self.sideways.update(0.5 * float(normal[0] - normal[1])) \
+                if self.config.sideways_compliance else 0.0
+            for side, sign in (('l', 1.0), ('r', -1.0)):
                 frame = targets.frames[f'{side}_gripper']
                 targets.frames[f'{side}_gripper'] = pin.SE3(
-                    frame.rotation, frame.translation + offset * self._inward(frame, side))
+                    frame.rotation,
+                    frame.translation + (offset + sign * sideways) * self._inward(frame, side))
         else:
             self.grip.reset()
+            self.sideways.reset()
         # swing feet: integrate the measured position error into the reference target
         for name in ('l_sole', 'r_sole'):
             if name in targets.tracked:

@@ -2,7 +2,9 @@
 
 x_H [m] is the offset of the hand along its inward grasp normal that is added to the
 position command of the manipulation; f_x [N] is the measured pressing force, the mean of
-the last ``window`` samples (paper: 20 samples every 5 ms).
+the last ``window`` samples (paper: 20 samples every 5 ms). An optional spring
+(``stiffness`` k: m ẍ_H + c ẋ_H + k x_H = f_xd − f_x) pulls x_H back to the plan; the paper's
+law has none (k = 0).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ class HandImpedance:
     dt: float = CONTROL_PERIOD_S
     window: int = PAPER_WINDOW
     max_offset: float = 0.08   # [m] the hand never moves further than this from the plan
+    stiffness: float = 0.0     # k [N/m], 0 in the paper's eq. (4)
 
     def __post_init__(self) -> None:
         self.offset = 0.0      # x_H [m]
@@ -56,8 +59,8 @@ class HandImpedance:
     def update(self, measured_force: float) -> float:
         """Add a force sample [N], integrate eq. (4) one step, return x_H [m]."""
         self._samples.append(measured_force)
-        accel = (self.desired_force - self.filtered_force - self.damping * self.velocity) \
-            / self.mass
+        accel = (self.desired_force - self.filtered_force - self.damping * self.velocity
+                 - self.stiffness * self.offset) / self.mass
         self.velocity += accel * self.dt
         self.offset += self.velocity * self.dt
         if abs(self.offset) > self.max_offset:
