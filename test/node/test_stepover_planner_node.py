@@ -5,7 +5,7 @@ import math
 
 import pytest
 from hrp2_bringup.graph import NodeSpec
-from hrp2_interfaces.msg import Obstacle, TaskStatus, WbcState
+from hrp2_interfaces.msg import ContactArray, Obstacle, TaskStatus, WbcState
 from hrp2_interfaces.srv import RequestStepOver
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -88,11 +88,14 @@ def test_refusals_say_why_and_nothing_moves(stack, obstacle, match):
 
 def test_busy_refusal_status_and_cancel_mid_swing(stack):
     """Start the paper's step-over; a second request is refused as busy; cancel while the
-    front foot is in the air: the swing finishes, the robot ends balanced on both feet and
-    the task ends CANCELED."""
+    front foot is in the air: the swing finishes beyond the obstacle, the plan plays back
+    until the feet are side by side again, the robot ends balanced on both feet, the task
+    ends CANCELED, and a new request is accepted (it needs the feet side by side)."""
     graph, request, seen = stack
-    wbc = []
+    wbc, touches = [], []
     graph.node.create_subscription(WbcState, '/wbc/state', wbc.append, QOS)
+    graph.node.create_subscription(ContactArray, '/sim/contacts', lambda m: touches.extend(
+        c for c in m.contacts if c.kind == 'robot_obstacle'), QOS)
     nothing = graph.call(Trigger, '/stepover/cancel', Trigger.Request(), timeout_s=10)
     assert not nothing.success and 'no step-over' in nothing.message
     r = request(_obstacle(0.05, 0.15))
@@ -117,6 +120,10 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
     last = wbc[-1]
     assert last.phase == 'idle' and last.com_margin > 0.05            # balanced, both feet
     assert len(last.support_polygon) >= 6                               # both soles
+    assert 'played back' in cancel.message
+    assert not touches, touches[:3]       # the foot came back over the box without touching it
+    again = request(_obstacle(0.05, 0.15), dry_run=True)
+    assert again.accepted, again.message
 
 
 def test_a_dead_controller_fails_the_task_instead_of_leaving_it_busy(stack):

@@ -119,3 +119,91 @@ def test_bad_obstacles_refused(planner, start, obstacle, match):
 def test_too_deep_for_a_quasi_static_step_is_refused(planner, start):
     with pytest.raises(PlanningError, match='needs a step of at least'):
         planner.plan(Obstacle(0.25, 0.05, 0.6, 0.6), feasibility(0.25, 0.05), start)
+
+
+def _apart(start, front='left', ahead=0.37):
+    """The start state with one foot ``ahead`` metres in front (a canceled step-over)."""
+    import dataclasses
+    sole = {'left': start.left_sole.copy(), 'right': start.right_sole.copy()}
+    sole[front][0] += ahead
+    com = start.com.copy()
+    com[0] += ahead / 2
+    waist = start.waist.copy()
+    waist[0] += ahead / 2
+    return dataclasses.replace(start, com=com, waist=waist, left_sole=sole['left'],
+                               right_sole=sole['right'])
+
+
+@pytest.mark.parametrize('front', ['left', 'right'])
+def test_stance_brings_the_front_foot_back_beside_the_rear_one(planner, start, front):
+    begin = _apart(start, front)
+    plan = planner.stance_plan(begin, Obstacle(0.05, 0.15, 0.6, 0.60), 'stance-1')
+    rear = 'right' if front == 'left' else 'left'
+    feet = {'left': plan.left_foot, 'right': plan.right_foot}
+    # starts where the robot stands, ends side by side in the front foot's own lane
+    assert np.allclose(feet[front][0], getattr(begin, f'{front}_sole'))
+    assert feet[front][-1][0] == pytest.approx(feet[rear][-1][0], abs=1e-9)
+    assert feet[front][-1][1] == pytest.approx(getattr(begin, f'{front}_sole')[1])
+    assert np.allclose(feet[rear], getattr(begin, f'{rear}_sole'))     # the rear foot stays
+    # single support on the rear foot exactly while the front foot is off the floor
+    lifted = feet[front][:, 2] > getattr(begin, f'{front}_sole')[2] + 1e-6
+    single = plan.support == (SUPPORT_LEFT if rear == 'left' else SUPPORT_RIGHT)
+    assert lifted.any() and np.all(single[lifted])
+    assert set(plan.support[~single]) == {SUPPORT_DOUBLE}
+    # the CoM is over the rear sole (within 2 cm of its centre) while the other foot swings
+    rear_sole = getattr(begin, f'{rear}_sole')
+    assert np.all(np.abs(plan.com[single, 0] - (rear_sole[0] + planner.sole_centre_x)) < 0.02)
+    # and ends between the soles; the references move without jumps
+    assert abs(plan.com[-1, 1] - 0.5 * (plan.left_foot[-1, 1] + plan.right_foot[-1, 1])) < 0.02
+    for arr in (plan.com, plan.left_foot[:, :3], plan.right_foot[:, :3]):
+        assert np.max(np.linalg.norm(np.diff(arr, axis=0), axis=1)) < 0.002   # 0.4 m/s
+
+
+def test_stance_is_refused_when_the_obstacle_lies_between_the_feet(planner, start):
+    begin = _apart(start, 'left', 0.45)
+    with pytest.raises(PlanningError, match='lies between'):
+        planner.stance_plan(begin, Obstacle(0.05, 0.15, 0.6, 0.25), 'stance-1')
+    with pytest.raises(PlanningError, match='already side by side'):
+        planner.stance_plan(start, None, 'stance-1')
+    planner.stance_plan(begin, None, 'stance-1')     # no obstacle: nothing in the way
+
+
+def _first(plan, phase):
+    return plan.phase.index(phase)
+
+
+def test_cancel_in_a_straddle_plays_the_plan_back_until_the_feet_are_side_by_side(paper_plan,
+                                                                                   planner):
+    plan = paper_plan.plan
+    k_now = _first(plan, 'phase1_front_foot') + 200     # front foot in the air, 1 s in
+    out = planner.cancel_plan(plan, k_now, 'c')
+    out.validate()
+    assert 'cancel_back' in out.phase
+    # the front foot first lands where the plan put it (beyond the obstacle) ...
+    landed = out.phase.index('cancel_back') - 1
+    assert out.left_foot[landed, 0] - out.right_foot[landed, 0] > 0.3 or \
+        out.right_foot[landed, 0] - out.left_foot[landed, 0] > 0.3
+    # ... then comes back the same way: the plan's own samples, in reverse order
+    back = [k for k, p in enumerate(out.phase) if p == 'cancel_back']
+    k_d = k_now + landed                                  # the landing, in the plan
+    reverse = np.arange(k_d - 1, k_d - 1 - len(back), -1)
+    for name in ('com', 'waist', 'left_foot', 'right_foot'):
+        assert np.array_equal(getattr(out, name)[back], getattr(plan, name)[reverse])
+    # and the robot ends with both feet side by side, where they were before phase 1,
+    # balanced between them, with no jump in any reference position
+    assert abs(out.left_foot[-1, 0] - out.right_foot[-1, 0]) <= 0.02
+    start1 = _first(plan, 'phase1_front_foot')
+    for name in ('left_foot', 'right_foot'):
+        assert np.allclose(getattr(out, name)[-1], getattr(plan, name)[start1 - 1], atol=1e-3)
+    for arr in (out.com, out.left_foot[:, :3], out.right_foot[:, :3], out.waist[:, :3]):
+        assert np.max(np.linalg.norm(np.diff(arr, axis=0), axis=1)) < 0.003
+    assert np.all(out.support[-10:] == SUPPORT_DOUBLE)
+
+
+def test_cancel_with_the_feet_together_does_not_play_back(paper_plan, planner):
+    plan = paper_plan.plan
+    out = planner.cancel_plan(plan, _first(plan, 'phase1_front_foot') - 50, 'c')
+    assert 'cancel_back' not in out.phase
+    assert abs(out.left_foot[-1, 0] - out.right_foot[-1, 0]) <= 0.02
+    with pytest.raises(PlanningError, match='outside the plan'):
+        planner.cancel_plan(plan, plan.n, 'c')

@@ -175,3 +175,15 @@ def plan_from_msg(msg) -> Plan:
         impedance_damping=np.array(msg.impedance_damping, float), phase=list(msg.phase))
     plan.validate()
     return plan
+
+
+def concatenate(pieces: list[Plan]) -> Plan:
+    """One plan from pieces that each start at the previous one's last sample."""
+    first = pieces[0]
+    fields = ('com', 'waist', 'left_foot', 'right_foot', 'support', 'left_hand', 'right_hand',
+              'hands_active', 'impedance_enabled', 'impedance_force', 'impedance_mass',
+              'impedance_damping')
+    arrays = {f: np.concatenate([getattr(first, f)] + [getattr(p, f)[1:] for p in pieces[1:]])
+              for f in fields}
+    phase = list(first.phase) + sum((list(p.phase[1:]) for p in pieces[1:]), [])
+    return Plan(task_id=first.task_id, dt=first.dt, phase=phase, **arrays)

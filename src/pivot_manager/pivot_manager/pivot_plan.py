@@ -35,7 +35,7 @@ import pinocchio as pin
 
 from hrp2_description.robot_model import robot_geometry
 from hrp2_description.world_constants import CONTROL_PERIOD_S
-from hrp2_tasks.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan
+from hrp2_tasks.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan, concatenate
 from hrp2_tasks.plan_builder import grasp_poses, smoothstep
 from hrp2_tasks.start_state import StartState
 from pivot_manager.pivot_geometry import Box, PivotSequence, displacement, tip_over_angle, \
@@ -243,18 +243,6 @@ def hold_start(plan: Plan) -> float:
     while k > 1 and plan.phase[k - 1] == 'hold':
         k -= 1
     return k * plan.dt
-
-
-def concatenate(pieces: list[Plan]) -> Plan:
-    """One plan from pieces that each start at the previous one's last sample."""
-    first = pieces[0]
-    fields = ('com', 'waist', 'left_foot', 'right_foot', 'support', 'left_hand', 'right_hand',
-              'hands_active', 'impedance_enabled', 'impedance_force', 'impedance_mass',
-              'impedance_damping')
-    arrays = {f: np.concatenate([getattr(first, f)] + [getattr(p, f)[1:] for p in pieces[1:]])
-              for f in fields}
-    phase = list(first.phase) + sum((list(p.phase[1:]) for p in pieces[1:]), [])
-    return Plan(task_id=first.task_id, dt=first.dt, phase=phase, **arrays)
 
 
 class _Builder:

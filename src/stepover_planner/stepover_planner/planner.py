@@ -92,6 +92,9 @@ class PlannerConfig:
     waist_high_offsets_m: tuple[float, ...] = (-0.06, 0.0, 0.05)  # crossing height below eq. 3
     sole_angles: tuple[float, ...] = tuple(np.round(np.linspace(-0.5, 0.9, 29), 4))  # [rad]
     feet_aligned_tolerance_m: float = 0.02
+    cancel_lead_s: float = 1.0          # a cancel goes on this long before it plays back
+    stance_swing_s: float = 2.0         # the front foot back beside the rear one
+    stance_lift_m: float = 0.03         # its lift on the way
     max_yaw_rad: float = math.radians(5.0)
 
 
@@ -346,9 +349,15 @@ class StepOverPlanner:
 
     # -- cancel --------------------------------------------------------------------------
     def cancel_plan(self, plan: Plan, k_now: int, task_id: str) -> Plan:
-        """The rest of ``plan`` from sample ``k_now`` to the next moment both feet are down,
-        then the CoM to the centre of the two soles (both feet stay where they are) and a
-        hold: a balanced stance reached without a jump in any reference.
+        """The rest of ``plan`` from sample ``k_now`` to the next moment both feet are down;
+        if the feet are not side by side there (a straddle over the obstacle), the plan
+        goes on for ``cancel_lead_s`` at least (the controller is further on than the
+        planner's view of it when the cancel arrives, and a replacing plan must agree with the
+        running one there), then plays backwards to the last moment before ``k_now`` at which
+        they were
+        (a quasi-static plan reversed is as safe as forwards: the same postures and swept
+        clearances); then the CoM to the centre of the two soles and a hold: a balanced stance
+        reached without a jump in any reference position.
 
         Raises:
             PlanningError: ``k_now`` outside the plan.
@@ -361,26 +370,111 @@ class StepOverPlanner:
                 & (np.abs(plan.right_foot[:, 2] - floor) < 1e-3))
         later = np.nonzero(down[k_now:])[0]
         k_d = k_now + int(later[0]) if len(later) else plan.n - 1
-        keep = slice(k_now, k_d + 1)
-        centre = self._soles_centre(plan.left_foot[k_d, 0], plan.left_foot[k_d, 1],
-                                    plan.right_foot[k_d, 0], plan.right_foot[k_d, 1])
+        aligned = down & (np.abs(plan.left_foot[:, 0] - plan.right_foot[:, 0])
+                          <= self.config.feet_aligned_tolerance_m)
+        if not aligned[k_d]:
+            lead = k_now + int(round(self.config.cancel_lead_s / plan.dt))
+            later = np.nonzero(down[lead:])[0]
+            k_d = lead + int(later[0]) if len(later) else plan.n - 1
+        index = list(range(k_now, k_d + 1))
+        phases = list(plan.phase[k_now:k_d + 1])
+        if not aligned[k_d]:
+            before = np.nonzero(aligned[:k_now + 1])[0]
+            if len(before):
+                back = list(range(k_d - 1, int(before[-1]) - 1, -1))
+                index += back
+                phases += ['cancel_back'] * len(back)
+        k_e = index[-1]
+        centre = self._soles_centre(plan.left_foot[k_e, 0], plan.left_foot[k_e, 1],
+                                    plan.right_foot[k_e, 0], plan.right_foot[k_e, 1])
         n = max(1, int(round(self.config.closing_s / plan.dt)))
         s = _smooth(np.arange(1, n + 1) / n)[:, None]
-        com = plan.com[k_d] + s * np.append(centre - plan.com[k_d, :2], 0.0)
-        waist = np.tile(plan.waist[k_d], (n, 1))
-        waist[:, :2] += com[:, :2] - plan.com[k_d, :2]
+        com = plan.com[k_e] + s * np.append(centre - plan.com[k_e, :2], 0.0)
+        waist = np.tile(plan.waist[k_e], (n, 1))
+        waist[:, :2] += com[:, :2] - plan.com[k_e, :2]
         hold = int(round(self.config.settle_s / plan.dt))
         com = np.vstack([com, np.tile(com[-1], (hold, 1))])
         waist = np.vstack([waist, np.tile(waist[-1], (hold, 1))])
         m = len(com)
         out = Plan(task_id=task_id, dt=plan.dt,
-                   com=np.vstack([plan.com[keep], com]),
-                   waist=np.vstack([plan.waist[keep], waist]),
-                   left_foot=np.vstack([plan.left_foot[keep], np.tile(plan.left_foot[k_d], (m, 1))]),
-                   right_foot=np.vstack([plan.right_foot[keep],
-                                         np.tile(plan.right_foot[k_d], (m, 1))]),
-                   support=np.concatenate([plan.support[keep], np.full(m, SUPPORT_DOUBLE)]),
-                   phase=list(plan.phase[keep]) + ['cancel'] * m)
+                   com=np.vstack([plan.com[index], com]),
+                   waist=np.vstack([plan.waist[index], waist]),
+                   left_foot=np.vstack([plan.left_foot[index],
+                                        np.tile(plan.left_foot[k_e], (m, 1))]),
+                   right_foot=np.vstack([plan.right_foot[index],
+                                         np.tile(plan.right_foot[k_e], (m, 1))]),
+                   support=np.concatenate([plan.support[index], np.full(m, SUPPORT_DOUBLE)]),
+                   phase=phases + ['cancel'] * m)
+        out.validate()
+        return out
+
+    # -- back to a stance ----------------------------------------------------------------
+    def stance_plan(self, start: StartState, obstacle: Obstacle | None, task_id: str,
+                    dt: float = CONTROL_PERIOD_S) -> Plan:
+        """Feet side by side again from a stance with one foot ahead (where a cancel leaves
+        the robot): the CoM over the rear sole's centre, the front foot lifted
+        ``stance_lift_m`` and put down beside the rear one (the rear foot's x, its own y and
+        heading), the CoM to the centre of the soles, a hold. The foot moves back, away from
+        the obstacle.
+
+        Raises:
+            PlanningError: the feet are already side by side, or the obstacle lies between
+                them (the rear foot would have to step over it).
+        """
+        cfg = self.config
+        lx, rx = float(start.left_sole[0]), float(start.right_sole[0])
+        if abs(lx - rx) <= cfg.feet_aligned_tolerance_m:
+            raise PlanningError(f'the feet are already side by side ({abs(lx - rx) * 1000:.0f} '
+                                f'mm apart in x)')
+        front, rear = ('left', 'right') if lx > rx else ('right', 'left')
+        soles = {'left': start.left_sole, 'right': start.right_sole}
+        f, r = soles[front], soles[rear]
+        if obstacle is not None and obstacle.far_x > r[0] - self.m.foot_back and \
+                obstacle.near_x < f[0] + self.m.foot_front:
+            raise PlanningError(
+                f'the obstacle (x {obstacle.near_x:.3f} to {obstacle.far_x:.3f} m) lies between '
+                f'the rear foot (ankle x {r[0]:.3f} m) and the front foot (ankle x {f[0]:.3f} '
+                f'm): a stance would need a step over it; reset the simulation (/sim/reset)')
+        target = f.copy()
+        target[0] = r[0]
+        over_rear = self._com_target(r[0], r[1], rear, 0.0)
+        feet = {front: f.copy(), rear: r.copy()}
+        centre = self._soles_centre(*(target[:2] if front == 'left' else r[:2]),
+                                    *(r[:2] if front == 'left' else target[:2]))
+        segments = [('stance_shift', cfg.closing_s, over_rear, None),
+                    ('stance_settle', cfg.settle_s, over_rear, None),
+                    ('stance_swing', cfg.stance_swing_s, over_rear, (f, target)),
+                    ('stance_centre', cfg.closing_s, centre, None),
+                    ('stance_hold', cfg.settle_s, centre, None)]
+        com, waist, left, right, support, phase = [start.com], [start.waist], \
+            [start.left_sole], [start.right_sole], [SUPPORT_DOUBLE], ['stance_shift']
+        for name, seconds, com_to, swing in segments:
+            n = max(1, int(round(seconds / dt)))
+            c0 = com[-1].copy()
+            for i in range(1, n + 1):
+                s = float(_smooth(np.array([i / n]))[0])
+                c = c0.copy()
+                c[:2] = c0[:2] + s * (np.asarray(com_to) - c0[:2])
+                w = start.waist.copy()
+                w[:2] += c[:2] - start.com[:2]
+                if swing is not None:
+                    a, b = swing
+                    pose = a.copy()
+                    pose[:3] = a[:3] + s * (b[:3] - a[:3])
+                    pose[2] += cfg.stance_lift_m * math.sin(math.pi * i / n)
+                    feet[front] = pose
+                com.append(c)
+                waist.append(w)
+                left.append(feet['left'].copy())
+                right.append(feet['right'].copy())
+                support.append((SUPPORT_LEFT if rear == 'left' else SUPPORT_RIGHT)
+                               if swing is not None else SUPPORT_DOUBLE)
+                phase.append(name)
+            if swing is not None:
+                feet[front] = swing[1].copy()
+        out = Plan(task_id=task_id, dt=dt, com=np.array(com), waist=np.array(waist),
+                   left_foot=np.array(left), right_foot=np.array(right),
+                   support=np.array(support), phase=phase)
         out.validate()
         return out
 

@@ -13,7 +13,15 @@ own executor (the node's single-threaded executor is busy running the callback).
 ``/stepover/cancel`` replaces the running plan (``/wbc/execute`` with ``replace``) by its
 own rest up to the next moment both feet are on the floor, followed by the CoM moving to the
 centre of the two soles and a hold: the robot ends balanced on both feet wherever it was (a
-foot in the air finishes its swing first). The task then ends CANCELED.
+foot in the air finishes its swing first). If the feet are not side by side there (the
+front foot landed beyond the obstacle), the plan is first played backwards to the last
+moment they were: the front foot comes back over the obstacle the way it went, and the next
+request can start (it needs the feet side by side). The task then ends CANCELED.
+
+``/stepover/stance`` (``std_srvs/Trigger``) brings the feet side by side from any other
+stance with both feet down and no obstacle between them: the front foot steps back beside the
+rear one (task id ``stance-N`` on ``/task/status``); refused while a task runs, when the feet
+are already side by side, or when the obstacle lies between them (then only ``/sim/reset``).
 """
 
 from __future__ import annotations
@@ -89,6 +97,8 @@ class StepOverPlannerNode(Node):
             self.get_logger(), '/stepover/request', self.request))
         self.create_service(Trigger, '/stepover/cancel', service_guard(
             self.get_logger(), '/stepover/cancel', self.cancel))
+        self.create_service(Trigger, '/stepover/stance', service_guard(
+            self.get_logger(), '/stepover/stance', self.stance))
         # private client node + executor for calls made inside a service callback
         self.side = SideClient('stepover_planner_client')
         self.cli_feasibility = self.side.client(CheckFeasibility, '/feasibility/check')
@@ -238,7 +248,44 @@ class StepOverPlannerNode(Node):
                              self.tracker.progress, 'canceling'))
         response.success = True
         response.message = (f'canceling at {k_now * plan.dt:.2f} s ({plan.phase[k_now]}): '
-                            f'{recovery.duration:.1f} s to a balanced stance')
+                            f'{recovery.duration:.1f} s to a balanced stance'
+                            + (', the plan played back until the feet are side by side'
+                               if 'cancel_back' in recovery.phase else ''))
+        self.get_logger().info(response.message)
+        return response
+
+    def _perceived_obstacle(self) -> Obstacle | None:
+        """The obstacle on /scene/obstacle, None when there is none."""
+        if self.obstacle is None or self.obstacle.depth <= 0.0:
+            return None
+        return self._obstacle_from(self.obstacle)
+
+    def stance(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """Step the front foot back beside the rear one (see the module docstring)."""
+        response.success = False
+        if self.tracker.running:
+            response.message = self.tracker.busy_message()
+            return response
+        self._fresh_state()
+        if self.joints is None or self.odom is None:
+            response.message = 'no /joint_states or /odom received yet'
+            return response
+        try:
+            plan = self.planner.stance_plan(self._start_state(), self._perceived_obstacle(),
+                                            f'stance-{next(self._ids)}')
+            answer = self._call(self.cli_execute, ExecutePlan.Request(plan=plan_to_msg(plan)),
+                                10.0)
+        except PlanningError as exc:
+            response.message = str(exc)
+            return response
+        if not answer.accepted:
+            response.message = f'the controller refused the stance plan: {answer.message}'
+            return response
+        self.plan = plan
+        summary = f'front foot back beside the rear one, {plan.duration:.1f} s'
+        self._publish(self.tracker.start(plan.task_id, plan.task_id, plan.phase[0], summary))
+        response.success = True
+        response.message = f'{plan.task_id}: {summary}'
         self.get_logger().info(response.message)
         return response
 
