@@ -141,7 +141,82 @@ class ManagedProcess:
         return self.popen.poll() is None
 
 
-class Graph:
+class GraphClient:
+    """An rclpy node of this process on one ROS domain (localhost discovery): service calls
+    and spinning for the scripts and the command-line client of a running graph.
+
+    Args:
+        domain_id: the graph's ``ROS_DOMAIN_ID``.
+    """
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy  # imported here so that the module loads without a ROS environment
+        self._rclpy = rclpy
+        self.domain_id = domain_id
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=self.domain_id,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(f'orchestrator_{os.getpid()}', context=self.context)
+        from rclpy.executors import SingleThreadedExecutor
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def close(self) -> None:
+        """Destroy the node and shut its context down."""
+        try:
+            self.executor.shutdown()
+            self.node.destroy_node()
+            self._rclpy.try_shutdown(context=self.context)
+        except Exception:  # noqa: BLE001 - shutting down anyway
+            pass
+
+    # -- use -----------------------------------------------------------------------------
+    def call(self, srv_type: type, name: str, request: Any, timeout_s: float = 30.0) -> Any:
+        """Call a service of the graph and return its response.
+
+        Raises:
+            TimeoutError: no server or no answer in time.
+        """
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout_s):
+                raise TimeoutError(f'service {name} not available within {timeout_s} s')
+            future = client.call_async(request)
+            self.wait_future(future, timeout_s)
+            if not future.done():
+                raise TimeoutError(f'service {name} did not answer within {timeout_s} s')
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def wait_future(self, future: Any, timeout_s: float) -> bool:
+        """Spin until ``future`` is done; returns whether it is.
+
+        Polls ``spin_once`` with a 1 ms timeout: rclpy's ``spin_until_future_complete`` took
+        4x longer per service round trip here (2 ms vs 0.5 ms median).
+        """
+        deadline = time.monotonic() + timeout_s
+        while not future.done() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.001)
+        return future.done()
+
+    def spin_until(self, predicate: Callable[[], bool], timeout_s: float,
+                   period_s: float = 0.01) -> bool:
+        """Process this process's callbacks until ``predicate()`` is true or time runs out.
+
+        Returns:
+            Whether the predicate became true.
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=period_s)
+        return predicate()
+
+
+class Graph(GraphClient):
     """A set of node processes on a private ROS domain.
 
     Args:
@@ -152,23 +227,13 @@ class Graph:
 
     def __init__(self, log_dir: str | Path, use_sim_time: bool = True,
                  domain_id: int | None = None) -> None:
-        import rclpy  # imported here so that the module loads without a ROS environment
-        self._rclpy = rclpy
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.use_sim_time = use_sim_time
         self._lease = DomainLease(domain_id)
-        self.domain_id = self._lease.domain_id
+        super().__init__(self._lease.domain_id)
         self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id),
                         ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=self.domain_id,
-                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.node = rclpy.create_node(f'orchestrator_{os.getpid()}', context=self.context)
-        from rclpy.executors import SingleThreadedExecutor
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
         self.processes: list[ManagedProcess] = []
         self._stopped = False
         atexit.register(self.stop)
@@ -225,50 +290,6 @@ class Graph:
             f'node {spec.label!r} did not become ready within {spec.ready_timeout_s:.0f} s '
             f'(still missing: {missing}); its output ({proc.log_path}):\n{proc.stderr_tail()}')
 
-    # -- use -----------------------------------------------------------------------------
-    def call(self, srv_type: type, name: str, request: Any, timeout_s: float = 30.0) -> Any:
-        """Call a service of the graph and return its response.
-
-        Raises:
-            TimeoutError: no server or no answer in time.
-        """
-        client = self.node.create_client(srv_type, name)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout_s):
-                raise TimeoutError(f'service {name} not available within {timeout_s} s')
-            future = client.call_async(request)
-            self.wait_future(future, timeout_s)
-            if not future.done():
-                raise TimeoutError(f'service {name} did not answer within {timeout_s} s')
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
-
-    def wait_future(self, future: Any, timeout_s: float) -> bool:
-        """Spin until ``future`` is done; returns whether it is.
-
-        Polls ``spin_once`` with a 1 ms timeout: rclpy's ``spin_until_future_complete`` took
-        4x longer per service round trip here (2 ms vs 0.5 ms median).
-        """
-        deadline = time.monotonic() + timeout_s
-        while not future.done() and time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.001)
-        return future.done()
-
-    def spin_until(self, predicate: Callable[[], bool], timeout_s: float,
-                   period_s: float = 0.01) -> bool:
-        """Process this process's callbacks until ``predicate()`` is true or time runs out.
-
-        Returns:
-            Whether the predicate became true.
-        """
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=period_s)
-        return predicate()
-
     # -- stop ------------------------------------------------------------------------------
     @staticmethod
     def _signal_and_wait(procs: list[ManagedProcess], sig: int, grace_s: float) -> None:
@@ -303,12 +324,7 @@ class Graph:
         self._stopped = True
         for proc in reversed(self.processes):
             self.stop_process(proc)
-        try:
-            self.executor.shutdown()
-            self.node.destroy_node()
-            self._rclpy.try_shutdown(context=self.context)
-        except Exception:  # noqa: BLE001 - shutting down anyway
-            pass
+        self.close()
         self._lease.release()
         atexit.unregister(self.stop)
 
