@@ -6,6 +6,7 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Obstacle.msg"
@@ -21,7 +22,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/RequestPivot.srv"
   "srv/ExecutePlan.srv"
   "srv/ResetSim.srv"
-  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
+  "action/StepOver.action"
+  "action/Pivot.action"
+  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

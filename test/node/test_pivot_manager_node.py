@@ -59,35 +59,55 @@ def test_dry_run_and_refusals_leave_the_robot_still(pivot_graph):
 
 
 def test_cancel_mid_sequence_puts_the_box_down_and_ends_balanced(pivot_graph):
-    """/pivot/cancel during the first incline: that sequence ends with the box flat, the
-    hands release it, the task ends CANCELED; the box stands (sim pose), the robot balanced."""
+    """The /pivot action, canceled through the action protocol during the first incline:
+    feedback follows the phases; that sequence ends with the box flat, the hands release
+    it, the goal ends CANCELED; the box stands (sim pose), the robot balanced, and the
+    result's measured displacement is the box's own (sim pose, start to end)."""
+    from action_msgs.msg import GoalStatus
     from geometry_msgs.msg import PoseStamped
+    from hrp2_interfaces.action import Pivot
     from hrp2_interfaces.msg import TaskStatus, WbcState
-    from std_srvs.srv import Trigger
+    from rclpy.action import ActionClient
 
-    from hrp2_description.quaternion import quat_xyzw_to_matrix
+    from hrp2_description.quaternion import quat_xyzw_to_matrix, quat_xyzw_yaw
     graph, joints = pivot_graph
-    seen = {'status': [], 'box': [], 'wbc': []}
+    seen = {'status': [], 'box': [], 'wbc': [], 'feedback': []}
     graph.node.create_subscription(TaskStatus, '/task/status', seen['status'].append, QOS)
     graph.node.create_subscription(PoseStamped, '/scene/object', seen['box'].append, QOS)
     graph.node.create_subscription(WbcState, '/wbc/state', seen['wbc'].append, QOS)
-    r = _call(graph, sequences=2)
-    assert r.accepted, r.message
-    assert graph.spin_until(lambda: any(s.phase == 'incline' for s in seen['status']),
+    _call(graph, dry_run=True)                       # the manager has its first state
+    client = ActionClient(graph.node, Pivot, '/pivot')
+    assert client.wait_for_server(timeout_sec=30)
+    sent = client.send_goal_async(Pivot.Goal(sequences=2), feedback_callback=lambda f:
+                                  seen['feedback'].append(f.feedback))
+    assert graph.wait_future(sent, 60) and sent.result().accepted
+    handle = sent.result()
+    assert graph.spin_until(lambda: any(f.phase == 'incline' for f in seen['feedback']),
                             timeout_s=300)
-    cancel = graph.call(Trigger, '/pivot/cancel', Trigger.Request())
-    assert cancel.success, cancel.message
-    assert graph.spin_until(lambda: any(s.state in (TaskStatus.CANCELED, TaskStatus.FAILED)
-                                        for s in seen['status']), timeout_s=300)
-    final = [s for s in seen['status'] if s.state != TaskStatus.RUNNING][-1]
-    assert final.state == TaskStatus.CANCELED, final.message
+    box0 = seen['box'][0].pose
+    canceling = handle.cancel_goal_async()
+    assert graph.wait_future(canceling, 30) and canceling.result().goals_canceling
+    result = handle.get_result_async()
+    assert graph.wait_future(result, 300)
+    outcome = result.result()
+    assert outcome.status == GoalStatus.STATUS_CANCELED, outcome
+    assert outcome.result.task_id.startswith('pivot-') and outcome.result.duration > 20.0
     phases = [s.phase for s in seen['status']]
     assert 'release' in phases and 'incline' in phases
     entered = [b for a, b in zip([''] + phases, phases) if b != a]
     assert entered.count('incline') == 1          # no second sequence after the cancel
+    fed = [f.phase for f in seen['feedback']]
+    assert fed.index('stance') < fed.index('reach') < fed.index('incline')
     graph.spin_until(lambda: False, timeout_s=1.0)
-    q = seen['box'][-1].pose.orientation
+    box1 = seen['box'][-1].pose
+    q = box1.orientation
     tilt = math.degrees(math.acos(quat_xyzw_to_matrix([q.x, q.y, q.z, q.w])[2, 2]))
     assert tilt < 2.0, tilt                       # the box stands flat, measured in the sim
+    moved = outcome.result.object_displacement
+    assert moved.x == pytest.approx(box1.position.x - box0.position.x, abs=0.002)
+    assert moved.y == pytest.approx(box1.position.y - box0.position.y, abs=0.002)
+    yaw = [quat_xyzw_yaw((p.orientation.x, p.orientation.y, p.orientation.z,
+                          p.orientation.w)) for p in (box0, box1)]
+    assert moved.theta == pytest.approx(yaw[1] - yaw[0], abs=0.005)
     last = seen['wbc'][-1]
     assert last.phase == 'idle' and last.com_margin > 0.05   # balanced on both feet

@@ -24,6 +24,19 @@ def _obstacle(depth, height, x=0.40, width=0.6):
 
 @pytest.fixture
 def stack(graph):
+    return _start_stack(graph)
+
+
+@pytest.fixture(scope='module')
+def shared_stack(tmp_path_factory):
+    """One stack for the tests in which nothing moves (refusals): 6 starts fewer."""
+    from hrp2_bringup.graph import Graph
+    g = Graph(tmp_path_factory.mktemp('refusals') / 'logs', use_sim_time=False)
+    yield _start_stack(g)
+    g.stop()
+
+
+def _start_stack(graph):
     graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'stepover'},
                          wait_for_topics=('/joint_states',)))
     graph.start(NodeSpec('feasibility_service', 'feasibility_server',
@@ -66,24 +79,6 @@ def test_dry_run_gives_the_numbers_and_nothing_moves(stack):
     graph.spin_until(lambda: False, timeout_s=2.0)
     assert math.dist(before, _base(seen)) < 0.002
     assert not [s for s in seen['status'] if s.state == TaskStatus.RUNNING]
-
-
-@pytest.mark.parametrize('obstacle, match', [
-    (_obstacle(0.05, 0.60), r'infeasible.*h_max for this depth is 4\d\d'),  # database says no
-    (_obstacle(0.05, 0.30), r'no safe quasi-static step-over for 50 x 300 mm'),  # executor no
-    (_obstacle(float('nan'), 0.15), 'positive numbers'),
-    (_obstacle(-0.05, 0.15), 'positive numbers'),
-    (_obstacle(0.05, 0.15, x=-1.0), 'behind'),
-])
-def test_refusals_say_why_and_nothing_moves(stack, obstacle, match):
-    import re
-    graph, request, seen = stack
-    before = _base(seen)
-    r = request(obstacle)
-    assert not r.accepted
-    assert re.search(match, r.message), r.message
-    graph.spin_until(lambda: False, timeout_s=1.0)
-    assert math.dist(before, _base(seen)) < 0.002
 
 
 def test_busy_refusal_status_and_cancel_mid_swing(stack):
@@ -142,3 +137,63 @@ def test_a_dead_controller_fails_the_task_instead_of_leaving_it_busy(stack):
     assert 'controller' in failed.message and failed.task_id == r.task_id
     again = request(_obstacle(0.05, 0.15), dry_run=True)
     assert 'busy' not in again.message, again.message
+
+
+def test_the_stepover_action_gives_feedback_and_cancels_through_the_protocol(stack):
+    """/stepover as an action: a refused goal is aborted with the refusal's reason; an
+    accepted one streams the task's phases as feedback, and a cancel through the action
+    protocol ends it CANCELED (balanced, feet side by side) with the planned numbers."""
+    from action_msgs.msg import GoalStatus
+    from hrp2_interfaces.action import StepOver
+    from rclpy.action import ActionClient
+    graph, request, seen = stack
+    request(Obstacle(), dry_run=True)                # the planner has its first state
+    client = ActionClient(graph.node, StepOver, '/stepover')
+    assert client.wait_for_server(timeout_sec=30)
+
+    def wait(future, timeout_s=120):
+        assert graph.wait_future(future, timeout_s), 'no answer'
+        return future.result()
+
+    refused = wait(client.send_goal_async(StepOver.Goal(obstacle=_obstacle(0.05, 0.60))))
+    outcome = wait(refused.get_result_async())
+    assert outcome.status == GoalStatus.STATUS_ABORTED
+    assert 'infeasible' in outcome.result.message and not outcome.result.success
+
+    feedback = []
+    handle = wait(client.send_goal_async(StepOver.Goal(obstacle=_obstacle(0.05, 0.15)),
+                                         feedback_callback=lambda f: feedback.append(
+                                             f.feedback)))
+    assert handle.accepted
+    assert graph.spin_until(lambda: len(feedback) >= 3, timeout_s=60)
+    assert feedback[0].phase == 'approach' and 0.0 <= feedback[-1].progress < 0.5
+    wait(handle.cancel_goal_async())
+    outcome = wait(handle.get_result_async(), 240)
+    assert outcome.status == GoalStatus.STATUS_CANCELED, outcome
+    assert outcome.result.message == 'canceled: balanced stance'
+    assert outcome.result.task_id.startswith('stepover-')
+    assert 0.3 < outcome.result.step_length < 0.45 and outcome.result.min_clearance >= 0.015
+    again = request(_obstacle(0.05, 0.15), dry_run=True)
+    assert again.accepted, again.message
+
+
+# last in the module: its shared stack lives until the module ends
+@pytest.mark.parametrize('obstacle, match', [
+    (_obstacle(0.05, 0.60), r'infeasible.*h_max for this depth is 4\d\d'),  # database says no
+    (_obstacle(0.05, 0.30), r'no safe quasi-static step-over for 50 x 300 mm'),  # executor no
+    (_obstacle(float('nan'), 0.15), 'positive numbers'),
+    (_obstacle(-0.05, 0.15), 'positive numbers'),
+    (_obstacle(0.05, 0.15, x=-1.0), 'behind'),
+    # plannable, but not the 50 x 150 mm box the sim has: no plan for another world runs
+    (_obstacle(0.05, 0.12), r'requested obstacle, 50 x 120 x 600 mm .* is not the one in the '
+                            r'scene, 50 x 150 x 600 mm'),
+])
+def test_refusals_say_why_and_nothing_moves(shared_stack, obstacle, match):
+    import re
+    graph, request, seen = shared_stack
+    before = _base(seen)
+    r = request(obstacle)
+    assert not r.accepted
+    assert re.search(match, r.message), r.message
+    graph.spin_until(lambda: False, timeout_s=1.0)
+    assert math.dist(before, _base(seen)) < 0.002

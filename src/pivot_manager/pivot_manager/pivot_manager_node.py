@@ -10,7 +10,9 @@ has moved more than D, and the release. Each next piece replaces the running one
 final ``hold`` (``replace`` + ``replace_from``). ``/task/status`` follows the phases.
 
 ``/pivot/cancel`` lets the current sequence finish (the box flat on the floor), then releases
-the box and ends in a balanced stance; the task ends CANCELED.
+the box and ends in a balanced stance; the task ends CANCELED. The ``/pivot`` action
+(``hrp2_interfaces/action/Pivot``) runs the same task with feedback and a result that holds
+the box's displacement measured on ``/scene/object`` (:mod:`hrp2_tasks.task_action`).
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ import math
 import time
 
 import numpy as np
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, Pose2D, PoseStamped
+from hrp2_interfaces.action import Pivot as PivotAction
 from hrp2_interfaces.msg import TaskStatus, WbcState
 from hrp2_interfaces.srv import ExecutePlan, RequestPivot
 from nav_msgs.msg import Odometry
@@ -44,8 +47,9 @@ from hrp2_tasks.plan import plan_to_msg
 from hrp2_tasks.side_client import SideClient, SideClientError
 from hrp2_tasks.start_state import start_state_from_configuration
 from hrp2_tasks.stamps import header_seconds
+from hrp2_tasks.task_action import TaskAction
 from hrp2_tasks.task_tracker import FAILED, TaskTracker
-from pivot_manager.pivot_geometry import Box
+from pivot_manager.pivot_geometry import Box, displacement
 from pivot_manager.pivot_plan import PivotError, PivotParameters, PivotPlanner, hold_start
 
 WBC_DECIMATION = 10     # decode every 10th /wbc/state (20 Hz)
@@ -89,6 +93,9 @@ class PivotManagerNode(Node):
             self.get_logger(), '/pivot/cancel', self.cancel))
         self.side = SideClient('pivot_manager_client')
         self.cli_execute = self.side.client(ExecutePlan, '/wbc/execute')
+        self._action_box0: Box | None = None     # the box when the action's goal started
+        self.action = TaskAction(self, PivotAction, '/pivot', self._start_goal,
+                                 self._cancel_goal, self._finish_goal)
 
     # -- inputs ---------------------------------------------------------------------------
     def _box(self) -> Box:
@@ -151,6 +158,34 @@ class PivotManagerNode(Node):
                          message=status.message)
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_status.publish(msg)
+        self.action.update(status)
+
+    # -- the /pivot action (the same task as /pivot/request) ---------------------------------
+    def _start_goal(self, goal) -> tuple[bool, str, str, dict]:
+        request = RequestPivot.Request(
+            sequences=goal.sequences, rotation_angle=goal.rotation_angle,
+            inclination_angle=goal.inclination_angle, axis_angle=goal.axis_angle,
+            step_trigger_distance=goal.step_trigger_distance, grasp_height=goal.grasp_height,
+            grasp_force=goal.grasp_force)
+        try:
+            self._action_box0 = self._box()
+        except PivotError as exc:
+            return False, str(exc), '', {}
+        r = self.request(request, RequestPivot.Response())
+        return r.accepted, r.message, r.task_id, {
+            'predicted_displacement': r.predicted_displacement, 'duration': r.duration}
+
+    def _cancel_goal(self) -> tuple[bool, str]:
+        r = self.cancel(Trigger.Request(), Trigger.Response())
+        return r.success, r.message
+
+    def _finish_goal(self, status) -> dict:
+        """The box's measured displacement from the goal's start to its end."""
+        try:
+            moved = displacement(self._action_box0, self._box())
+        except PivotError:
+            return {}
+        return {'object_displacement': Pose2D(x=moved['x'], y=moved['y'], theta=moved['yaw'])}
 
     # -- execution ------------------------------------------------------------------------
     def _execute(self, plan, replace_from: float | None = None):

@@ -4,8 +4,11 @@ controller; ``/task/status`` follows it through its phases.
 A request with an all-zero obstacle uses the last ``/scene/obstacle``. The node asks
 ``/feasibility/check``, plans with :class:`stepover_planner.planner.StepOverPlanner` from the
 measured state (``/joint_states`` + ``/odom``), and unless ``dry_run`` sends the plan to
-``/wbc/execute``. Infeasible or unsafe obstacles, bad input and requests while a task runs
-get accepted=false with the reason and numbers; nothing moves.
+``/wbc/execute``. Infeasible or unsafe obstacles, bad input, requests while a task runs and
+(unless a dry run) a requested obstacle that is not the one on ``/scene/obstacle`` (both are
+named) get accepted=false with the reason and numbers; nothing moves. The ``/stepover``
+action (``hrp2_interfaces/action/StepOver``) runs the same task with feedback and a result
+(:mod:`hrp2_tasks.task_action`).
 
 Service calls made from inside a service callback go through a private helper node with its
 own executor (the node's single-threaded executor is busy running the callback).
@@ -34,6 +37,7 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import Point
+from hrp2_interfaces.action import StepOver as StepOverAction
 from hrp2_interfaces.msg import Obstacle as ObstacleMsg
 from hrp2_interfaces.msg import TaskStatus, WbcState, WholeBodyPlan
 from hrp2_interfaces.srv import CheckFeasibility, ExecutePlan, RequestStepOver
@@ -54,6 +58,7 @@ from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
 from hrp2_tasks.side_client import SideClient, SideClientError
 from hrp2_tasks.stamps import header_seconds
+from hrp2_tasks.task_action import TaskAction
 from hrp2_tasks.task_tracker import RUNNING, Status, TaskTracker
 from hrp2_tasks.start_state import start_state_from_configuration
 from stepover_planner.planner import Feasibility, Obstacle, PlanningError, StepOverPlanner
@@ -61,6 +66,8 @@ from stepover_planner.planner import Feasibility, Obstacle, PlanningError, StepO
 
 
 STATUS_RATE_HZ = 10.0
+SCENE_SIZE_TOLERANCE_M = 0.005      # a requested obstacle within these of the perceived one
+SCENE_POSITION_TOLERANCE_M = 0.01   # is that one
 WBC_DECIMATION = 10     # decode every 10th /wbc/state (20 Hz)
 
 
@@ -103,6 +110,8 @@ class StepOverPlannerNode(Node):
         self.side = SideClient('stepover_planner_client')
         self.cli_feasibility = self.side.client(CheckFeasibility, '/feasibility/check')
         self.cli_execute = self.side.client(ExecutePlan, '/wbc/execute')
+        self.action = TaskAction(self, StepOverAction, '/stepover', self._start_goal,
+                                 self._cancel_goal)
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_obstacle(self, msg: ObstacleMsg) -> None:
@@ -139,6 +148,19 @@ class StepOverPlannerNode(Node):
                          message=status.message)
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_status.publish(msg)
+        self.action.update(status)
+
+    # -- the /stepover action (the same task as /stepover/request) ---------------------------
+    def _start_goal(self, goal) -> tuple[bool, str, str, dict]:
+        r = self.request(RequestStepOver.Request(obstacle=goal.obstacle),
+                         RequestStepOver.Response())
+        return r.accepted, r.message, r.task_id, {
+            'step_length': r.step_length, 'obstacle_distance': r.obstacle_distance,
+            'min_clearance': r.min_clearance, 'duration': r.duration}
+
+    def _cancel_goal(self) -> tuple[bool, str]:
+        r = self.cancel(Trigger.Request(), Trigger.Response())
+        return r.success, r.message
 
     # -- services -------------------------------------------------------------------------
     def _call(self, client, request, timeout_s: float):
@@ -201,9 +223,16 @@ class StepOverPlannerNode(Node):
         self.pub_summary.publish(String(data=json.dumps(
             {'dry_run': bool(request.dry_run), 'obstacle': dataclasses.asdict(obstacle),
              **result.summary()}, default=float)))
+        mismatch = self._scene_mismatch(request.obstacle, obstacle)
         if request.dry_run:
             response.accepted = True
-            response.message = f'dry run: {summary}'
+            response.message = f'dry run: {summary}' + (f' (note: {mismatch})' if mismatch
+                                                         else '')
+            return response
+        if mismatch:
+            response.message = (f'{mismatch}: ask for the box in the scene (an all-zero '
+                                'obstacle) or reset the sim to yours (/sim/reset)')
+            self.get_logger().warning(f'step-over refused: {response.message}')
             return response
         try:
             answer = self._call(self.cli_execute, ExecutePlan.Request(
@@ -253,6 +282,28 @@ class StepOverPlannerNode(Node):
                                if 'cancel_back' in recovery.phase else ''))
         self.get_logger().info(response.message)
         return response
+
+    def _scene_mismatch(self, asked: ObstacleMsg, obstacle: Obstacle) -> str:
+        """'' when the requested obstacle is the perceived one (or none was given), else both
+        in words: a plan for another box than the one in the world must not run."""
+        if asked.depth == 0.0 and asked.height == 0.0 and asked.width == 0.0:
+            return ''
+
+        def box(o: Obstacle) -> str:
+            return (f'{o.depth * 1000:.0f} x {o.height * 1000:.0f} x {o.width * 1000:.0f} mm '
+                    f'(depth x height x width), near face at x = {o.near_x:.3f} m')
+        if self.obstacle is None:
+            return 'no /scene/obstacle received yet (the box in the world is not known)'
+        scene = self._perceived_obstacle()
+        if scene is None:
+            return f'the requested obstacle, {box(obstacle)}, is not in the scene (it has none)'
+        sizes = [(obstacle.depth, scene.depth), (obstacle.height, scene.height),
+                 (obstacle.width, scene.width)]
+        places = [(obstacle.x, scene.x), (obstacle.y, scene.y)]
+        if all(abs(a - b) <= SCENE_SIZE_TOLERANCE_M for a, b in sizes) and \
+                all(abs(a - b) <= SCENE_POSITION_TOLERANCE_M for a, b in places):
+            return ''
+        return f'the requested obstacle, {box(obstacle)}, is not the one in the scene, {box(scene)}'
 
     def _perceived_obstacle(self) -> Obstacle | None:
         """The obstacle on /scene/obstacle, None when there is none."""
