@@ -255,9 +255,12 @@ def _client(args):
     return GraphClient(domain)
 
 
+DISCOVERY_S = 10.0     # a graph on this machine is visible within a second or two
+
+
 def _call(client, srv, name, request, timeout_s=60.0):
     try:
-        return client.call(srv, name, request, timeout_s=timeout_s)
+        return client.call(srv, name, request, timeout_s=timeout_s, discovery_s=DISCOVERY_S)
     except TimeoutError as exc:
         print(f'hrp2: {exc} (is the graph up, on ROS_DOMAIN_ID {client.domain_id}?)',
               file=sys.stderr)

@@ -86,8 +86,12 @@ def test_client_commands_against_a_running_graph(running_graph):
     nothing = _run(*d, 'cancel')
     assert nothing.returncode == 1 and 'no step-over is running' in nothing.stdout, nothing.stdout
 
+    other = _run(*d, 'stepover', '--depth', '0.05', '--height', '0.10')   # not the scene's
+    assert other.returncode == 1 and 'is not the one in the scene' in other.stdout, other.stdout
+
+    # after a reset to another box the whole graph starts over, and a step-over runs
     reset = _run(*d, 'reset', '--scenario', 'stepover', '--height', '0.10')
     assert reset.returncode == 0 and 'done' in reset.stdout, reset.stdout + reset.stderr
-    after = _run(*d, 'stepover', '--dry-run')
-    assert after.returncode == 0, after.stdout + after.stderr
-    assert '--height' not in after.stderr
+    done = _run(*d, 'stepover', '--depth', '0.05', '--height', '0.10', '--wait', timeout=400)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert 'SUCCEEDED' in done.stdout

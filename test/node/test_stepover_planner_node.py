@@ -107,10 +107,12 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
     cancel = graph.call(Trigger, '/stepover/cancel', Trigger.Request(), timeout_s=10)
     assert cancel.success, cancel.message
     assert 'phase1_front_foot' in cancel.message
-    assert graph.spin_until(lambda: any(s.state == TaskStatus.CANCELED for s in seen['status']),
+    final = (TaskStatus.SUCCEEDED, TaskStatus.FAILED, TaskStatus.CANCELED)
+    assert graph.spin_until(lambda: any(s.state in final for s in seen['status']),
                             timeout_s=240)
+    end = next(s for s in seen['status'] if s.state in final)
+    assert end.state == TaskStatus.CANCELED, end.message
     graph.spin_until(lambda: False, timeout_s=1.0)
-    assert not [s for s in seen['status'] if s.state == TaskStatus.FAILED]
     assert min(o.pose.pose.position.z for o in seen['odom']) > 0.4     # no fall
     last = wbc[-1]
     assert last.phase == 'idle' and last.com_margin > 0.05            # balanced, both feet
@@ -175,6 +177,70 @@ def test_the_stepover_action_gives_feedback_and_cancels_through_the_protocol(sta
     assert 0.3 < outcome.result.step_length < 0.45 and outcome.result.min_clearance >= 0.015
     again = request(_obstacle(0.05, 0.15), dry_run=True)
     assert again.accepted, again.message
+
+
+def test_stance_brings_a_foot_that_is_ahead_back_beside_the_other(stack):
+    """The robot is first walked into a stance with the left foot 150 mm ahead (the stance
+    plan of that stance, played backwards, sent to the controller directly); /stepover/stance
+    then brings it back: the task succeeds, the sim's soles end side by side (measured from
+    the recorded joints and base pose), no fall, and a step-over request is accepted again."""
+    import dataclasses
+
+    import numpy as np
+    from hrp2_interfaces.srv import ExecutePlan
+    from sensor_msgs.msg import JointState
+
+    from hrp2_description.joint_names import JOINT_NAMES
+    from hrp2_description.robot_model import configuration, load_pinocchio_model
+    from hrp2_tasks.plan import Plan, plan_to_msg
+    from hrp2_tasks.start_state import start_state_from_configuration
+    from stepover_planner.planner import StepOverPlanner
+    graph, request, seen = stack
+    joints, wbc = [], []
+    graph.node.create_subscription(JointState, '/joint_states', joints.append, QOS)
+    graph.node.create_subscription(WbcState, '/wbc/state', wbc.append, QOS)
+    model = load_pinocchio_model()
+
+    def measured():
+        graph.spin_until(lambda: len(joints) > 2, timeout_s=30)
+        js, od = joints[-1], seen['odom'][-1].pose.pose
+        index = {n: i for i, n in enumerate(js.name)}
+        q = configuration(model, np.array([js.position[index[n]] for n in JOINT_NAMES]),
+                          (od.position.x, od.position.y, od.position.z),
+                          (od.orientation.x, od.orientation.y, od.orientation.z,
+                           od.orientation.w))
+        return start_state_from_configuration(q)
+    start = measured()
+    ahead = dataclasses.replace(
+        start, left_sole=start.left_sole + np.r_[0.15, np.zeros(6)],
+        com=start.com + np.r_[0.075, 0.0, 0.0], waist=start.waist + np.r_[0.075, np.zeros(6)])
+    back = StepOverPlanner().stance_plan(ahead, None, 'back')
+    forward = Plan(task_id='forward', dt=back.dt, com=back.com[::-1], waist=back.waist[::-1],
+                   left_foot=back.left_foot[::-1], right_foot=back.right_foot[::-1],
+                   support=back.support[::-1], phase=back.phase[::-1])
+    answer = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(
+        plan=plan_to_msg(forward)))
+    assert answer.accepted, answer.message
+    assert graph.spin_until(lambda: wbc and wbc[-1].task_id == 'forward', timeout_s=60)
+    assert graph.spin_until(lambda: wbc[-1].phase == 'idle', timeout_s=240)
+    apart = measured()
+    assert apart.left_sole[0] - apart.right_sole[0] > 0.12        # the left foot is ahead
+    refused = request(Obstacle(), dry_run=True)
+    assert not refused.accepted and 'side by side' in refused.message
+    r = graph.call(Trigger, '/stepover/stance', Trigger.Request(), timeout_s=30)
+    assert r.success, r.message
+    assert graph.spin_until(lambda: any(s.state == TaskStatus.SUCCEEDED and
+                                        s.task_id.startswith('stance-')
+                                        for s in seen['status']), timeout_s=240)
+    graph.spin_until(lambda: False, timeout_s=1.0)
+    together = measured()
+    assert abs(together.left_sole[0] - together.right_sole[0]) < 0.01
+    assert abs(together.left_sole[1] - start.left_sole[1]) < 0.01  # its own lane
+    assert min(o.pose.pose.position.z for o in seen['odom']) > 0.4     # no fall
+    again = request(Obstacle(), dry_run=True)
+    assert again.accepted, again.message
+    busy_free = graph.call(Trigger, '/stepover/stance', Trigger.Request(), timeout_s=30)
+    assert not busy_free.success and 'already side by side' in busy_free.message
 
 
 # last in the module: its shared stack lives until the module ends

@@ -1,6 +1,8 @@
 """Maths of the controller: Jacobians and the momentum matrix against finite differences,
 the polynomial-free pieces (impedance, balancing point, polygons), plan validation."""
 
+import copy
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -187,6 +189,33 @@ def test_plan_round_trip_and_validation():
     msg.left_hand, msg.right_hand, msg.hands_active = [], [], []
     with pytest.raises(PlanError, match='impedance needs hand references'):
         plan_from_msg(msg)
+
+
+def test_plans_that_jump_are_refused_naming_the_sample():
+    """A reference that moves faster than the robot can follow between two samples (a jump)
+    is refused; the same motion spread over time is accepted."""
+    poses = {n: np.array([0.0, 0.1 * s, 0.1, 0, 0, 0, 1.0]) for n, s in (('l', 1), ('r', -1))}
+    plan = weight_shift_and_lift(np.array([0.0, 0.0, 0.75]), poses['l'], poses['r'],
+                                 np.array([0.0, 0.0, 0.65, 0, 0, 0, 1.0]))
+    plan.validate()
+    jumped = copy.deepcopy(plan)
+    jumped.com[100:, 0] += 0.03                      # 30 mm in 5 ms = 6 m/s
+    with pytest.raises(PlanError, match=r'com moves 6\.0\d m/s between samples 99 and 100'):
+        jumped.validate()
+    jumped = copy.deepcopy(plan)
+    jumped.right_foot[200:, 2] += 0.01               # 10 mm in 5 ms = 2 m/s
+    with pytest.raises(PlanError,
+                       match=r'right_foot moves 2\.0\d m/s between samples 199 and 200'):
+        jumped.validate()
+    jumped = copy.deepcopy(plan)
+    half = np.sin(0.05)                              # a 0.1 rad turn in one sample: 20 rad/s
+    jumped.left_foot[300:, 3:] = [0.0, 0.0, half, np.cos(0.05)]
+    with pytest.raises(PlanError,
+                       match=r'left_foot turns 20\.0 rad/s between samples 299 and 300'):
+        jumped.validate()
+    ramp = copy.deepcopy(plan)                       # the same 30 mm over 0.5 s: 0.06 m/s
+    ramp.com[:, 0] += 0.03 * np.clip((np.arange(plan.n) - 100) / 100.0, 0.0, 1.0)
+    ramp.validate()
 
 
 def _core_running_a_lift():

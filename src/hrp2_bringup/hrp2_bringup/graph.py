@@ -172,16 +172,22 @@ class GraphClient:
             pass
 
     # -- use -----------------------------------------------------------------------------
-    def call(self, srv_type: type, name: str, request: Any, timeout_s: float = 30.0) -> Any:
+    def call(self, srv_type: type, name: str, request: Any, timeout_s: float = 30.0,
+             discovery_s: float | None = None) -> Any:
         """Call a service of the graph and return its response.
+
+        Args:
+            timeout_s: for the answer (and for finding the server, unless ``discovery_s``).
+            discovery_s: how long to wait for the server to be visible.
 
         Raises:
             TimeoutError: no server or no answer in time.
         """
         client = self.node.create_client(srv_type, name)
+        wait = timeout_s if discovery_s is None else discovery_s
         try:
-            if not client.wait_for_service(timeout_sec=timeout_s):
-                raise TimeoutError(f'service {name} not available within {timeout_s} s')
+            if not client.wait_for_service(timeout_sec=wait):
+                raise TimeoutError(f'service {name} not available within {wait} s')
             future = client.call_async(request)
             self.wait_future(future, timeout_s)
             if not future.done():

@@ -133,3 +133,16 @@ def help_text(params: Iterable[Param]) -> str:
     for r in rows:
         lines.append('  ' + '  '.join(r[i].ljust(widths[i]) for i in range(4)) + '  ' + r[4])
     return '\n'.join(lines)
+
+
+def params_file_text(node_name: str, params: Iterable[Param]) -> str:
+    """A ROS parameter file (``--ros-args --params-file``) with every default, each with its
+    meaning and valid values as a comment."""
+    import json
+    lines = [f'# {node_name}: every parameter at its default (--ros-args --params-file FILE)',
+             '/**:', '  ros__parameters:']
+    for p in params:
+        lines.append(f'    # {p.description}' + (f' [{p.unit}]' if p.unit else '')
+                     + f'; {p.valid_values()}')
+        lines.append(f'    {p.name}: {json.dumps(p.default)}')
+    return '\n'.join(lines) + '\n'

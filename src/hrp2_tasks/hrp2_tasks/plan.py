@@ -13,6 +13,13 @@ import numpy as np
 
 SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT = 0, 1, 2
 POSE_FIELDS = ('waist', 'left_foot', 'right_foot', 'left_hand', 'right_hand')
+# fastest reference motion a plan may ask for (3-4x the fastest planned here: CoM 0.28 m/s,
+# a swing foot 0.45 m/s, a palm 0.34 m/s, a sole turning 0.8 rad/s); faster is a jump the
+# position-controlled robot cannot follow. The waist's position is not a reference of the
+# controller (only its orientation is), so it is not limited.
+MAX_COM_SPEED = 1.0              # [m/s]
+MAX_LINK_SPEED = 1.5             # [m/s] feet and hands
+MAX_ANGULAR_SPEED = 4.0          # [rad/s] waist, feet and hands
 
 
 class PlanError(ValueError):
@@ -106,11 +113,36 @@ class Plan:
             arr = getattr(self, name)
             if len(arr) and np.any(np.abs(np.linalg.norm(arr[:, 3:], axis=1) - 1.0) > 1e-3):
                 raise PlanError(f'{name} has quaternions that are not unit length')
+        self._check_speeds()
         if len(self.impedance_enabled) and np.any(self.impedance_enabled):
             on = np.asarray(self.impedance_enabled, bool)
             if np.any(np.asarray(self.impedance_mass)[on] <= 0) or np.any(
                     np.asarray(self.impedance_damping)[on] <= 0):
                 raise PlanError('impedance mass and damping must be > 0 where enabled')
+
+    def _check_speeds(self) -> None:
+        """Refuse references that jump between samples (see MAX_*_SPEED)."""
+        limits = [('com', self.com, MAX_COM_SPEED)] + [
+            (name, getattr(self, name)[:, :3], MAX_LINK_SPEED)
+            for name in POSE_FIELDS[1:] if len(getattr(self, name))]
+        for name, positions, limit in limits:
+            speed = np.linalg.norm(np.diff(positions, axis=0), axis=1) / self.dt
+            if np.any(speed > limit):
+                k = int(np.argmax(speed > limit))
+                raise PlanError(f'{name} moves {speed[k]:.2f} m/s between samples {k} and '
+                                f'{k + 1} ({k * self.dt:.2f} s); at most {limit:.1f} m/s '
+                                f'(a jump the robot cannot follow)')
+        for name in POSE_FIELDS:
+            q = getattr(self, name)[:, 3:]
+            if not len(q):
+                continue
+            dot = np.clip(np.abs(np.sum(q[1:] * q[:-1], axis=1)), 0.0, 1.0)
+            speed = 2.0 * np.arccos(dot) / self.dt
+            if np.any(speed > MAX_ANGULAR_SPEED):
+                k = int(np.argmax(speed > MAX_ANGULAR_SPEED))
+                raise PlanError(f'{name} turns {speed[k]:.1f} rad/s between samples {k} and '
+                                f'{k + 1} ({k * self.dt:.2f} s); at most '
+                                f'{MAX_ANGULAR_SPEED:.1f} rad/s')
 
     def sample(self, t: float) -> int:
         """Index of the sample at time ``t`` from the start (clamped)."""

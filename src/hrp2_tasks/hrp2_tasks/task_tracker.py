@@ -13,7 +13,7 @@ import dataclasses
 
 PENDING, RUNNING, SUCCEEDED, FAILED, CANCELED = 0, 1, 2, 3, 4   # TaskStatus constants
 RESET_TOLERANCE_S = 0.0025   # controller states older than the newest by more: a sim reset
-CONTROLLER_SILENT_S = 5.0    # wall time without a controller state that fails a running task
+CONTROLLER_SILENT_S = 10.0   # wall time without a controller state that fails a running task
 STATE_NAMES = {PENDING: 'PENDING', RUNNING: 'RUNNING', SUCCEEDED: 'SUCCEEDED',
                FAILED: 'FAILED', CANCELED: 'CANCELED'}
 

@@ -41,7 +41,9 @@ FT_FRAMES = ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')
 
 
 PARAMETERS = (
-    Param('state_timeout_s', 1.0, 'wall time without /sim/robot_state before an executing plan '
+    # 5 s: in lockstep a stalled sim freezes the physics too, so waiting costs the robot
+    # nothing; at 1 s a 1.4 s stall of this machine aborted a step-over
+    Param('state_timeout_s', 5.0, 'wall time without /sim/robot_state before an executing plan '
           'aborts', 's', 0.05, 600.0),
     Param('com_abort_margin_m', 0.02, 'a plan aborts when the CoM is this far outside the '
           'support polygon', 'm', 0.0, 0.5),
