@@ -166,7 +166,10 @@ def test_bad_plans_are_refused_and_nothing_moves(graph):
     msg.support = msg.support[:-3]
     cases['lengths'] = (msg, 'support has')
     far = weight_shift_and_lift(com_ref, poses['l_sole'], poses['r_sole'], poses['base_link'])
-    far.right_foot[600:900, 0] += 0.8  # the swing foot 0.8 m ahead: beyond the leg
+    # the swing foot moved 0.8 m ahead over 1 s and back (0.8 m/s, within the speed limit):
+    # beyond the leg's reach
+    ramp = np.clip(np.minimum(np.arange(far.n) - 500, 1100 - np.arange(far.n)) / 200.0, 0, 1)
+    far.right_foot[:, 0] += 0.8 * ramp
     cases['unreachable'] = (plan_to_msg(far), 'unreachable')
     shifted = weight_shift_and_lift(com_ref + [0.2, 0.0, 0.0], poses['l_sole'],
                                     poses['r_sole'], poses['base_link'])
