@@ -218,8 +218,12 @@ def test_stance_brings_a_foot_that_is_ahead_back_beside_the_other(stack):
     forward = Plan(task_id='forward', dt=back.dt, com=back.com[::-1], waist=back.waist[::-1],
                    left_foot=back.left_foot[::-1], right_foot=back.right_foot[::-1],
                    support=back.support[::-1], phase=back.phase[::-1])
-    answer = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(
-        plan=plan_to_msg(forward)))
+    for _ in range(20):      # the controller may not have its first robot state yet
+        answer = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(
+            plan=plan_to_msg(forward)))
+        if answer.accepted or 'received yet' not in answer.message:
+            break
+        graph.spin_until(lambda: False, timeout_s=0.5)
     assert answer.accepted, answer.message
     assert graph.spin_until(lambda: wbc and wbc[-1].task_id == 'forward', timeout_s=60)
     assert graph.spin_until(lambda: wbc[-1].phase == 'idle', timeout_s=240)
