@@ -293,7 +293,7 @@ class PivotManagerNode(Node):
         self._task = {'id': task_id, 'plan': first, 'builder': builder,
                       'sequences_left': params.sequences, 'done_s': 0.0,
                       'total_s': whole.plan.duration}
-        self._publish(self.tracker.start(task_id, first.task_id, 'reach', summary))
+        self._publish(self.tracker.start(task_id, first.task_id, first.phase[0], summary))
         response.accepted = True
         response.message = f'executing: {summary}'
         self.get_logger().info(response.message)

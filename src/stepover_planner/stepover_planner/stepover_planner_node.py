@@ -244,8 +244,8 @@ class StepOverPlannerNode(Node):
             response.message = f'the controller refused the plan: {answer.message}'
             return response
         self.plan = result.plan
-        self._publish(self.tracker.start(result.plan.task_id, result.plan.task_id, 'approach',
-                                         summary))
+        self._publish(self.tracker.start(result.plan.task_id, result.plan.task_id,
+                                         result.plan.phase[0], summary))
         response.accepted = True
         response.message = f'executing: {summary}'
         self.get_logger().info(response.message)
