@@ -334,15 +334,23 @@ def cmd_stepover(args, client) -> int:
                 f'x = {o["distance"]:.3f} m')
     else:
         what = 'the box in the scene'
-    r = _call(client, RequestStepOver, '/stepover/request', request, timeout_s=120.0)
+    return _request_task(
+        args, client, RequestStepOver, '/stepover/request', request, f'step-over of {what}',
+        lambda r: (f'step length {r.step_length * 1000:.0f} mm, planned clearance '
+                   f'{r.min_clearance * 1000:.1f} mm, {r.duration:.1f} s'))
+
+
+def _request_task(args, client, srv_type, name: str, request, what: str, numbers) -> int:
+    """Call a task's request service, print its answer (``numbers(response)`` when
+    accepted) and, with ``--wait``, follow the task to its end."""
+    r = _call(client, srv_type, name, request, timeout_s=120.0)
     if r is None:
         return 1
     if not r.accepted:
-        print(f'step-over of {what}: refused: {r.message}')
+        print(f'{what}: refused: {r.message}')
         return 1
-    print(f'step-over of {what}: {"planned (dry run)" if args.dry_run else "accepted"} '
-          f'{r.task_id}: step length {r.step_length * 1000:.0f} mm, planned clearance '
-          f'{r.min_clearance * 1000:.1f} mm, {r.duration:.1f} s\n  {r.message}')
+    print(f'{what}: {"planned (dry run)" if args.dry_run else "accepted"} {r.task_id}: '
+          f'{numbers(r)}\n  {r.message}')
     if args.wait and not args.dry_run:
         return follow(client, args.timeout, r.task_id)
     return 0
@@ -356,18 +364,10 @@ def cmd_pivot(args, client) -> int:
         inclination_angle=deg(args.inclination_deg), axis_angle=deg(args.axis_deg),
         step_trigger_distance=args.step_trigger, grasp_height=args.grasp_height,
         grasp_force=args.grasp_force, dry_run=args.dry_run)
-    r = _call(client, RequestPivot, '/pivot/request', request, timeout_s=120.0)
-    if r is None:
-        return 1
-    if not r.accepted:
-        print(f'pivot: refused: {r.message}')
-        return 1
-    print(f'pivot: {"planned (dry run)" if args.dry_run else "accepted"} {r.task_id}: '
-          f'predicted displacement {r.predicted_displacement * 1000:.0f} mm, '
-          f'{r.duration:.1f} s\n  {r.message}')
-    if args.wait and not args.dry_run:
-        return follow(client, args.timeout, r.task_id)
-    return 0
+    return _request_task(
+        args, client, RequestPivot, '/pivot/request', request, 'pivot',
+        lambda r: (f'predicted displacement {r.predicted_displacement * 1000:.0f} mm, '
+                   f'{r.duration:.1f} s'))
 
 
 def cmd_cancel(args, client) -> int:

@@ -145,8 +145,8 @@ def test_database_for_another_model_is_refused(db):
 def test_vectorised_legs_match_the_scalar_model():
     import numpy as np
     from feasibility_service.sagittal_model import (
-        build_sagittal_model, com, leg_ik, leg_polygons, legs_com, legs_ik, legs_polygons,
-        legs_within_limits, within_limits)
+        LEG_BOXES, build_sagittal_model, com, leg_ik, leg_polygons, legs_com, legs_ik,
+        legs_polygons, legs_within_limits, within_limits)
     m = build_sagittal_model()
     rng = np.random.default_rng(3)
     n = 200
@@ -156,7 +156,7 @@ def test_vectorised_legs_match_the_scalar_model():
     al = rng.uniform(-0.5, 0.9, n)
     v1, v2 = legs_ik(m, hip, a1, al), legs_ik(m, hip, a2, np.zeros(n))
     c = legs_com(m, v1, v2)
-    polys = legs_polygons(m, v1, ('thigh', 'shank', 'foot', 'sole'))
+    polys = legs_polygons(m, v1, LEG_BOXES)
     limits = legs_within_limits(m, v1)
     checked = 0
     for i in range(n):
@@ -168,7 +168,7 @@ def test_vectorised_legs_match_the_scalar_model():
         checked += 1
         assert np.allclose(com(m, (s1, s2)), c[i], atol=1e-12)
         assert within_limits(m, s1) == bool(limits[i])
-        for j, name in enumerate(('thigh', 'shank', 'foot', 'sole')):
+        for j, name in enumerate(LEG_BOXES):
             assert np.allclose(sorted(map(tuple, np.round(polys[i, j], 12))),
                                sorted(map(tuple, np.round(leg_polygons(m, s1)[name], 12))))
     assert checked > 100

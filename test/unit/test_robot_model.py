@@ -149,3 +149,26 @@ def test_every_scenario_compiles_and_bad_scenes_are_refused():
             bad, obstacle=dataclasses.replace(bad.obstacle, depth=float('nan'))))
     with pytest.raises(SceneError, match='needs an object'):
         build_mujoco_scene(SceneSpec('pivot'))
+
+
+@pytest.mark.parametrize('joint', ['knee', 'ankle'])
+def test_knee_and_ankle_are_solid_at_every_bend(joint):
+    """Every point within 40 mm of the knee (ankle) joint lies inside one of the leg's
+    collision outlines, for every bend of the joint across its range: the sagittal model
+    (planner and database) and MuJoCo use these boxes, so neither can pass a box through a
+    joint. Without the covers, the thigh and shank boxes leave 30 mm at each end."""
+    import math
+
+    from feasibility_service.sagittal_model import build_sagittal_model, leg_from_hip, leg_polygons
+    from feasibility_service.signed_area import signed_area
+    m = build_sagittal_model()
+    lo, hi = m.knee_limits if joint == 'knee' else m.ankle_limits
+    for bend in np.linspace(lo, hi, 25):
+        knee, ankle = (bend, 0.0) if joint == 'knee' else (0.6, bend)
+        leg = leg_from_hip(m, (0.0, 0.6), -0.3, knee, ankle)
+        centre = leg.knee_point if joint == 'knee' else leg.ankle
+        polygons = list(leg_polygons(m, leg).values())
+        for a in np.linspace(0.0, 2.0 * math.pi, 72, endpoint=False):
+            p = (centre[0] + 0.04 * math.cos(a), centre[1] + 0.04 * math.sin(a))
+            assert any(all(signed_area(poly[i], poly[(i + 1) % 4], p) >= 0.0 for i in range(4))
+                       for poly in polygons), (joint, bend, a)

@@ -84,3 +84,19 @@ def test_reset_to_an_unknown_scenario_changes_nothing():
     with pytest.raises(SceneError, match='valid: stand, stepover, pivot'):
         sim.reset(SceneSpec('swim'))
     assert sim.scene.scenario == 'stepover'
+
+
+def test_the_legs_collide_with_each_other():
+    """The left leg against the right one is a contact (kind robot_self), measured by MuJoCo:
+    both hips rolled inwards by 15 deg cross the feet; at half-sitting there is none."""
+    import mujoco
+    sim = Simulation(default_scene('stand'))
+    assert not [c for c in sim.state().contacts if c.kind == 'robot_self']
+    for side, sign in (('l', -1.0), ('r', 1.0)):      # roll each leg towards the other one
+        j = sim.model.joint(f'{side}_hip_roll')
+        sim.data.qpos[j.qposadr[0]] = sign * np.radians(15.0)
+    sim.data.qpos[2] += 0.2                            # in the air, off the floor
+    mujoco.mj_forward(sim.model, sim.data)
+    crossing = [c for c in sim.state().contacts if c.kind == 'robot_self']
+    assert crossing, 'crossed legs must touch'
+    assert all({c.body1[:2], c.body2[:2]} == {'l_', 'r_'} for c in crossing)

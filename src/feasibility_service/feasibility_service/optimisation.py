@@ -1,20 +1,28 @@
-"""Maximum obstacle height for a given depth (Guan, Yokoi & Tanie, ICRA 2005).
+"""Maximum obstacle height for a given depth (Guan, Yokoi & Tanie, ICRA 2005), for the
+motion the step-over planner executes.
 
-For an obstacle of depth w standing x_o ahead of the rear ankle, find the largest height h
-for which three postures exist (all with the waist upright, every joint within its limits):
+For an obstacle of depth w standing x_o ahead of the rear ankle (feet side by side before,
+the front foot lands s ahead), find the largest height h for which every critical moment of
+the planned motion has a posture (waist upright, every pitch joint within its limits, the
+thigh at most horizontal, every leg within ``reach_ratio`` of its length):
 
-* **A, front leg crossing** — rear foot flat at ankle x = 0 supports; the front (swing)
-  foot is over the middle of the obstacle; quasi-static CoM inside the rear foot.
-* **B, rear leg crossing** — front foot flat at ankle x = s supports; the rear foot is over
-  the middle of the obstacle; CoM inside the front foot.
-* **D, double support** — both feet flat at 0 and s, the obstacle between them; the waist
-  reaches both (the posture of phase 2).
+* phase 1, single support on the rear foot (ankle x = 0), the CoM held ``com_bias`` ahead of
+  its sole centre (the planner's reference):
+  **F2** the front foot at the planner's control point f2 (its outline ``gap_x`` before the
+  near face and ``gap_z`` above the top), **A** over the middle of the obstacle, **F3** at f3
+  (``gap_x`` after the far face); these three share one waist height, the crossing height;
+  **L** the landing: the front foot flat at x = s, the waist lower if it must be;
+* phase 2, **D**: both feet flat, the waist anywhere not lower than the crossing height,
+  the CoM over the support;
+* phase 3, single support on the front foot, the CoM ``com_bias`` behind its sole centre:
+  **T** the take-off of the rear foot (flat at x = 0), then **G2**, **B**, **G3** as F2, A, F3
+  for the rear foot, at the crossing height again.
 
-In every posture every leg outline (thigh, shank, foot and sole boxes) keeps at least the
-clearance margin from the obstacle rectangle, measured with the signed-area separation of
-:mod:`signed_area`, and swing feet stay above the floor. The unknowns are h, the step length
-s, x_o and the leg angles of A and B and the waist of D; h is maximised with SLSQP from
-several starts (multi-start), the best feasible optimum wins.
+In every posture every box of both legs keeps ``clearance_margin`` (the planner's safety
+margin) from the obstacle rectangle, measured with the signed-area separation of
+:mod:`signed_area`, and swing feet stay above the floor. h is maximised with SLSQP from
+several starts (multi-start); the best feasible optimum wins. What this model leaves out,
+the planner still checks (the swept path between the postures); see the README.
 """
 
 from __future__ import annotations
@@ -27,26 +35,41 @@ import numpy as np
 from scipy.optimize import minimize
 
 from feasibility_service.sagittal_model import (
-    Leg, SagittalModel, build_sagittal_model, com, leg_from_hip, leg_ik_flat, leg_polygons,
-    sole_points, support_leg)
+    Leg, SagittalModel, build_sagittal_model, com, foot_extent, leg_from_hip, leg_ik,
+    leg_polygons, sole_points, support_leg)
 from feasibility_service.signed_area import Point, polygon_separation, rectangle
 
 DEG = math.pi / 180.0
+# phase 1 / phase 3 single-support postures with the swing foot at a control point:
+# name, control point ('f2' before the box, 'f3' after it), support
+CONTROL_POSTURES = (('F2', 'f2', 'rear'), ('F3', 'f3', 'rear'),
+                    ('G2', 'f2', 'front'), ('G3', 'f3', 'front'))
 VARIABLES = ('h', 's', 'x_o',
              'A_support_hip', 'A_support_knee', 'A_swing_hip', 'A_swing_knee', 'A_swing_ankle',
              'B_support_hip', 'B_support_knee', 'B_swing_hip', 'B_swing_knee', 'B_swing_ankle',
-             'D_waist_x', 'D_waist_z')
+             'D_waist_x', 'D_waist_z', 'L_waist_x', 'L_waist_z', 'T_waist_x', 'T_waist_z',
+             *(f'{name}_{v}' for name, _, _ in CONTROL_POSTURES
+               for v in ('waist_x', 'sole_angle')))
+INDEX = {name: i for i, name in enumerate(VARIABLES)}
 
 
 @dataclasses.dataclass(frozen=True)
 class SolverSettings:
-    """Optimisation settings (stored with the database)."""
+    """Optimisation settings and the planner's motion rules (stored with the database; the
+    step-over planner takes its defaults from here, so both use one set of numbers)."""
 
     starts: int = 10                 # multi-start initial guesses
-    clearance_margin: float = 0.01   # [m] every leg box vs the obstacle
-    com_margin: float = 0.01         # [m] CoM inside the support foot by at least this
-    min_support_knee: float = 0.35  # [rad] stance knees stay bent (20 deg): away from the
-                                    # knee singularity the whole-body controller cannot use
+    clearance_margin: float = 0.015  # [m] every leg box vs the obstacle (planner's margin)
+    com_margin: float = 0.01         # [m] double support: CoM inside the support by this
+    com_bias: float = 0.06           # [m] single support: CoM this far from the sole centre,
+                                     # towards the swing foot's landing
+    com_tolerance: float = 0.003     # [m] ... within this
+    reach_ratio: float = 0.96        # legs never stretch beyond this part of their length
+    gap_x: float = 0.03              # [m] x', x'': foot outline to the faces at f2 / f3
+    gap_z: float = 0.04              # [m] z', z'': foot outline above the top at f2 / f3
+    max_waist_height: float = 0.65   # [m] waist above the floor at most (half-sitting's 0.649)
+    reach_reserve: float = 0.03      # [m] landing and take-off legs span this much more
+                                     # than the step (the swing path overshoots)
     max_iterations: int = 200
     tolerance: float = 1e-7
     seed: int = 0
@@ -71,7 +94,7 @@ class FeasibilityResult:
     obstacle_distance: float     # x_o: rear ankle to the obstacle's near face
     waist_x: float               # waist x in posture A (phase 1)
     waist_z: float               # waist height in posture A
-    postures: tuple[Posture, Posture, Posture]  # A, B, D
+    postures: dict[str, Posture]  # by name (see the module docstring)
     active_constraints: tuple[str, ...]
     converged_starts: int
     success: bool
@@ -105,95 +128,152 @@ def clearance(poly: Sequence[Point], obstacle: Sequence[Point]) -> float:
     return gap if gap > FAR else polygon_separation(poly, obstacle)
 
 
-def postures_from(x: Sequence[float], m: SagittalModel) -> tuple[Posture, Posture, Posture]:
-    """Build the three postures from the variable vector (see :data:`VARIABLES`)."""
-    s = x[1]  # step length; x[0] (h) and x[2] (x_o) do not change the postures
-    a_sup = support_leg(m, 0.0, x[3], x[4])
-    a_sw = leg_from_hip(m, a_sup.hip, x[5], x[6], x[7])
-    b_sup = support_leg(m, s, x[8], x[9])
-    b_sw = leg_from_hip(m, b_sup.hip, x[10], x[11], x[12])
-    hip = (x[13], x[14])
-    rear = leg_ik_flat(m, hip, (0.0, m.ankle_to_sole))
-    front = leg_ik_flat(m, hip, (s, m.ankle_to_sole))
-    if rear is None or front is None:  # out of reach: a stretched placeholder, penalised below
-        rear = front = support_leg(m, 0.0, 0.0, 0.0)
-    return (Posture('A', a_sup, a_sw), Posture('B', b_sup, b_sw), Posture('D', rear, front))
+def _leg_to(m: SagittalModel, hip: Point, ankle: Point, foot_angle: float) -> Leg:
+    """The leg from ``hip`` to ``ankle``; out of reach, the leg stretched towards it (the
+    reach constraint then reads negative and the optimiser moves back)."""
+    dx, dz = ankle[0] - hip[0], ankle[1] - hip[1]
+    d, longest = math.hypot(dx, dz), 0.999 * (m.thigh + m.shank)
+    if d > longest:
+        ankle = (hip[0] + dx * longest / d, hip[1] + dz * longest / d)
+    return leg_ik(m, hip, ankle, foot_angle)
+
+
+def control_point(m: SagittalModel, depth: float, h: float, x_o: float, point: str,
+                  alpha: float, settings: SolverSettings) -> Point:
+    """The ankle (x, z) of the planner's control point f2 or f3 for sole angle α: the foot
+    outline ``gap_x`` before the near face (f2) or after the far face (f3), ``gap_z`` above
+    the top."""
+    x_min, x_max, z_min = foot_extent(m, alpha)
+    x = x_o - settings.gap_x - x_max if point == 'f2' else x_o + depth + settings.gap_x - x_min
+    return (x, h + settings.gap_z - z_min)
+
+
+def postures_from(x: Sequence[float], depth: float, m: SagittalModel,
+                  settings: SolverSettings) -> dict[str, Posture]:
+    """Every critical posture from the variable vector (see :data:`VARIABLES` and the
+    module docstring), support leg first."""
+    v = {name: x[i] for name, i in INDEX.items()}
+    h, s, x_o, z0 = v['h'], v['s'], v['x_o'], m.ankle_to_sole
+    out = {}
+    a_sup = support_leg(m, 0.0, v['A_support_hip'], v['A_support_knee'])
+    out['A'] = Posture('A', a_sup, leg_from_hip(m, a_sup.hip, v['A_swing_hip'],
+                                                 v['A_swing_knee'], v['A_swing_ankle']))
+    b_sup = support_leg(m, s, v['B_support_hip'], v['B_support_knee'])
+    out['B'] = Posture('B', b_sup, leg_from_hip(m, b_sup.hip, v['B_swing_hip'],
+                                                 v['B_swing_knee'], v['B_swing_ankle']))
+    crossing = a_sup.hip[1]
+    for name, support_x in (('D', 0.0), ('L', 0.0), ('T', s)):
+        hip = (v[f'{name}_waist_x'], v[f'{name}_waist_z'])
+        out[name] = Posture(name, _leg_to(m, hip, (support_x, z0), 0.0),
+                            _leg_to(m, hip, (s - support_x, z0), 0.0))
+    for name, point, support in CONTROL_POSTURES:
+        hip = (v[f'{name}_waist_x'], crossing)
+        alpha = v[f'{name}_sole_angle']
+        ankle = control_point(m, depth, h, x_o, point, alpha, settings)
+        out[name] = Posture(name, _leg_to(m, hip, (0.0 if support == 'rear' else s, z0), 0.0),
+                            _leg_to(m, hip, ankle, alpha))
+    return out
+
+
+def com_targets(m: SagittalModel, s: float, settings: SolverSettings) -> dict[str, float]:
+    """The CoM x the planner holds in each posture: ``com_bias`` ahead of the rear sole's
+    centre in phase 1, behind the front one's in phase 3, midway in phase 2."""
+    centre = (m.foot_front - m.foot_back) / 2.0
+    rear, front = centre + settings.com_bias, s + centre - settings.com_bias
+    return {'A': rear, 'F2': rear, 'F3': rear, 'L': rear, 'D': 0.5 * (rear + front),
+            'T': front, 'G2': front, 'G3': front, 'B': front}
 
 
 def constraint_values(x: Sequence[float], depth: float, m: SagittalModel,
                       settings: SolverSettings) -> dict[str, float]:
     """Every constraint as a named value that must be >= 0."""
-    h, s, x_o = x[0], x[1], x[2]
+    v = {name: x[i] for name, i in INDEX.items()}
+    h, s, x_o = v['h'], v['s'], v['x_o']
     obstacle = obstacle_polygon(depth, h, x_o)
     margin = settings.clearance_margin
-    centre = x_o + depth / 2.0
-    A, B, D = postures_from(x, m)
+    postures = postures_from(x, depth, m, settings)
+    reach = settings.reach_ratio * (m.thigh + m.shank)
     values: dict[str, float] = {}
-    for posture in (A, B, D):
+    for name, posture in postures.items():
         for role, leg in (('support', posture.support), ('swing', posture.swing)):
-            for link, poly in leg_polygons(m, leg).items():
-                values[f'{posture.name}_{role}_{link}_clearance'] = (
-                    clearance(poly, obstacle) - margin)
-                if role == 'swing' and posture.name != 'D':
-                    values[f'{posture.name}_swing_{link}_above_floor'] = min(p[1] for p in poly)
-    # swing feet over the middle of the obstacle (two inequalities make the equality)
-    for posture in (A, B):
-        heel, toe = sole_points(m, posture.swing)
-        mid = 0.5 * (heel[0] + toe[0])
-        values[f'{posture.name}_swing_over_obstacle_lo'] = mid - centre + 1e-4
-        values[f'{posture.name}_swing_over_obstacle_hi'] = centre - mid + 1e-4
-    # quasi-static CoM inside the support foot
-    cm = settings.com_margin
-    for posture, ankle in ((A, 0.0), (B, s)):
+            key = f'{name}_{role}'
+            for box, poly in leg_polygons(m, leg).items():
+                values[f'{key}_{box}_clearance'] = clearance(poly, obstacle) - margin
+                if role == 'swing' and name not in 'DLT':
+                    values[f'{key}_{box}_above_floor'] = min(p[1] for p in poly)
+            values[f'{key}_reach'] = reach - math.dist(leg.hip, leg.ankle)
+            for joint, (lo, hi) in (('hip_pitch', m.hip_limits), ('knee', m.knee_limits),
+                                    ('ankle_pitch', m.ankle_limits)):
+                values[f'{key}_{joint}_lower'] = getattr(leg, joint) - lo
+                values[f'{key}_{joint}_upper'] = hi - getattr(leg, joint)
+        # the CoM where the planner holds it (the support's margin follows from the bias)
+        target = com_targets(m, s, settings)[name]
         cx = com(m, (posture.support, posture.swing))[0]
-        values[f'{posture.name}_com_front'] = ankle + m.foot_front - cm - cx
-        values[f'{posture.name}_com_back'] = cx - (ankle - m.foot_back + cm)
-    cx = com(m, (D.support, D.swing))[0]
-    values['D_com_front'] = s + m.foot_front - cm - cx
-    values['D_com_back'] = cx - (-m.foot_back + cm)
-    # support ankles (foot flat) and double-support legs within the joint limits
-    lo, hi = m.ankle_limits
-    for name, leg in (('A_support', A.support), ('B_support', B.support),
-                      ('D_rear', D.support), ('D_front', D.swing)):
-        values[f'{name}_ankle_lower'] = leg.ankle_pitch - lo
-        values[f'{name}_ankle_upper'] = hi - leg.ankle_pitch
-    for name, leg in (('D_rear', D.support), ('D_front', D.swing)):
-        values[f'{name}_hip_lower'] = leg.hip_pitch - m.hip_limits[0]
-        values[f'{name}_hip_upper'] = m.hip_limits[1] - leg.hip_pitch
-        values[f'{name}_knee_upper'] = m.knee_limits[1] - leg.knee
-    for name, leg in (('A_support', A.support), ('B_support', B.support),
-                      ('D_rear', D.support), ('D_front', D.swing)):
-        values[f'{name}_knee_bent'] = leg.knee - settings.min_support_knee
-    # the waist keeps one height through phases 1 and 3 (paper §III-B); phase 2 may rise
-    values['AB_waist_height_lo'] = A.support.hip[1] - B.support.hip[1] + 1e-3
-    values['AB_waist_height_hi'] = B.support.hip[1] - A.support.hip[1] + 1e-3
-    values['D_waist_not_lower'] = x[14] - A.support.hip[1]
-    reach = m.thigh + m.shank - 0.002
-    hip = (x[13], x[14])
-    for name, ankle_x in (('D_rear_reach', 0.0), ('D_front_reach', s)):
-        values[name] = reach - math.hypot(hip[0] - ankle_x, hip[1] - m.ankle_to_sole)
+        values[f'{name}_com_lo'] = cx - target + settings.com_tolerance
+        values[f'{name}_com_hi'] = target - cx + settings.com_tolerance
+    # the swing feet of A and B over the middle of the obstacle
+    centre = x_o + depth / 2.0
+    for name in 'AB':
+        heel, toe = sole_points(m, postures[name].swing)
+        mid = 0.5 * (heel[0] + toe[0])
+        values[f'{name}_swing_over_obstacle_lo'] = mid - centre + 1e-4
+        values[f'{name}_swing_over_obstacle_hi'] = centre - mid + 1e-4
+    # the feet on the floor keep x', x'' from the faces (the planner's f1 and f4)
+    values['rear_toe_gap'] = x_o - m.foot_front - settings.gap_x
+    values['front_heel_gap'] = s - m.foot_back - settings.gap_x - (x_o + depth)
+    # ... and x_o is eq. (1)'s for h = h_max: the far face x'' behind the front heel
+    values['x_o_by_eq1'] = 1e-4 - values['front_heel_gap']
+    # the landing and take-off legs could span the step plus the reserve
+    for name, foot_x in (('L', s + settings.reach_reserve), ('T', -settings.reach_reserve)):
+        hip = (v[f'{name}_waist_x'], v[f'{name}_waist_z'])
+        values[f'{name}_reach_reserve'] = reach - math.dist(hip, (foot_x, m.ankle_to_sole))
+    # one crossing height (A; the control postures use it by construction); the landing
+    # and the take-off no higher; phase 2 between the higher of those and 0.10 m above
+    crossing = postures['A'].support.hip[1]
+    values['B_waist_height_lo'] = postures['B'].support.hip[1] - crossing + 1e-3
+    values['B_waist_height_hi'] = crossing - postures['B'].support.hip[1] + 1e-3
+    values['crossing_waist_not_too_high'] = settings.max_waist_height - crossing
+    values['L_waist_not_above_crossing'] = crossing - v['L_waist_z']
+    values['T_waist_not_above_crossing'] = crossing - v['T_waist_z']
+    low = max(v['L_waist_z'], v['T_waist_z'])
+    values['D_waist_not_lower'] = v['D_waist_z'] - low
+    values['D_waist_raise_at_most_100mm'] = low + 0.10 - v['D_waist_z']
     return values
 
 
 def variable_bounds(m: SagittalModel) -> list[tuple[float, float]]:
-    """Box bounds of every variable: joint limits, plausible ranges of h, s, x_o, waist."""
+    """Box bounds of every variable: joint limits, plausible ranges of the rest."""
     hip, knee, ankle = m.hip_limits, m.knee_limits, m.ankle_limits
     leg = [hip, knee, hip, knee, ankle]
-    return [(0.0, 0.6), (0.1, 1.0), (0.0, 0.8), *leg, *leg, (-0.2, 1.0), (0.3, 0.8)]
+    waist = [(-0.3, 1.0), (0.3, 0.8)]
+    bounds = [(0.0, 0.6), (0.1, 1.0), (0.0, 0.8), *leg, *leg, *waist, *waist, *waist]
+    for _ in CONTROL_POSTURES:
+        bounds += [(-0.3, 1.0), (-0.6, 1.0)]
+    return bounds
 
 
 def initial_guesses(depth: float, m: SagittalModel, settings: SolverSettings) -> np.ndarray:
-    """Postures of a person stepping over: knees up over the box, support knee bent."""
+    """Postures of a person stepping over a low box: knees up, waist over the support."""
     rng = np.random.default_rng(settings.seed)
-    s0 = m.foot_front + m.foot_back + depth + 0.12
-    x_o0 = m.foot_front + 0.03
-    base = np.array([0.05, s0, x_o0,
-                     -15 * DEG, 25 * DEG, -80 * DEG, 110 * DEG, -20 * DEG,
-                     -10 * DEG, 25 * DEG, 20 * DEG, 100 * DEG, -30 * DEG,
-                     s0 / 2.0, 0.62])
-    scale = np.array([0.02, 0.05, 0.02, 8, 10, 15, 20, 15, 8, 10, 15, 20, 15, 0, 0.03])
-    scale[3:13] *= DEG
-    scale[13] = 0.05
+    s0 = m.foot_front + m.foot_back + depth + 0.10
+    x_o0 = m.foot_front + settings.gap_x + 0.02
+    c = (m.foot_front - m.foot_back) / 2.0
+    rear, front = c + settings.com_bias, s0 + c - settings.com_bias
+    base = {'h': 0.05, 's': s0, 'x_o': x_o0,
+            'A_support_hip': -15 * DEG, 'A_support_knee': 45 * DEG, 'A_swing_hip': -80 * DEG,
+            'A_swing_knee': 110 * DEG, 'A_swing_ankle': -20 * DEG,
+            'B_support_hip': -15 * DEG, 'B_support_knee': 45 * DEG, 'B_swing_hip': 20 * DEG,
+            'B_swing_knee': 100 * DEG, 'B_swing_ankle': -30 * DEG,
+            'D_waist_x': s0 / 2.0, 'D_waist_z': 0.55, 'L_waist_x': rear, 'L_waist_z': 0.52,
+            'T_waist_x': front, 'T_waist_z': 0.52}
+    for name, _, support in CONTROL_POSTURES:
+        base[f'{name}_waist_x'] = rear if support == 'rear' else front
+        base[f'{name}_sole_angle'] = 0.2
+    base = np.array([base[name] for name in VARIABLES])
+    scale = np.full(len(VARIABLES), 0.02)
+    for i, name in enumerate(VARIABLES):
+        if name.startswith(('A_', 'B_')) or name.endswith('sole_angle'):
+            scale[i] = 10 * DEG
     bounds = np.array(variable_bounds(m))
     guesses = [base]
     for _ in range(settings.starts - 1):
@@ -258,10 +338,10 @@ def maximise_height(depth: float, model: SagittalModel | None = None,
                                f'from {settings.starts} starts')
     values = constraint_values(best, depth, m, settings)
     active = tuple(sorted(k for k, v in values.items() if abs(v) < 1e-4))
-    postures = postures_from(best, m)
+    postures = postures_from(best, depth, m, settings)
     return FeasibilityResult(
         depth=depth, h_max=float(best[0]), step_length=float(best[1]),
-        obstacle_distance=float(best[2]), waist_x=float(postures[0].support.hip[0]),
-        waist_z=float(postures[0].support.hip[1]), postures=postures,
+        obstacle_distance=float(best[2]), waist_x=float(postures['A'].support.hip[0]),
+        waist_z=float(postures['A'].support.hip[1]), postures=postures,
         active_constraints=active, converged_starts=converged, success=True,
         message=f'{converged}/{len(starts)} starts converged', variables=tuple(best))

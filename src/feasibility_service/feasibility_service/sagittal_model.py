@@ -22,12 +22,26 @@ from feasibility_service.signed_area import Point, rectangle
 
 @dataclasses.dataclass(frozen=True)
 class Box2D:
-    """A rectangle fixed in a link frame: centre (x, z) and half extents [m]."""
+    """A rectangle fixed in a link frame (``frame``: 'thigh', 'shank' or 'foot'): centre
+    (x, z) and half extents [m], turned by ``angle`` [rad] in that frame."""
 
     cx: float
     cz: float
     half_x: float
     half_z: float
+    frame: str = ''
+    angle: float = 0.0
+
+
+# The thigh rises at most to the horizontal with the waist upright: the URDF's hip pitch goes
+# to -125 deg, but the real HRP-2's thigh meets its waist and trunk before that (our boxes do
+# not model that contact: the waist box reaches 50 mm below the hip axis and overlaps the
+# thigh box at every angle). Both the database and the planner use this limit.
+MAX_HIP_FLEXION = math.pi / 2.0
+
+# The collision boxes of a leg, by link: each link's own box, then the octagons (two boxes)
+# that cover the knee and the ankle.
+LEG_BOXES = ('thigh', 'knee', 'knee_45', 'shank', 'ankle', 'ankle_45', 'foot', 'sole')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,15 +99,20 @@ def build_sagittal_model() -> SagittalModel:
     import pinocchio as pin
 
     from hrp2_description.robot_model import (
-        half_sitting_q, joint_limits, link_collision_box, load_pinocchio_model, robot_geometry)
+        half_sitting_q, joint_limits, link_collision_boxes, load_pinocchio_model, robot_geometry)
     g = robot_geometry()
 
-    def box(link: str, frame_z: float = 0.0) -> Box2D:
-        size, centre = link_collision_box(link)
-        return Box2D(float(centre[0]), float(centre[2] + frame_z), size[0] / 2.0, size[2] / 2.0)
+    def boxes_of(link: str, frame: str, frame_z: float = 0.0) -> list[Box2D]:
+        return [Box2D(float(centre[0]), float(centre[2] + frame_z), size[0] / 2.0,
+                      size[2] / 2.0, frame, float(pitch))
+                for size, centre, pitch in link_collision_boxes(link)]
 
-    boxes = {'thigh': box('l_thigh_link'), 'shank': box('l_shank_link'),
-             'foot': box('l_foot_link'), 'sole': box('l_sole', -g.ankle_to_sole)}
+    found = (boxes_of('l_thigh_link', 'thigh') + boxes_of('l_shank_link', 'shank')
+             + boxes_of('l_foot_link', 'foot') + boxes_of('l_sole', 'foot', -g.ankle_to_sole))
+    if len(found) != len(LEG_BOXES):
+        raise ValueError(f'the leg has {len(found)} collision boxes in the URDF; the sagittal '
+                         f'model expects {len(LEG_BOXES)}: {", ".join(LEG_BOXES)}')
+    boxes = dict(zip(LEG_BOXES, found))
     model = load_pinocchio_model()
 
     def point_mass(*joints: str) -> PointMass:
@@ -118,10 +137,11 @@ def build_sagittal_model() -> SagittalModel:
         moment = moment - data.mass[j] * data.com[j]
         legs_mass += data.mass[j]
     upper = moment / (total - legs_mass)
+    hip_lo, hip_hi = joint_limits('l_hip_pitch')
     return SagittalModel(
         thigh=g.thigh_length, shank=g.shank_length, ankle_to_sole=g.ankle_to_sole,
         foot_front=g.foot_front, foot_back=g.foot_back, boxes=boxes,
-        hip_limits=joint_limits('l_hip_pitch'), knee_limits=joint_limits('l_knee'),
+        hip_limits=(max(hip_lo, -MAX_HIP_FLEXION), hip_hi), knee_limits=joint_limits('l_knee'),
         ankle_limits=joint_limits('l_ankle_pitch'),
         upper_body=PointMass(total - legs_mass, float(upper[0]), float(upper[2])),
         leg_masses=leg_masses, total_mass=float(total))
@@ -178,15 +198,33 @@ def within_limits(m: SagittalModel, leg: Leg) -> bool:
 
 
 def leg_polygons(m: SagittalModel, leg: Leg) -> dict[str, list[Point]]:
-    """World outlines of thigh, shank, foot box and sole box of a leg."""
+    """World outlines of every collision box of a leg (:data:`LEG_BOXES`)."""
     out = {}
     frames = {'thigh': (leg.hip, leg.hip_pitch), 'shank': (leg.knee_point, leg.hip_pitch + leg.knee),
-              'foot': (leg.ankle, leg.foot_angle), 'sole': (leg.ankle, leg.foot_angle)}
-    for name, (origin, angle) in frames.items():
+              'foot': (leg.ankle, leg.foot_angle)}
+    for name in LEG_BOXES:
         b = m.boxes[name]
+        origin, angle = frames[b.frame]
         cx, cz = _rotate(angle, b.cx, b.cz)
-        out[name] = rectangle((origin[0] + cx, origin[1] + cz), b.half_x, b.half_z, angle)
+        out[name] = rectangle((origin[0] + cx, origin[1] + cz), b.half_x, b.half_z,
+                              angle + b.angle)
     return out
+
+
+def foot_outline(m: SagittalModel) -> np.ndarray:
+    """(8, 2) corners of the foot and sole boxes around the ankle, sole flat [m]."""
+    return np.array([(b.cx + sx * b.half_x, b.cz + sz * b.half_z)
+                     for b in (m.boxes['sole'], m.boxes['foot']) for sx in (-1, 1)
+                     for sz in (-1, 1)])
+
+
+def foot_extent(m: SagittalModel, alpha: float) -> tuple[float, float, float]:
+    """min x, max x and min z of the foot outline around the ankle at sole angle α [m]."""
+    local = foot_outline(m)
+    c, s = math.cos(alpha), math.sin(alpha)
+    x = local[:, 0] * c + local[:, 1] * s
+    z = -local[:, 0] * s + local[:, 1] * c
+    return float(x.min()), float(x.max()), float(z.min())
 
 
 def sole_points(m: SagittalModel, leg: Leg) -> tuple[Point, Point]:
@@ -282,13 +320,16 @@ def legs_polygons(m: SagittalModel, legs: Legs, links: Sequence[str]) -> np.ndar
     """(N, len(links), 4, 2) world outlines of the named link boxes (CCW)."""
     frames = {'thigh': (legs.hip, legs.hip_pitch),
               'shank': (legs.knee_point, legs.hip_pitch + legs.knee),
-              'foot': (legs.ankle, legs.foot_angle), 'sole': (legs.ankle, legs.foot_angle)}
+              'foot': (legs.ankle, legs.foot_angle)}
     corners = np.array([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)])
     out = []
     for name in links:
-        origin, angle = frames[name]
         b = m.boxes[name]
-        local = np.array([b.cx, b.cz]) + corners * np.array([b.half_x, b.half_z])  # (4, 2)
+        origin, angle = frames[b.frame]
+        cb, sb = math.cos(b.angle), math.sin(b.angle)
+        xy = corners * np.array([b.half_x, b.half_z])
+        local = np.array([b.cx, b.cz]) + np.column_stack([xy[:, 0] * cb + xy[:, 1] * sb,
+                                                          -xy[:, 0] * sb + xy[:, 1] * cb])
         c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
         x = local[None, :, 0] * c + local[None, :, 1] * s
         z = -local[None, :, 0] * s + local[None, :, 1] * c

@@ -2,8 +2,8 @@
 
 Added to the URDF robot: a free joint at ``base_link``, the floor, a position servo per
 joint (named like its joint), 6-axis F/T sensors at both ankles and wrists, an IMU in the
-waist, and per scenario a rigid box obstacle or a free box object. Robot geoms do not
-collide with each other (contype/conaffinity), only with the world.
+waist, and per scenario a rigid box obstacle or a free box object. Robot geoms collide with
+the world; among themselves only the left leg with the right one (contype/conaffinity).
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ OBJECT_FLOOR_FRICTION = 0.8
 GRASP_SOLREF = (0.004, 1.0)   # (time constant [s], damping ratio); >= 2 physics steps
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1   # robot geoms touch the world, not each other
 WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
+LEG_BIT = 4     # ... except the two legs: left legs have it in contype, right in conaffinity
+LEG_BODIES = ('thigh_link', 'shank_link', 'foot_link', 'sole')
 
 FT_SITES = {'l_ankle': 'l_sole', 'r_ankle': 'r_sole',
             'l_wrist': 'l_hand_link', 'r_wrist': 'r_hand_link'}
@@ -133,10 +135,17 @@ def build_mujoco_spec(spec: SceneSpec):
     ms.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     geometry = robot_geometry()
 
+    count: dict[str, int] = {}
     for geom in ms.geoms:
         body = geom.parent.name
-        geom.name = f'{body}_collision'
+        n = count[body] = count.get(body, -1) + 1      # a link's joint covers: _1, _2
+        geom.name = f'{body}_collision' + (f'_{n}' if n else '')
         geom.contype, geom.conaffinity = ROBOT_CONTYPE, ROBOT_CONAFFINITY
+        if body[2:] in LEG_BODIES:
+            if body.startswith('l_'):
+                geom.contype |= LEG_BIT
+            else:
+                geom.conaffinity |= LEG_BIT
         geom.friction = [HAND_FRICTION if 'hand' in body else FLOOR_FRICTION, 0.005, 0.0001]
         if 'hand' in body:
             geom.solref = list(GRASP_SOLREF)

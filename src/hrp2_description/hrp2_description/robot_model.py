@@ -154,8 +154,10 @@ def robot_geometry() -> RobotGeometry:
     )
 
 
-def link_collision_box(link: str) -> tuple[np.ndarray, np.ndarray]:
-    """(full size, centre in the link frame) of a link's collision box in the URDF [m].
+def link_collision_boxes(link: str) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """Every collision box of a link in the URDF: (full size, centre in the link frame [m],
+    pitch about the link's y axis [rad]), the link's own box first, then the boxes that
+    cover its joint (see ``urdf_generator.joint_cover``).
 
     Raises:
         UnknownName: the link has no collision box; lists the links that do.
@@ -163,14 +165,25 @@ def link_collision_box(link: str) -> tuple[np.ndarray, np.ndarray]:
     root = ET.fromstring(urdf_text())
     boxes = {}
     for node in root.findall('link'):
-        collision = node.find('collision')
-        if collision is not None and collision.find('geometry/box') is not None:
-            boxes[node.get('name')] = (
-                np.array(_floats(collision.find('geometry/box').get('size'))),
-                np.array(_floats(collision.find('origin').get('xyz'))))
+        found = [(np.array(_floats(c.find('geometry/box').get('size'))),
+                  np.array(_floats(c.find('origin').get('xyz'))),
+                  _floats(c.find('origin').get('rpy', '0 0 0'))[1])
+                 for c in node.findall('collision') if c.find('geometry/box') is not None]
+        if found:
+            boxes[node.get('name')] = found
     if link not in boxes:
         raise UnknownName('link with a collision box', link, sorted(boxes))
     return boxes[link]
+
+
+def link_collision_box(link: str) -> tuple[np.ndarray, np.ndarray]:
+    """(full size, centre in the link frame) of a link's own collision box [m].
+
+    Raises:
+        UnknownName: the link has no collision box; lists the links that do.
+    """
+    size, centre, _ = link_collision_boxes(link)[0]
+    return size, centre
 
 
 def joint_limits(name: str) -> tuple[float, float]:

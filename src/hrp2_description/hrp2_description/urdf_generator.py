@@ -3,7 +3,8 @@
 No public HRP-2 model exists. The numbers below are the published ones where a source is
 given; the rest (link shapes, the mass split between links, velocity limits) are our
 choices, made so that the published whole-body figures come out right. Every link's inertia
-is that of its collision box with the link's mass (solid box, uniform density).
+is that of its first box with the link's mass (solid box, uniform density); the thigh and
+the shank also carry boxes without mass around the knee and the ankle (``joint_cover``).
 
 Sources:
   [K04] K. Kaneko et al., "The Humanoid Robot HRP-2", ICRA 2004: 30 DoF, height 1.54 m,
@@ -44,6 +45,16 @@ SHOULDER = (0.008, 0.250, 0.181)
 UPPER_ARM = 0.250        # shoulder to elbow [m] [D]
 FOREARM = 0.250          # elbow to wrist [m] [D]
 WRIST_TO_GRIPPER = 0.110  # wrist to palm centre (our choice) [m]
+# Hand box centre inside the forearm axis (our choice) [m]: its palm face 50 mm in, 22.5 mm
+# beyond the forearm box's face, so that a palm on a box face keeps the forearm off it (at
+# 20 mm the recess was 7.5 mm and the forearms touched the pivot box, unmeasured by the wrist
+# sensors).
+PALM_INSET = 0.035
+# The thigh and shank boxes end 30 mm short of the knee and the ankle (their inertia stays
+# that of these boxes); octagons of these half sizes close the joints (our choice: about
+# the half width of the links they join) [m].
+KNEE_COVER = 0.045
+ANKLE_COVER = 0.04
 
 # --- joint limits, degrees, right side; the left side mirrors roll/yaw [D] -------------
 LIMITS_RIGHT_DEG = {
@@ -77,15 +88,34 @@ HALF_SITTING_DEG = {
 }  # legs [D]; arms: HRP-2's usual half-sitting arm posture (right side; left mirrored)
 
 
+@dataclasses.dataclass(frozen=True)
+class Cover:
+    """An extra collision box of a link (no mass): size, centre, pitch about y [rad]."""
+
+    size: tuple[float, float, float]
+    centre: tuple[float, float, float]
+    pitch: float = 0.0
+
+
 @dataclasses.dataclass
 class Link:
-    """A link with one box for collision, visual and inertia."""
+    """A link with one box for collision, visual and inertia, and extra collision boxes
+    (``covers``) that close the gaps the boxes leave at the joints."""
 
     name: str
     mass: float
     size: tuple[float, float, float]
     centre: tuple[float, float, float]
     collide: bool = True
+    covers: tuple[Cover, ...] = ()
+
+
+def joint_cover(half: float, width: float, z: float) -> tuple[Cover, Cover]:
+    """Two boxes, square in the sagittal plane (side 2 ``half``), one turned by 45 deg: an
+    octagon around a pitch joint ``z`` below the link frame (circumradius 1.08 ``half``), so
+    that the knee and ankle are solid at every bend, as the real joints are."""
+    size = (2.0 * half, width, 2.0 * half)
+    return (Cover(size, (0.0, 0.0, z)), Cover(size, (0.0, 0.0, z), math.pi / 4.0))
 
 
 @dataclasses.dataclass
@@ -145,9 +175,12 @@ def build() -> tuple[list[Link], list[Joint]]:
              MASS['foot'], (0.12, 0.09, 0.06),
              (0.0, 0.0, -ANKLE_TO_SOLE + SOLE_THICKNESS + 0.03), True),
         ]
+        covers = {'thigh_link': joint_cover(KNEE_COVER, 0.10, -THIGH),
+                  'shank_link': joint_cover(ANKLE_COVER, 0.09, -SHANK)}
         parent = 'base_link'
         for jname, lname, origin, axis, mass, size, centre, collide in leg:
-            links.append(Link(f'{side}_{lname}', mass, size, centre, collide))
+            links.append(Link(f'{side}_{lname}', mass, size, centre, collide,
+                              covers.get(lname, ())))
             joints.append(Joint(f'{side}_{jname}', parent, f'{side}_{lname}', origin, axis,
                                 _limits(side, jname)))
             parent = f'{side}_{lname}'
@@ -195,7 +228,8 @@ def build() -> tuple[list[Link], list[Joint]]:
             ('wrist_yaw', 'wrist_yaw_link', (0.0, 0.0, -FOREARM), (0, 0, 1),
              MASS['wrist_yaw'], (0.05, 0.05, 0.04), (0.0, 0.0, 0.0), False),
             ('wrist_pitch', 'hand_link', (0.0, 0.0, 0.0), (0, 1, 0),
-             MASS['hand'], (0.06, 0.03, 0.10), (0.0, -sign * 0.02, -WRIST_TO_GRIPPER), True),
+             MASS['hand'], (0.06, 0.03, 0.10), (0.0, -sign * PALM_INSET, -WRIST_TO_GRIPPER),
+             True),
             ('hand', 'finger_link', (0.0, sign * 0.02, -0.06), (1, 0, 0),
              MASS['finger'], (0.03, 0.02, 0.06), (0.0, 0.0, -0.04), False),
         ]
@@ -212,7 +246,7 @@ def build() -> tuple[list[Link], list[Joint]]:
         # for the left hand, +y for the right: the hands press towards each other)
         links.append(Link(f'{side}_gripper', 0.0, (0, 0, 0), (0, 0, 0), False))
         joints.append(Joint(f'{side}_gripper_fixed', f'{side}_hand_link', f'{side}_gripper',
-                            (0.0, -sign * 0.035, -WRIST_TO_GRIPPER)))
+                            (0.0, -sign * (PALM_INSET + 0.015), -WRIST_TO_GRIPPER)))
     return links, joints
 
 
@@ -235,9 +269,14 @@ def to_urdf(links: list[Link], joints: list[Joint]) -> str:
                     '    </inertial>']
             geometry = (f'      <origin xyz="{_fmt(link.centre)}" rpy="0 0 0"/>\n'
                         f'      <geometry><box size="{_fmt(link.size)}"/></geometry>')
-            out += ['    <visual>', geometry, '    </visual>']
+            covers = [f'      <origin xyz="{_fmt(c.centre)}" rpy="0 {c.pitch:.6f} 0"/>\n'
+                      f'      <geometry><box size="{_fmt(c.size)}"/></geometry>'
+                      for c in link.covers]
+            for g in [geometry] + covers:
+                out += ['    <visual>', g, '    </visual>']
             if link.collide:
-                out += ['    <collision>', geometry, '    </collision>']
+                for g in [geometry] + covers:
+                    out += ['    <collision>', g, '    </collision>']
         out.append('  </link>')
     for joint in joints:
         kind = 'fixed' if joint.axis is None else 'revolute'

@@ -49,9 +49,25 @@
       <origin xyz="0 0 -0.15" rpy="0 0 0"/>
       <geometry><box size="0.1 0.1 0.24"/></geometry>
     </visual>
+    <visual>
+      <origin xyz="0 0 -0.3" rpy="0 0.000000 0"/>
+      <geometry><box size="0.09 0.1 0.09"/></geometry>
+    </visual>
+    <visual>
+      <origin xyz="0 0 -0.3" rpy="0 0.785398 0"/>
+      <geometry><box size="0.09 0.1 0.09"/></geometry>
+    </visual>
     <collision>
       <origin xyz="0 0 -0.15" rpy="0 0 0"/>
       <geometry><box size="0.1 0.1 0.24"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 -0.3" rpy="0 0.000000 0"/>
+      <geometry><box size="0.09 0.1 0.09"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 -0.3" rpy="0 0.785398 0"/>
+      <geometry><box size="0.09 0.1 0.09"/></geometry>
     </collision>
   </link>
   <link name="l_shank_link">
@@ -64,9 +80,25 @@
       <origin xyz="0 0 -0.15" rpy="0 0 0"/>
       <geometry><box size="0.09 0.09 0.24"/></geometry>
     </visual>
+    <visual>
+      <origin xyz="0 0 -0.3" rpy="0 0.000000 0"/>
+      <geometry><box size="0.08 0.09 0.08"/></geometry>
+    </visual>
+    <visual>
+      <origin xyz="0 0 -0.3" rpy="0 0.785398 0"/>
+      <geometry><box size="0.08 0.09 0.08"/></geometry>
+    </visual>
     <collision>
       <origin xyz="0 0 -0.15" rpy="0 0 0"/>
       <geometry><box size="0.09 0.09 0.24"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 -0.3" rpy="0 0.000000 0"/>
+      <geometry><box size="0.08 0.09 0.08"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 -0.3" rpy="0 0.785398 0"/>
+      <geometry><box size="0.08 0.09 0.08"/></geometry>
     </collision>
   </link>
   <link name="l_ankle_pitch_link">
@@ -144,9 +176,25 @@
       <origin xyz="0 0 -0.15" rpy="0 0 0"/>
       <geometry><box size="0.1 0.1 0.24"/></geometry>
     </visual>
+    <visual>
+      <origin xyz="0 0 -0.3" rpy="0 0.000000 0"/>
+      <geometry><box size="0.09 0.1 0.09"/></geometry>
+    </visual>
+    <visual>
+      <origin xyz="0 0 -0.3" rpy="0 0.785398 0"/>
+      <geometry><box size="0.09 0.1 0.09"/></geometry>
+    </visual>
     <collision>
       <origin xyz="0 0 -0.15" rpy="0 0 0"/>
       <geometry><box size="0.1 0.1 0.24"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 -0.3" rpy="0 0.000000 0"/>
+      <geometry><box size="0.09 0.1 0.09"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 -0.3" rpy="0 0.785398 0"/>
+      <geometry><box size="0.09 0.1 0.09"/></geometry>
     </collision>
   </link>
   <link name="r_shank_link">
@@ -159,9 +207,25 @@
       <origin xyz="0 0 -0.15" rpy="0 0 0"/>
       <geometry><box size="0.09 0.09 0.24"/></geometry>
     </visual>
+    <visual>
+      <origin xyz="0 0 -0.3" rpy="0 0.000000 0"/>
+      <geometry><box size="0.08 0.09 0.08"/></geometry>
+    </visual>
+    <visual>
+      <origin xyz="0 0 -0.3" rpy="0 0.785398 0"/>
+      <geometry><box size="0.08 0.09 0.08"/></geometry>
+    </visual>
     <collision>
       <origin xyz="0 0 -0.15" rpy="0 0 0"/>
       <geometry><box size="0.09 0.09 0.24"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 -0.3" rpy="0 0.000000 0"/>
+      <geometry><box size="0.08 0.09 0.08"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 0 -0.3" rpy="0 0.785398 0"/>
+      <geometry><box size="0.08 0.09 0.08"/></geometry>
     </collision>
   </link>
   <link name="r_ankle_pitch_link">
@@ -328,16 +392,16 @@
   </link>
   <link name="l_hand_link">
     <inertial>
-      <origin xyz="0 -0.02 -0.11" rpy="0 0 0"/>
+      <origin xyz="0 -0.035 -0.11" rpy="0 0 0"/>
       <mass value="0.5"/>
       <inertia ixx="0.000454167" ixy="0" ixz="0" iyy="0.000566667" iyz="0" izz="0.0001875"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0.02 -0.11" rpy="0 0 0"/>
+      <origin xyz="0 -0.035 -0.11" rpy="0 0 0"/>
       <geometry><box size="0.06 0.03 0.1"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 -0.02 -0.11" rpy="0 0 0"/>
+      <origin xyz="0 -0.035 -0.11" rpy="0 0 0"/>
       <geometry><box size="0.06 0.03 0.1"/></geometry>
     </collision>
   </link>
@@ -421,16 +485,16 @@
   </link>
   <link name="r_hand_link">
     <inertial>
-      <origin xyz="0 0.02 -0.11" rpy="0 0 0"/>
+      <origin xyz="0 0.035 -0.11" rpy="0 0 0"/>
       <mass value="0.5"/>
       <inertia ixx="0.000454167" ixy="0" ixz="0" iyy="0.000566667" iyz="0" izz="0.0001875"/>
     </inertial>
     <visual>
-      <origin xyz="0 0.02 -0.11" rpy="0 0 0"/>
+      <origin xyz="0 0.035 -0.11" rpy="0 0 0"/>
       <geometry><box size="0.06 0.03 0.1"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 0.02 -0.11" rpy="0 0 0"/>
+      <origin xyz="0 0.035 -0.11" rpy="0 0 0"/>
       <geometry><box size="0.06 0.03 0.1"/></geometry>
     </collision>
   </link>
@@ -648,7 +712,7 @@
   <joint name="l_gripper_fixed" type="fixed">
     <parent link="l_hand_link"/>
     <child link="l_gripper"/>
-    <origin xyz="0 -0.035 -0.11" rpy="0 0 0"/>
+    <origin xyz="0 -0.05 -0.11" rpy="0 0 0"/>
   </joint>
   <joint name="r_shoulder_pitch" type="revolute">
     <parent link="chest_link"/>
@@ -707,6 +771,6 @@
   <joint name="r_gripper_fixed" type="fixed">
     <parent link="r_hand_link"/>
     <child link="r_gripper"/>
-    <origin xyz="0 0.035 -0.11" rpy="0 0 0"/>
+    <origin xyz="0 0.05 -0.11" rpy="0 0 0"/>
   </joint>
 </robot>

@@ -48,7 +48,7 @@ class ContactInfo:
     geom2: str
     body1: str
     body2: str
-    kind: str            # robot_obstacle | robot_object | robot_floor | sole_floor |
+    kind: str            # robot_obstacle | robot_object | robot_floor | robot_self | sole_floor |
                          # object_floor
     position: np.ndarray  # world [m]
     distance: float      # [m], negative = penetration
@@ -224,6 +224,8 @@ class Simulation:
                 kind = 'sole_floor'   # the real support: its points span the support polygon
             elif kinds == {'object', 'floor'}:
                 kind = 'object_floor'
+            elif k1 in ('robot', 'sole') and k2 in ('robot', 'sole'):
+                kind = 'robot_self'   # one leg against the other
             else:
                 continue
             mujoco.mj_contactForce(self.model, self.data, i, force)

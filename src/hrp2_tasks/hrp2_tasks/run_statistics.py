@@ -32,6 +32,7 @@ def run_statistics(bag: dict, contact_kind: str | None = 'robot_obstacle',
 
     ``collisions``: such contacts summed over the ``/sim/contacts`` messages (one per tick);
     ``fell``: base below 0.4 m or a robot–floor contact (a non-foot link on the floor);
+    ``leg_contacts``: one leg touching the other, summed like ``collisions``;
     ``min_com_margin_m`` / ``max_com_outside_support_m``: measured (:func:`measured_com_margin`,
     every recorded state); ``min_com_margin_controller_m``: the controller's view
     (``/wbc/state`` while a plan runs: its CoM estimate against the planned support).
@@ -44,6 +45,7 @@ def run_statistics(bag: dict, contact_kind: str | None = 'robot_obstacle',
     out = {'collisions': len(counted),
            'collision_geoms': sorted({g for c in counted for g in (c.geom1, c.geom2)}),
            'floor_contacts': sum(c.kind == 'robot_floor' for c in contacts),
+           'leg_contacts': sum(c.kind == 'robot_self' for c in contacts),
            'min_com_margin_controller_m': min(margins) if margins else None,
            'sim_duration_s': header_seconds(odom[-1]) if odom else 0.0}
     measured = measured_com_margin(bag, every=1)['min_com_margin_m']

@@ -43,9 +43,10 @@ import numpy as np
 
 from hrp2_description.quaternion import quat_xyzw_yaw
 from feasibility_service.database import FeasibilityAnswer as Feasibility
+from feasibility_service.optimisation import SolverSettings
 from feasibility_service.sagittal_model import (
-    Legs, SagittalModel, build_sagittal_model, legs_com, legs_ik, legs_polygons,
-    legs_within_limits)
+    LEG_BOXES, Legs, SagittalModel, build_sagittal_model, foot_extent, legs_com, legs_ik,
+    legs_polygons, legs_within_limits)
 from feasibility_service.signed_area import (
     polygon_min_separation, polygon_separation_batch, rectangle)
 from hrp2_description.world_constants import CONTROL_PERIOD_S
@@ -53,6 +54,10 @@ from hrp2_tasks.plan import SUPPORT_DOUBLE, SUPPORT_LEFT, SUPPORT_RIGHT, Plan
 from hrp2_tasks.start_state import StartState
 from stepover_planner.foot_trajectory import PiecewisePolynomial, solve_434, solve_piecewise
 from stepover_planner.step_geometry import obstacle_distance, phase1_waist, step_length
+
+
+LEG_KNEE_BOXES = ('thigh', 'knee', 'knee_45', 'shank')   # the leg above the ankle
+MOTION = SolverSettings()
 
 
 class PlanningError(ValueError):
@@ -64,17 +69,18 @@ class PlannerConfig:
     """Planner settings (units in the names)."""
 
     dt: float = CONTROL_PERIOD_S        # plan sample period [s]
-    gap_x: float = 0.03                 # x', x'': foot to obstacle face at f2 / f3 [m]
-    gap_z: float = 0.04                 # z', z'': foot above the obstacle top at f2 / f3 [m]
+    # the motion rules the feasibility database models (one set of numbers, its settings)
+    gap_x: float = MOTION.gap_x         # x', x'': foot to obstacle face at f2 / f3 [m]
+    gap_z: float = MOTION.gap_z         # z', z'': foot above the obstacle top at f2 / f3 [m]
     gap_z_step: float = 0.02            # raise z', z'' by this when the sweep is too close
     gap_z_tries: int = 4
     step_length_decrement_m: float = 0.03   # shorter steps tried when a longer one fails
-    safety_margin_m: float = 0.015      # minimum swept clearance of an accepted plan
-    reach_ratio: float = 0.96           # legs never stretch beyond this part of their length
+    safety_margin_m: float = MOTION.clearance_margin  # least swept clearance of a plan [m]
+    reach_ratio: float = MOTION.reach_ratio  # legs never stretch beyond this part of their length
     min_waist_height_m: float = 0.46    # deepest squat allowed for the step-over
-    max_waist_height_m: float = 0.62    # crossing waist at most this high (knees bent)
-    reach_reserve_m: float = 0.03       # landing reach kept in reserve (path overshoot)
-    com_bias_m: float = 0.06            # single support: CoM this far from the sole centre,
+    max_waist_height_m: float = MOTION.max_waist_height  # crossing waist at most this high
+    reach_reserve_m: float = MOTION.reach_reserve  # landing reach kept in reserve [m]
+    com_bias_m: float = MOTION.com_bias  # single support: CoM this far from the sole centre,
                                         # towards the swing foot's landing
     sole_centre_y_m: float = 0.0095     # sole centre outside the ankle (inner 56, outer 75 mm)
     approach_step_m: float = 0.15       # longest approach step
@@ -242,23 +248,9 @@ class StepOverPlanner:
         self.m: SagittalModel = build_sagittal_model()
         self.reach = config.reach_ratio * (self.m.thigh + self.m.shank)
         self.sole_centre_x = (self.m.foot_front - self.m.foot_back) / 2.0  # ahead of the ankle
-        # foot outline (sole and foot boxes) around the ankle, for the gaps at f2, f3
         self._reach: tuple | None = None
-        self.foot_outline_local = np.array(
-            [p for name in ('sole', 'foot') for p in self._box_corners(name)])
 
     # -- geometry helpers ----------------------------------------------------------------
-    def _box_corners(self, name: str) -> list:
-        b = self.m.boxes[name]
-        return [(b.cx + sx * b.half_x, b.cz + sz * b.half_z) for sx in (-1, 1) for sz in (-1, 1)]
-
-    def _foot_extent(self, alpha: float) -> tuple[float, float, float]:
-        """min x, max x and min z of the foot outline around the ankle at sole angle α."""
-        c, s = math.cos(alpha), math.sin(alpha)
-        x = self.foot_outline_local[:, 0] * c + self.foot_outline_local[:, 1] * s
-        z = -self.foot_outline_local[:, 0] * s + self.foot_outline_local[:, 1] * c
-        return float(x.min()), float(x.max()), float(z.min())
-
     def _hips_for_com(self, com_x, hip_z, stance, swing):
         """Waist (hip) x whose quasi-static CoM x is ``com_x``, for N samples at once (secant).
 
@@ -287,7 +279,7 @@ class StepOverPlanner:
         ok = (np.abs(f1) < 1e-3) & legs[0].reachable & legs[1].reachable
         return x1, legs, cz, ok
 
-    LINKS = ('thigh', 'shank', 'foot', 'sole')
+    LINKS = LEG_BOXES
 
     def _limit_margin(self, legs: Legs) -> np.ndarray:
         """Smallest distance of each posture's pitch joints to their limits [rad], (N,)."""
@@ -496,30 +488,33 @@ class StepOverPlanner:
         waist_x3, waist_z3 = phase1_waist(feasibility.waist_x_vo1, feasibility.waist_x_vo2,
                                           feasibility.waist_z_vo1, feasibility.waist_z_vo2)
         s_min = w + d1 + d2 + 2.0 * cfg.gap_x
-        heights, land, takeoff = self._reach_table()
-        reach = np.minimum(land, takeoff)
-        s_cap = float(reach.max()) - cfg.reach_reserve_m
-        s_top = min(s_db, s_cap)
+        s_top = s_db
         if s_top < s_min:
             raise PlanningError(
                 f'obstacle {w * 1000:.0f} mm deep needs a step of at least {s_min * 1000:.0f} mm '
-                f'(foot {1000 * (d1 + d2):.0f} mm + 2 x {cfg.gap_x * 1000:.0f} mm gaps), but a '
-                f'quasi-static double support spans at most {s_cap * 1000:.0f} mm (waist '
-                f'{heights[reach.argmax()] * 1000:.0f} mm; database step {s_db * 1000:.0f} mm)')
-        # longest step first (the database's choice, capped); shorter steps allow a higher
-        # waist, which leaves the swing leg more room to fold over the obstacle
+                f'(foot {1000 * (d1 + d2):.0f} mm + 2 x {cfg.gap_x * 1000:.0f} mm gaps); the '
+                f'database step is {s_db * 1000:.0f} mm')
+        # the database's step first (eq. 1); if its swept path does not clear, shorter steps
+        # (a higher landing waist leaves the swing leg more room to fold over the obstacle)
         candidates = np.arange(s_top, s_min - 1e-9, -cfg.step_length_decrement_m)
         errors = []
         for s_l in candidates:
             s_l = float(s_l)
-            waist_z = self._waist_height(s_l, waist_z3)
             x_o = obstacle_distance(d1, d2, s_l, w, h, feasibility.max_height_for_depth)
             # keep x', x'' on both sides even where eq. (1)'s split would eat one of them
             x_o = min(max(x_o, d1 + cfg.gap_x), s_l - w - d2 - cfg.gap_x)
-            blocked = self._double_support_blocked(obstacle, s_l, x_o, waist_z)
-            if blocked:
-                errors.append(f'step {s_l * 1000:.0f} mm, waist {waist_z * 1000:.0f} mm: '
-                              f'{blocked}')
+            waist_z, land_clear = self._straddle(obstacle, s_l, x_o, False,
+                                                 max(waist_z3, cfg.min_waist_height_m))
+            waist_takeoff, take_clear = self._straddle(obstacle, s_l, x_o, True,
+                                                       cfg.max_waist_height_m)
+            if math.isnan(waist_z) or math.isnan(waist_takeoff):
+                which, best = (('landing', land_clear) if math.isnan(waist_z) else
+                               ('take-off', take_clear))
+                errors.append(f'step {s_l * 1000:.0f} mm: at the {which} (both feet flat) '
+                              + (f'the legs come at best {best * 1000:.0f} mm from the '
+                                 f'obstacle; the safety margin is '
+                                 f'{cfg.safety_margin_m * 1000:.0f} mm' if best > -math.inf
+                                 else 'no waist height spans the step with the CoM held'))
                 continue
             for high in cfg.waist_high_offsets_m:
                 waist_high = max(waist_z, min(waist_z3 - high, cfg.max_waist_height_m))
@@ -532,7 +527,7 @@ class StepOverPlanner:
                              f'{gap_z * 1000:.0f} mm')
                     try:
                         result = self._build(obstacle, start, s_l, x_o, waist_z, gap_z,
-                                             raise_m, task_id, waist_high)
+                                             raise_m, task_id, waist_high, waist_takeoff)
                     except PlanningError as exc:
                         errors.append(f'{label}: {exc}')
                         break  # unreachable: larger gaps or raises do not help
@@ -554,7 +549,7 @@ class StepOverPlanner:
                     # phase 2, the vertical gap for a swing foot; else the next waist/step
                     if where.startswith('phase2'):
                         raise_i += 1
-                    elif 'swing foot' in where or 'swing sole' in where:
+                    elif any(f'swing {box}' in where for box in ('foot', 'sole', 'ankle')):
                         gap_i += 1
                     else:
                         break
@@ -606,44 +601,42 @@ class StepOverPlanner:
         if obstacle.far_x < max(lx, rx) - self.m.foot_back:
             raise PlanningError('the obstacle is behind the robot')
 
-    def _double_support_blocked(self, obstacle: Obstacle, s_l: float, x_o: float,
-                                waist_z: float) -> str:
-        """Why the two fixed double-support postures of a step fail (landing and take-off:
-        both feet flat around the box), or '' when both keep the safety margin. These do not
-        depend on the crossing height, the waist raise or the gaps, so a failing step length
-        is skipped without building whole plans."""
+    def _straddle(self, obstacle: Obstacle, s_l: float, x_o: float, takeoff: bool,
+                  cap: float) -> tuple[float, float]:
+        """The waist height for the landing (or the take-off) of a step s_l: the highest, not
+        above ``cap``, whose legs span s_l (plus the reserve) with the CoM where the planner
+        holds it and keep the safety margin from the obstacle (both feet flat around the
+        box). These postures do not depend on the crossing height, the waist raise or the
+        gaps, so a step that fails here is skipped without building whole plans.
+
+        Returns:
+            (height, clearance) of the chosen one; NaN height when none keeps the margin
+            (the clearance is then the best one found, -inf when none can hold the CoM).
+        """
         cfg = self.config
+        heights, land, take = self._reach_table()
+        reach = take if takeoff else land
+        ok = (reach >= s_l + cfg.reach_reserve_m - 1e-9) & (heights <= cap + 1e-9)
+        if not ok.any():
+            return math.nan, -math.inf
+        z = heights[ok][::-1]
+        n = len(z)
         z0 = self.m.ankle_to_sole
         x_r = obstacle.near_x - x_o
         centre = self.sole_centre_x
-        takeoff = self._waist_height(s_l, 0.0, takeoff=True)
-        com_x = np.array([x_r + centre + cfg.com_bias_m, x_r + s_l + centre - cfg.com_bias_m])
-        rear = np.array([[x_r, z0, 0.0]] * 2)
-        front = np.array([[x_r + s_l, z0, 0.0]] * 2)
-        _, legs, _, ok = self._hips_for_com(com_x, np.array([waist_z, takeoff]), front, rear)
-        if not ok.all():
-            return 'the legs cannot hold the CoM over a foot in double support'
+        com_x = np.full(n, x_r + s_l + centre - cfg.com_bias_m if takeoff else
+                        x_r + centre + cfg.com_bias_m)
+        rear = np.tile([x_r, z0, 0.0], (n, 1))
+        front = np.tile([x_r + s_l, z0, 0.0], (n, 1))
+        _, legs, _, held = self._hips_for_com(com_x, z, front if takeoff else rear,
+                                              rear if takeoff else front)
         polys = np.concatenate([legs_polygons(self.m, leg, self.LINKS) for leg in legs], axis=1)
         d = polygon_separation_batch(polys.reshape(-1, 4, 2), np.array(obstacle.outline()))
-        if d.min() < cfg.safety_margin_m:
-            return (f'in double support the legs come {d.min() * 1000:.0f} mm from the '
-                    f'obstacle (landing or take-off); the safety margin is '
-                    f'{cfg.safety_margin_m * 1000:.0f} mm')
-        return ''
-
-    def _waist_height(self, s_l: float, waist_z3: float, takeoff: bool = False) -> float:
-        """The highest waist, not above eq. (3)'s for the landing, whose legs span s_l (plus
-        the reserve) at the landing (or at the take-off)."""
-        heights, land, take = self._reach_table()
-        reach = take if takeoff else land
-        need = s_l + self.config.reach_reserve_m - 1e-9
-        cap = self.config.max_waist_height_m if takeoff else max(waist_z3, heights[0])
-        ok = (reach >= need) & (heights <= cap + 1e-9)
-        if not ok.any():
-            ok = reach >= need
-        if not ok.any():
-            raise PlanningError(f'no waist height lets the legs span {s_l * 1000:.0f} mm')
-        return float(heights[ok].max())
+        clearance = np.where(held, d.reshape(n, -1).min(axis=1), -np.inf)
+        good = np.nonzero(clearance >= cfg.safety_margin_m)[0]
+        if len(good):
+            return float(z[good[0]]), float(clearance[good[0]])
+        return math.nan, float(clearance.max())
 
     def _control_points(self, obstacle: Obstacle, x_start: float, s_l: float, gap_z: float,
                         hip_x: float, waist_z: float, stance: tuple, com_x: float,
@@ -654,7 +647,7 @@ class StepOverPlanner:
         z0 = self.m.ankle_to_sole
         points = [(x_start, z0, 0.0)]
         alphas = np.array(cfg.sole_angles, float)
-        extent = np.array([self._foot_extent(a) for a in alphas])   # xmin, xmax, zmin
+        extent = np.array([foot_extent(self.m, a) for a in alphas])   # xmin, xmax, zmin
         outline = np.array(outline)
         m = len(alphas)
         for where in ('before', 'after'):
@@ -671,9 +664,9 @@ class StepOverPlanner:
                     f'rad lets the leg reach control point f{2 if where == "before" else 3} '
                     f'({gap_z * 1000:.0f} mm above the {obstacle.height * 1000:.0f} mm obstacle) '
                     f'within the joint limits from a waist {waist_z * 1000:.0f} mm high')
-            polys = legs_polygons(self.m, b, ('thigh', 'shank'))
+            polys = legs_polygons(self.m, b, LEG_KNEE_BOXES)
             clearance = polygon_separation_batch(polys.reshape(-1, 4, 2), outline).reshape(
-                m, 2).min(axis=1)
+                m, len(LEG_KNEE_BOXES)).min(axis=1)
             margin = self._limit_margin(b)
             # prefer room to the joint limits (the path between the points needs it), then
             # leg clearance, then a flatter sole
@@ -708,7 +701,7 @@ class StepOverPlanner:
 
     def _build(self, obstacle: Obstacle, start: StartState, s_l: float, x_o: float,
                waist_z: float, gap_z: float, raise_m: float, task_id: str,
-               waist_high: float):
+               waist_high: float, waist_takeoff: float):
         cfg = self.config
         dt = cfg.dt
         z0 = self.m.ankle_to_sole
@@ -797,7 +790,6 @@ class StepOverPlanner:
         times = (0.0, T2 / 2, T2)
         cx = solve_piecewise(times, (com_p1[0], mid[0], com_p3[0]), (4, 4))
         cy = solve_piecewise(times, (com_p1[1], mid[1], com_p3[1]), (4, 4))
-        waist_takeoff = self._waist_height(s_l, 0.0, takeoff=True)
         wz = solve_piecewise(times, (waist_z, max(waist_z, waist_takeoff) + raise_m,
                                      waist_takeoff), (4, 4))
         add('phase2_transfer', samples(T2), SUPPORT_DOUBLE,

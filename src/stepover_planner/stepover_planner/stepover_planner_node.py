@@ -234,18 +234,10 @@ class StepOverPlannerNode(Node):
                                 'obstacle) or reset the sim to yours (/sim/reset)')
             self.get_logger().warning(f'step-over refused: {response.message}')
             return response
-        try:
-            answer = self._call(self.cli_execute, ExecutePlan.Request(
-                plan=plan_to_msg(result.plan)), 10.0)
-        except PlanningError as exc:
-            response.message = str(exc)
+        failure = self._run(result.plan, summary, 'plan')
+        if failure:
+            response.message = failure
             return response
-        if not answer.accepted:
-            response.message = f'the controller refused the plan: {answer.message}'
-            return response
-        self.plan = result.plan
-        self._publish(self.tracker.start(result.plan.task_id, result.plan.task_id,
-                                         result.plan.phase[0], summary))
         response.accepted = True
         response.message = f'executing: {summary}'
         self.get_logger().info(response.message)
@@ -324,21 +316,32 @@ class StepOverPlannerNode(Node):
         try:
             plan = self.planner.stance_plan(self._start_state(), self._perceived_obstacle(),
                                             f'stance-{next(self._ids)}')
-            answer = self._call(self.cli_execute, ExecutePlan.Request(plan=plan_to_msg(plan)),
-                                10.0)
         except PlanningError as exc:
             response.message = str(exc)
             return response
-        if not answer.accepted:
-            response.message = f'the controller refused the stance plan: {answer.message}'
-            return response
-        self.plan = plan
         summary = f'front foot back beside the rear one, {plan.duration:.1f} s'
-        self._publish(self.tracker.start(plan.task_id, plan.task_id, plan.phase[0], summary))
+        failure = self._run(plan, summary, 'stance plan')
+        if failure:
+            response.message = failure
+            return response
         response.success = True
         response.message = f'{plan.task_id}: {summary}'
         self.get_logger().info(response.message)
         return response
+
+    def _run(self, plan, summary: str, what: str) -> str:
+        """Send ``plan`` to the controller and track it as the running task; '' when it
+        runs, else why not."""
+        try:
+            answer = self._call(self.cli_execute, ExecutePlan.Request(plan=plan_to_msg(plan)),
+                                10.0)
+        except PlanningError as exc:
+            return str(exc)
+        if not answer.accepted:
+            return f'the controller refused the {what}: {answer.message}'
+        self.plan = plan
+        self._publish(self.tracker.start(plan.task_id, plan.task_id, plan.phase[0], summary))
+        return ''
 
     def _start_state(self):
         index = {n: i for i, n in enumerate(self.joints.name)}
