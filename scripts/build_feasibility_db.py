@@ -27,14 +27,19 @@ def plot(db: dict, out_dir: Path) -> list[Path]:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     import numpy as np
-    from feasibility_service.optimisation import obstacle_polygon, postures_from
+    from feasibility_service.optimisation import (
+        SolverSettings, obstacle_polygon, postures_from)
     from feasibility_service.sagittal_model import build_sagittal_model, leg_polygons
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = db['depths']
     w = np.array([r['depth'] for r in rows]) * 1000
     h = np.array([r['h_max'] for r in rows]) * 1000
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(w, h, 'o-', ms=3, label='this model: h_max(depth)')
+    found = np.array([r['variables'] is not None for r in rows])
+    ax.plot(w[found], h[found], 'o-', ms=3, label='this model: h_max(depth)')
+    if not found.all():
+        ax.axvline(w[~found][0], color='tab:gray', ls='--',
+                   label=f'from {w[~found][0]:.0f} mm: no posture set (the step is too long)')
     ax.plot([PAPER_DEPTH * 1000], [PAPER_H_MAX * 1000], 'r*', ms=14,
             label='paper: 242.1 mm at 50 mm')
     ax.plot([50], [150], 'ks', ms=7, label='paper\'s obstacle 50 x 150 mm')
@@ -50,30 +55,36 @@ def plot(db: dict, out_dir: Path) -> list[Path]:
 
     m = build_sagittal_model()
     row = min(rows, key=lambda r: abs(r['depth'] - PAPER_DEPTH))
-    x = row['variables']
-    postures = postures_from(x, m)
-    titles = {'A': 'A: front leg crossing', 'B': 'B: rear leg crossing',
-              'D': 'D: double support'}
-    fig, axes = plt.subplots(1, 3, figsize=(12, 4.5), sharey=True)
+    settings = SolverSettings(**db['metadata']['solver_settings'])
+    postures = postures_from(row['variables'], row['depth'], m, settings)
+    titles = {'F2': 'F2: front foot at f2', 'A': 'A: front leg crossing',
+              'F3': 'F3: front foot at f3', 'L': 'L: landing', 'D': 'D: double support',
+              'T': 'T: take-off', 'G2': 'G2: rear foot at f2', 'B': 'B: rear leg crossing',
+              'G3': 'G3: rear foot at f3'}
+    fig, axes = plt.subplots(3, 3, figsize=(12, 11), sharex=True, sharey=True)
     obstacle = obstacle_polygon(row['depth'], row['h_max'], row['obstacle_distance'])
-    for ax, posture in zip(axes, postures):
+    for ax, name in zip(axes.flat, titles):
+        posture = postures[name]
         ax.fill(*zip(*obstacle), color='tab:red', alpha=0.6, label='obstacle (h_max)')
         for role, leg, color in (('support', posture.support, 'tab:blue'),
                                  ('swing', posture.swing, 'tab:green')):
-            for name, poly in leg_polygons(m, leg).items():
+            for box, poly in leg_polygons(m, leg).items():
                 ax.fill(*zip(*poly), color=color, alpha=0.35,
-                        label=f'{role} leg' if name == 'thigh' else None)
+                        label=f'{role} leg' if box == 'thigh' else None)
             pts = [leg.hip, leg.knee_point, leg.ankle]
             ax.plot(*zip(*pts), 'o-', color=color)
         ax.axhline(0.0, color='k', lw=1)
         ax.set_aspect('equal')
-        ax.set_title(titles[posture.name])
-        ax.set_xlabel('x [m]')
+        ax.set_title(titles[name])
         ax.grid(True, alpha=0.3)
-    axes[0].set_ylabel('z [m]')
-    axes[0].legend(loc='upper left', fontsize=8)
-    fig.suptitle(f'Optimal critical postures, depth {row["depth"] * 1000:.0f} mm: '
-                 f'h_max {row["h_max"] * 1000:.1f} mm, step {row["step_length"] * 1000:.0f} mm')
+    for ax in axes[-1]:
+        ax.set_xlabel('x [m] (rear ankle at 0)')
+    for ax in axes[:, 0]:
+        ax.set_ylabel('z [m]')
+    axes[0, 0].legend(loc='upper left', fontsize=8)
+    fig.suptitle(f'Critical moments of the executed step-over, depth '
+                 f'{row["depth"] * 1000:.0f} mm: h_max {row["h_max"] * 1000:.1f} mm, step '
+                 f'{row["step_length"] * 1000:.0f} mm')
     fig.tight_layout()
     p2 = out_dir / 'feasibility_postures_50mm.png'
     fig.savefig(p2, dpi=120)

@@ -60,29 +60,40 @@ def test_sagittal_model_matches_pinocchio():
 
 
 def test_paper_figure(db):
+    """The database models the motion the planner executes (quasi-static landing and
+    take-off, the control points' gaps, the thigh at most horizontal): it allows less than
+    the paper's 242.1 mm at 50 mm depth (the README explains the difference), and the
+    paper's executed box, 50 x 150 mm, is feasible."""
     h = db.max_height(0.05)
-    # The paper reports 242.1 mm; our model allows more (see the issue note): we check the
-    # number we report and that the paper's 50 x 150 mm box is feasible.
-    assert h > PAPER_H_MAX_50MM
+    assert 0.14 < h < PAPER_H_MAX_50MM
     assert h == pytest.approx(db.db['depths'][5]['h_max'])
     assert db.query(0.05, 0.15).feasible
 
 
+def test_h_max_does_not_rise_with_depth(db):
+    """A deeper box is never easier: h_max is non-increasing in depth (within 1 mm)."""
+    h = [r['h_max'] for r in db.db['depths']]
+    assert all(b <= a + 1e-3 for a, b in zip(h, h[1:])), h
+
+
 def _independent_check(row, settings):
-    """Re-check an optimum without the optimiser's own code paths.
+    """Re-check an optimum without the optimiser's own constraint code.
 
     Clearance: dense samples of every link outline vs the obstacle rectangle (numpy).
-    CoM: the full 3-D Pinocchio model in the posture (waist upright, legs set by name).
-    Limits: the URDF limits of the Pinocchio model.
+    CoM: the full 3-D Pinocchio model in each posture (waist upright, legs set by name),
+    where the planner holds it: com_bias ahead of the rear sole centre while the rear foot
+    supports, behind the front one's while the front foot does, midway in double support.
+    Limits: the URDF limits of the Pinocchio model; the thigh at most horizontal.
     """
     m = build_sagittal_model()
     model = load_pinocchio_model()
     data = model.createData()
-    depth, h, x_o = row['depth'], row['h_max'], row['obstacle_distance']
+    depth, h, x_o, s = row['depth'], row['h_max'], row['obstacle_distance'], row['step_length']
     lo_x, hi_x = x_o, x_o + depth
-    postures = postures_from(row['variables'], m)
+    postures = postures_from(row['variables'], depth, m, SolverSettings(**settings))
+    assert set(postures) == {'F2', 'A', 'F3', 'L', 'D', 'T', 'G2', 'B', 'G3'}
     worst_clearance = np.inf
-    for posture in postures:
+    for posture in postures.values():
         for leg in (posture.support, posture.swing):
             for poly in leg_polygons(m, leg).values():
                 pts = []
@@ -97,14 +108,17 @@ def _independent_check(row, settings):
                 worst_clearance = min(worst_clearance, dist.min())
     assert worst_clearance >= settings['clearance_margin'] - 2e-3, row['depth']
     names = {n: i for i, n in enumerate(JOINT_NAMES)}
-    for posture, support_ankle_x in zip(postures[:2], (0.0, row['step_length'])):
+    centre = (m.foot_front - m.foot_back) / 2.0
+    rear, front = centre + settings['com_bias'], s + centre - settings['com_bias']
+    target = {'F2': rear, 'A': rear, 'F3': rear, 'L': rear, 'D': 0.5 * (rear + front),
+              'T': front, 'G2': front, 'B': front, 'G3': front}
+    for name, posture in postures.items():
         joints = half_sitting_joint_positions()
         for side, leg in (('l', posture.support), ('r', posture.swing)):
-            joints[names[f'{side}_hip_pitch']] = leg.hip_pitch
-            joints[names[f'{side}_knee']] = leg.knee
-            joints[names[f'{side}_ankle_pitch']] = leg.ankle_pitch
+            assert leg.hip_pitch >= -math.pi / 2 - 1e-6, (row['depth'], name)  # thigh
             for joint, value in (('hip_pitch', leg.hip_pitch), ('knee', leg.knee),
                                  ('ankle_pitch', leg.ankle_pitch)):
+                joints[names[f'{side}_{joint}']] = value
                 jid = model.getJointId(f'{side}_{joint}')
                 q_index = model.idx_qs[jid]
                 assert model.lowerPositionLimit[q_index] - 1e-6 <= value
@@ -112,17 +126,19 @@ def _independent_check(row, settings):
         hip = posture.support.hip
         q = configuration(model, joints, (hip[0], 0.0, hip[1]))
         c = pin.centerOfMass(model, data, q)
-        margin = settings['com_margin'] - 1e-3
-        assert support_ankle_x - m.foot_back + margin <= c[0], (row['depth'], posture.name)
-        assert c[0] <= support_ankle_x + m.foot_front - margin, (row['depth'], posture.name)
+        assert c[0] == pytest.approx(target[name], abs=settings['com_tolerance'] + 1e-4), (
+            row['depth'], name)
 
 
 def test_every_optimum_in_the_database_rechecks(db):
     settings = db.db['metadata']['solver_settings']
+    checked = 0
     for row in db.db['depths']:
         if row['variables'] is None:
             continue
         _independent_check(row, settings)
+        checked += 1
+    assert checked >= 15
 
 
 def test_queries_and_bad_input(db):

@@ -117,8 +117,18 @@ def test_bad_obstacles_refused(planner, start, obstacle, match):
 
 
 def test_too_deep_for_a_quasi_static_step_is_refused(planner, start):
-    with pytest.raises(PlanningError, match='needs a step of at least'):
-        planner.plan(Obstacle(0.25, 0.05, 0.6, 0.6), feasibility(0.25, 0.05), start)
+    """A box deeper than any step the legs span is infeasible in the database (it says so)
+    and refused; a database step too short for the box and the gaps is refused by the
+    planner with both lengths."""
+    import dataclasses
+    deep = feasibility(0.25, 0.05)
+    assert not deep.feasible and 'can be stepped over' in deep.message
+    with pytest.raises(PlanningError, match='infeasible'):
+        planner.plan(Obstacle(0.25, 0.05, 0.6, 0.6), deep, start)
+    short = dataclasses.replace(feasibility(0.05, 0.05), step_length_vo1=0.30,
+                                step_length_vo2=0.30)
+    with pytest.raises(PlanningError, match='needs a step of at least 340 mm.*step is 300 mm'):
+        planner.plan(Obstacle(0.05, 0.05, 0.6, 0.4), short, start)
 
 
 def _apart(start, front='left', ahead=0.37):

@@ -176,6 +176,7 @@ def build_database(settings: SolverSettings = SolverSettings(), processes: int =
 
 def _invert(rows: list[dict]) -> tuple[list[float], list[float]]:
     """Height grid → largest depth whose h_max reaches it (on the decreasing envelope)."""
+    rows = [r for r in rows if r['variables'] is not None]   # depths with a posture set
     w = np.array([r['depth'] for r in rows])
     h = np.array([r['h_max'] for r in rows])
     envelope = np.maximum.accumulate(h[::-1])[::-1]  # h_max is non-increasing in depth
@@ -217,7 +218,10 @@ class FeasibilityDatabase:
                 f'current URDF is {expected_model_hash[:12]}...; rebuild it with '
                 f'scripts/build_feasibility_db.py')
         self.db = db
-        rows = db['depths']
+        self.grid = (float(db['depths'][0]['depth']), float(db['depths'][-1]['depth']))
+        # look-ups interpolate between depths with a posture set; deeper than the last of
+        # them nothing is feasible (h_max 0)
+        rows = [r for r in db['depths'] if r['variables'] is not None]
         self.depths = np.array([r['depth'] for r in rows])
         self.h_max = np.array([r['h_max'] for r in rows])
         self.step = np.array([r['step_length'] for r in rows])
@@ -242,8 +246,8 @@ class FeasibilityDatabase:
         return float(np.interp(depth, self.depths, values))
 
     def max_height(self, depth: float) -> float:
-        """h_max(w) [m]."""
-        return self._at(self.h_max, depth)
+        """h_max(w) [m]; 0 deeper than the deepest depth with a posture set."""
+        return self._at(self.h_max, depth) if depth <= self.depths[-1] + 1e-9 else 0.0
 
     def max_depth_for(self, height: float) -> float:
         """Largest depth steppable at this height [m]."""
@@ -255,7 +259,7 @@ class FeasibilityDatabase:
         Raises:
             QueryError: NaN, negative, or outside the grid (says which, and the range).
         """
-        lo, hi = float(self.depths[0]), float(self.depths[-1])
+        lo, hi = self.grid
         for name, value in (('depth', depth), ('height', height)):
             if not math.isfinite(value):
                 raise QueryError(f'{name} is {value}; it must be a finite number of metres')
@@ -276,6 +280,9 @@ class FeasibilityDatabase:
                    f'infeasible: h = {height:.3f} m > h_max({depth:.3f} m) = {h_max:.3f} m '
                    f'- margin {self.margin:.3f} m (max depth at this height '
                    f'{w_max:.3f} m)')
+        if depth > self.depths[-1] + 1e-9:
+            message += (f'; no obstacle deeper than {self.depths[-1]:.3f} m can be stepped '
+                        f'over (the step it needs is longer than the legs span)')
         return self._answer(feasible, depth, height, h_max, w_max, message)
 
     def _answer(self, feasible: bool, depth: float, height: float, h_max: float,

@@ -68,8 +68,11 @@ class SolverSettings:
     gap_x: float = 0.03              # [m] x', x'': foot outline to the faces at f2 / f3
     gap_z: float = 0.04              # [m] z', z'': foot outline above the top at f2 / f3
     max_waist_height: float = 0.65   # [m] waist above the floor at most (half-sitting's 0.649)
+    min_waist_height: float = 0.46   # [m] ... and at least (the deepest squat)
     reach_reserve: float = 0.03      # [m] landing and take-off legs span this much more
                                      # than the step (the swing path overshoots)
+    control_reserve: float = 0.01    # [m] swing legs reach the control points f2, f3 this
+                                     # much short of their reach (the path arches about them)
     max_iterations: int = 200
     tolerance: float = 1e-7
     seed: int = 0
@@ -201,7 +204,8 @@ def constraint_values(x: Sequence[float], depth: float, m: SagittalModel,
                 values[f'{key}_{box}_clearance'] = clearance(poly, obstacle) - margin
                 if role == 'swing' and name not in 'DLT':
                     values[f'{key}_{box}_above_floor'] = min(p[1] for p in poly)
-            values[f'{key}_reach'] = reach - math.dist(leg.hip, leg.ankle)
+            reserve = settings.control_reserve if role == 'swing' and name[0] in 'FG' else 0.0
+            values[f'{key}_reach'] = reach - reserve - math.dist(leg.hip, leg.ankle)
             for joint, (lo, hi) in (('hip_pitch', m.hip_limits), ('knee', m.knee_limits),
                                     ('ankle_pitch', m.ankle_limits)):
                 values[f'{key}_{joint}_lower'] = getattr(leg, joint) - lo
@@ -235,6 +239,8 @@ def constraint_values(x: Sequence[float], depth: float, m: SagittalModel,
     values['crossing_waist_not_too_high'] = settings.max_waist_height - crossing
     values['L_waist_not_above_crossing'] = crossing - v['L_waist_z']
     values['T_waist_not_above_crossing'] = crossing - v['T_waist_z']
+    for name in 'LT':
+        values[f'{name}_waist_not_too_low'] = v[f'{name}_waist_z'] - settings.min_waist_height
     low = max(v['L_waist_z'], v['T_waist_z'])
     values['D_waist_not_lower'] = v['D_waist_z'] - low
     values['D_waist_raise_at_most_100mm'] = low + 0.10 - v['D_waist_z']

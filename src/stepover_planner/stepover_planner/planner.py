@@ -77,9 +77,10 @@ class PlannerConfig:
     step_length_decrement_m: float = 0.03   # shorter steps tried when a longer one fails
     safety_margin_m: float = MOTION.clearance_margin  # least swept clearance of a plan [m]
     reach_ratio: float = MOTION.reach_ratio  # legs never stretch beyond this part of their length
-    min_waist_height_m: float = 0.46    # deepest squat allowed for the step-over
+    min_waist_height_m: float = MOTION.min_waist_height  # deepest squat allowed [m]
     max_waist_height_m: float = MOTION.max_waist_height  # crossing waist at most this high
     reach_reserve_m: float = MOTION.reach_reserve  # landing reach kept in reserve [m]
+    control_reserve_m: float = MOTION.control_reserve  # ... and at the control points [m]
     com_bias_m: float = MOTION.com_bias  # single support: CoM this far from the sole centre,
                                         # towards the swing foot's landing
     sole_centre_y_m: float = 0.0095     # sole centre outside the ankle (inner 56, outer 75 mm)
@@ -227,6 +228,25 @@ def _smooth(tau: np.ndarray) -> np.ndarray:
     """Quintic 10τ³ − 15τ⁴ + 6τ⁵: zero velocity and acceleration at both ends."""
     tau = np.clip(tau, 0.0, 1.0)
     return tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+
+
+def _descent(swing: 'SwingPath', t: np.ndarray, floor_z: float, after_f3: bool) -> np.ndarray:
+    """How far down between the crossing height and the floor a swing foot is at phase
+    times ``t``, 0..1, smoothed and monotone: after f3 (the landing: 0 until f3, 1 on the
+    floor) or before f2 (the take-off: 1 on the floor, 0 from f2 on). The waist follows it
+    between its crossing and its landing (take-off) heights, so that the leg is never
+    asked to reach a high foot from a low waist or a low foot from a high one."""
+    t = np.asarray(t, float)
+    z = swing.z.evaluate(t)
+    top = swing.points[2 if after_f3 else 1, 1]
+    part = np.clip((top - z) / max(top - floor_z, 1e-9), 0.0, 1.0)
+    if after_f3:
+        part = np.where(t >= swing.times[2], part, 0.0)
+        part = np.maximum.accumulate(part)
+    else:
+        part = np.where(t <= swing.times[1], part, 0.0)
+        part = np.minimum.accumulate(part)
+    return _smooth(part)
 
 
 @dataclasses.dataclass
@@ -489,14 +509,14 @@ class StepOverPlanner:
                                           feasibility.waist_z_vo1, feasibility.waist_z_vo2)
         s_min = w + d1 + d2 + 2.0 * cfg.gap_x
         s_top = s_db
-        if s_top < s_min:
+        if s_top < s_min - 1e-6:
             raise PlanningError(
                 f'obstacle {w * 1000:.0f} mm deep needs a step of at least {s_min * 1000:.0f} mm '
                 f'(foot {1000 * (d1 + d2):.0f} mm + 2 x {cfg.gap_x * 1000:.0f} mm gaps); the '
                 f'database step is {s_db * 1000:.0f} mm')
         # the database's step first (eq. 1); if its swept path does not clear, shorter steps
         # (a higher landing waist leaves the swing leg more room to fold over the obstacle)
-        candidates = np.arange(s_top, s_min - 1e-9, -cfg.step_length_decrement_m)
+        candidates = np.arange(max(s_top, s_min), s_min - 1e-6, -cfg.step_length_decrement_m)
         errors = []
         for s_l in candidates:
             s_l = float(s_l)
@@ -638,6 +658,30 @@ class StepOverPlanner:
             return float(z[good[0]]), float(clearance[good[0]])
         return math.nan, float(clearance.max())
 
+    def _reachable_waist(self, com_x: np.ndarray, waist_z: np.ndarray, stance: np.ndarray,
+                         swing: np.ndarray) -> np.ndarray:
+        """The highest waist, not above ``waist_z``, from which both legs reach their ankles
+        within ``reach_ratio`` with the CoM on ``com_x``, per sample (bisection down to the
+        deepest squat; that height where even it does not reach, and the plan's check then
+        says so). A swing path arches and overshoots about its control points; this keeps
+        the waist low enough there instead of stretching the leg."""
+        lo = np.full(len(waist_z), self.config.min_waist_height_m)
+        hi = np.asarray(waist_z, float).copy()
+
+        def reached(z):
+            _, legs, _, ok = self._hips_for_com(com_x, z, stance, swing)
+            for leg in legs:
+                ok &= np.linalg.norm(leg.ankle - leg.hip, axis=1) <= self.reach - 1e-4
+            return ok
+        top = reached(hi)
+        if top.all():
+            return hi
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            good = reached(mid)
+            lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
+        return np.where(top, waist_z, lo)
+
     def _control_points(self, obstacle: Obstacle, x_start: float, s_l: float, gap_z: float,
                         hip_x: float, waist_z: float, stance: tuple, com_x: float,
                         foot: str) -> np.ndarray:
@@ -658,6 +702,8 @@ class StepOverPlanner:
                 np.full(m, com_x), np.full(m, waist_z), np.tile(stance, (m, 1)),
                 np.column_stack([ax, az, alphas]))
             ok &= legs_within_limits(self.m, a) & legs_within_limits(self.m, b)
+            ok &= np.linalg.norm(a.ankle - a.hip, axis=1) <= self.reach
+            ok &= np.linalg.norm(b.ankle - b.hip, axis=1) <= self.reach - cfg.control_reserve_m
             if not ok.any():
                 raise PlanningError(
                     f'{foot} foot: no sole angle in [{alphas.min():.2f}, {alphas.max():.2f}] '
@@ -730,6 +776,8 @@ class StepOverPlanner:
                 foot, path = swing
                 feet[foot] = path(tau)
                 ankles[foot] = feet[foot][-1].copy()
+                other = 'right' if foot == 'left' else 'left'
+                wz = np.minimum(wz, self._reachable_waist(c[:, 0], wz, feet[other], feet[foot]))
             segments.append(_Segment(name, np.full(n, support), c, wz, feet))
             com_xy, waist = c[-1].copy(), float(wz[-1])
 
@@ -775,12 +823,12 @@ class StepOverPlanner:
         t_phase1 = sum(len(s.support) for s in segments) * dt
         T = cfg.swing_s
         swing1 = self._swing('left', 'phase1_front_foot', pts1, T, t_phase1)
-        # the waist stays high while the foot crosses and lowers after f3 for the landing
-        t3 = swing1.times[2]
+        # the waist stays high while the foot crosses and lowers after f3 as the foot
+        # comes down for the landing
         add('phase1_front_foot', samples(T), SUPPORT_RIGHT,
             swing=('left', lambda tau: swing1.sample(tau * T)),
-            waist_path=lambda tau: waist_high + (waist_z - waist_high) * _smooth(
-                (tau * T - t3) / (T - t3)))
+            waist_path=lambda tau: waist_high + (waist_z - waist_high) * _descent(
+                swing1, tau * T, z0, after_f3=True))
         # 4. phase 2: CoM to the front foot through the middle point, waist raised there
         x_f = ankles['left'][0]
         com_p3 = self._com_target(x_f, ly, 'left', -cfg.com_bias_m)
@@ -802,12 +850,11 @@ class StepOverPlanner:
         pts3 = self._control_points(obstacle, ankles['right'][0], s_l, gap_z, com_p3[0] + 0.02,
                                     waist_high, (x_f, z0, 0.0), com_p3[0], 'right')
         swing3 = self._swing('right', 'phase3_rear_foot', pts3, T, t_phase3)
-        # the waist rises from the low (reaching) height until the foot is at f2
-        t2 = swing3.times[1]
+        # the waist rises from the low (reaching) height as the foot rises to f2
         add('phase3_rear_foot', samples(T), SUPPORT_LEFT,
             swing=('right', lambda tau: swing3.sample(tau * T)),
-            waist_path=lambda tau: waist_takeoff + (waist_high - waist_takeoff) * _smooth(
-                tau * T / t2))
+            waist_path=lambda tau: waist_takeoff + (waist_high - waist_takeoff) * (
+                1.0 - _descent(swing3, tau * T, z0, after_f3=False)))
         # 6. closing: CoM between the feet, waist back up
         centre = self._soles_centre(ankles['left'][0], ly, ankles['right'][0], ry)
         add('closing', samples(cfg.closing_s), SUPPORT_DOUBLE, com_to=centre,
@@ -849,9 +896,14 @@ class StepOverPlanner:
         hip_x, legs, com_z, ok = self._hips_for_com(com_xy[coarse, 0], waist_z[coarse], stance,
                                                     swing)
         if not ok.all():
-            k = coarse[np.argmin(ok)]
-            raise PlanningError(f'at {k * dt:.2f} s ({names[k]}) no waist position puts the '
-                                f'CoM on its reference with both legs in reach')
+            i = int(np.argmin(ok))
+            k = coarse[i]
+            raise PlanningError(
+                f'at {k * dt:.2f} s ({names[k]}) no waist position puts the CoM on its '
+                f'reference with both legs in reach (waist {waist_z[k] * 1000:.0f} mm high, '
+                f'CoM x {com_xy[k, 0]:.3f} m, ankles at x {stance[i, 0]:.3f} and '
+                f'{swing[i, 0]:.3f} m, {stance[i, 1] * 1000:.0f} and {swing[i, 1] * 1000:.0f} '
+                f'mm high)')
         for leg, label in zip(legs, ('stance', 'swing')):
             side = np.where(right[:, 0], *(('right', 'left') if label == 'stance'
                                            else ('left', 'right')))
@@ -862,12 +914,15 @@ class StepOverPlanner:
                     f'at {coarse[i] * dt:.2f} s ({names[coarse[i]]}) the {side[i]} leg needs '
                     f'joint angles outside the limits (hip {leg.hip_pitch[i]:.2f}, knee '
                     f'{leg.knee[i]:.2f}, ankle {leg.ankle_pitch[i]:.2f} rad)')
-            stretched = np.linalg.norm(leg.ankle - leg.hip, axis=1) > self.reach + 1e-6
+            length = np.linalg.norm(leg.ankle - leg.hip, axis=1)
+            stretched = length > self.reach + 1e-6
             if stretched.any():
                 i = int(np.argmax(stretched))
-                raise PlanningError(f'at {coarse[i] * dt:.2f} s ({names[coarse[i]]}) the '
-                                    f'{side[i]} leg would be stretched beyond '
-                                    f'{cfg.reach_ratio:.0%} of its length')
+                raise PlanningError(
+                    f'at {coarse[i] * dt:.2f} s ({names[coarse[i]]}) the {side[i]} leg would '
+                    f'be stretched beyond {cfg.reach_ratio:.0%} of its length (hip to ankle '
+                    f'{length[i] * 1000:.0f} mm, waist {leg.hip[i, 1] * 1000:.0f} mm high, '
+                    f'ankle at x {leg.ankle[i, 0]:.3f} m, {leg.ankle[i, 1] * 1000:.0f} mm high)')
         # clearance of both legs and the swing sole above the floor where the legs cross
         check = crossing[coarse]
         clearance, where, floor = math.inf, '', math.inf
