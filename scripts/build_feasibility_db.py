@@ -4,7 +4,8 @@
 Optimises h_max for every depth 0..0.30 m every 10 mm, in two warm-started chains on two
 processes, prints progress, writes the JSON data file shipped with feasibility_service and
 two PNG figures: h_max vs depth with the paper's point (50 mm, 242.1 mm) marked, and the
-optimal critical postures for 50 mm drawn over the obstacle.
+critical moments for 50 mm drawn over the obstacle. --ablation instead prints h_max(50 mm)
+with each modelling choice undone in turn (a markdown table; nothing is written).
 """
 
 from __future__ import annotations
@@ -92,6 +93,53 @@ def plot(db: dict, out_dir: Path) -> list[Path]:
     return [p1, p2]
 
 
+def ablation(depth: float, starts: int) -> list[tuple[str, float | None]]:
+    """h_max at ``depth`` with each modelling choice of the database undone in turn, then
+    all together: what each one costs against the paper's figure."""
+    import dataclasses
+    from feasibility_service.optimisation import (
+        MOMENTS, FeasibilityError, SolverSettings, maximise_height)
+    from feasibility_service.sagittal_model import build_sagittal_model
+    from hrp2_description.robot_model import joint_limits
+    m = build_sagittal_model()
+    base = SolverSettings(starts=starts)
+    sole = (m.foot_front + m.foot_back) / 2.0
+    urdf_thigh = dataclasses.replace(m, hip_limits=joint_limits('l_hip_pitch'))
+    no_covers = dataclasses.replace(m, boxes={
+        k: dataclasses.replace(b, half_x=1e-4, half_z=1e-4) if k.startswith(('knee', 'ankle'))
+        else b for k, b in m.boxes.items()})
+    undo = {
+        'the landing and the take-off (L, T)': ({'moments': tuple(
+            n for n in MOMENTS if n not in 'LT')}, None),
+        'the swing feet at f2 and f3 (F2, F3, G2, G3)': ({'moments': tuple(
+            n for n in MOMENTS if n[0] not in 'FG')}, None),
+        'the CoM where the planner holds it (instead: anywhere over the sole, 10 mm in)': (
+            {'com_bias': 0.0, 'com_tolerance': sole - base.com_margin}, None),
+        'x_o by eq. (1) (instead: free)': ({'x_o_by_eq1': False}, None),
+        'the 15 mm clearance (instead: 10 mm)': ({'clearance_margin': 0.01}, None),
+        'the thigh at most horizontal (instead: the URDF hip limit, -125 deg)': ({}, urdf_thigh),
+        'the knee and ankle covers': ({}, no_covers),
+    }
+    rows = []
+
+    def solve(label, changes, model):
+        try:
+            r = maximise_height(depth, model or m, dataclasses.replace(base, **changes))
+            rows.append((label, r.h_max))
+        except FeasibilityError:
+            rows.append((label, None))
+        print(f'  {label}: {rows[-1][1] * 1000 if rows[-1][1] else float("nan"):.1f} mm',
+              flush=True)
+    solve('as built (every choice below)', {}, None)
+    for label, (changes, model) in undo.items():
+        solve(f'without {label}', changes, model)
+    every = {k: v for changes, _ in undo.values() for k, v in changes.items()}
+    every['moments'] = tuple(n for n in MOMENTS if n in 'ADB')
+    solve('without all of them (the critical postures A, B, D alone)', every,
+          dataclasses.replace(urdf_thigh, boxes=no_covers.boxes))
+    return rows
+
+
 def main() -> None:
     """CLI entry point."""
     parser = argparse.ArgumentParser(description=__doc__,
@@ -106,12 +154,29 @@ def main() -> None:
                         help='multi-start guesses at the first depth of each chain [10]')
     parser.add_argument('--plot-only', action='store_true',
                         help='only redraw the figures from the existing database')
+    parser.add_argument('--ablation', action='store_true',
+                        help='instead of building: h_max at 50 mm depth with each modelling '
+                             'choice undone in turn (what each costs against the paper\'s '
+                             '242.1 mm); writes nothing')
     args = parser.parse_args()
+    if args.starts < 1 or args.processes < 1:
+        parser.error('--starts and --processes must be at least 1')
     project_env.ensure()
     os.environ.setdefault('OMP_NUM_THREADS', '1')
     import json
     from feasibility_service.database import build_database, save_database
     from feasibility_service.optimisation import SolverSettings
+    if args.ablation:
+        print(f'h_max at {PAPER_DEPTH * 1000:.0f} mm depth, each modelling choice undone in '
+              f'turn ({args.starts} starts each):', flush=True)
+        rows = ablation(PAPER_DEPTH, args.starts)
+        built = rows[0][1]
+        print('| model | h_max(50 mm) | vs as built | vs paper (242.1 mm) |\n|---|---|---|---|')
+        for label, h in rows:
+            print(f'| {label} | {h * 1000:.1f} mm | {(h - built) * 1000:+.1f} mm | '
+                  f'{(h / PAPER_H_MAX - 1) * 100:+.0f} % |' if h else
+                  f'| {label} | no posture set | — | — |')
+        return
     root = project_env.REPO_ROOT
     out = Path(args.out) if args.out else root / 'src/feasibility_service/data/feasibility_db.json'
     figures = Path(args.figures) if args.figures else root / 'docs' / 'figures'

@@ -15,8 +15,9 @@ paper's 50 x 150 mm case. It writes into --out (new or empty):
                   planner node) and the paper's point (50, 242.1)
   runs/           the executed runs' directories (report, bag, figures)
 
-and prints one table per depth: database h_max, highest planned height, what happened
-to the executed boxes, and the reason the first refused height gave.
+and prints one table per depth: database h_max, highest planned height, how many of the
+boxes the database promises (10 mm below h_max or lower) plan, what happened to the executed
+boxes, and the reason the first refused height gave; then the totals.
 
 Example:  scripts/envelope.py --out /tmp/envelope --execute-depths 0.05,0.11
 """
@@ -123,6 +124,16 @@ def planned_edge(points: list[dict], depth: float) -> float | None:
     return max(planned) if planned else None
 
 
+SPARE_M = 0.01   # the consistency count: boxes the database calls feasible this far below h_max
+
+
+def consistency(points: list[dict]) -> tuple[int, int]:
+    """(planned, total) over the grid boxes with h <= h_max(w) - SPARE_M."""
+    promised = [p for p in points if p['db_feasible']
+                and p['height_m'] <= p['db_h_max_m'] - SPARE_M + 1e-9]
+    return sum(p['planned'] for p in promised), len(promised)
+
+
 def first_refusal(points: list[dict], depth: float) -> dict | None:
     """The lowest refused grid point above the planned edge at ``depth``."""
     edge = planned_edge(points, depth) or 0.0
@@ -149,7 +160,9 @@ def execute(depth: float, height: float, out: Path, progress=print) -> dict:
     result = {'depth_m': depth, 'height_m': height, 'success': bool(r['success']),
               'planned': bool(r.get('planned')), 'reason': r.get('reason', ''),
               'outcome': ('stepped over' if r['success'] else
-                          'executed, failed' if r.get('planned') else 'refused by the planner'),
+                          'executed, failed' if r.get('planned') else
+                          'refused by the planner' if r.get('feasible') else
+                          'refused: infeasible (database)'),
               'collisions': r.get('collisions'), 'fell': r.get('fell'),
               'min_clearance_m': r.get('min_clearance_m'),
               'planned_min_clearance_m': r.get('planned_min_clearance_m'),
@@ -168,21 +181,26 @@ def figure(points: list[dict], runs: list[dict], path: Path) -> None:
     depths = sorted({p['depth_m'] for p in points})
     fig, ax = plt.subplots(figsize=(8, 6))
     mm = 1000.0
-    ax.plot([d * mm for d in depths],
-            [next(p['db_h_max_m'] for p in points if p['depth_m'] == d) * mm for d in depths],
-            'b-o', label='database h_max(w)')
+    h_db = [(d, next(p['db_h_max_m'] for p in points if p['depth_m'] == d)) for d in depths]
+    ax.plot([d * mm for d, h in h_db if h > 0], [h * mm for d, h in h_db if h > 0], 'b-o',
+            label='database h_max(w) (none deeper)')
     edges = [(d, planned_edge(points, d)) for d in depths]
     ax.plot([d * mm for d, e in edges if e is not None],
             [e * mm for d, e in edges if e is not None], 'g-s', label='planned envelope')
-    ok = [p for p in points if p['planned']]
-    no = [p for p in points if not p['planned']]
-    ax.scatter([p['depth_m'] * mm for p in ok], [p['height_m'] * mm for p in ok], s=6,
-               c='g', alpha=0.4, label='planned')
-    ax.scatter([p['depth_m'] * mm for p in no], [p['height_m'] * mm for p in no], s=6,
-               c='0.7', alpha=0.4, label='refused by the planner')
+    for label, sel, style in (
+            ('planned', lambda p: p['planned'], dict(s=6, c='g', alpha=0.4)),
+            ('feasible in the database, refused by the planner',
+             lambda p: p['db_feasible'] and not p['planned'], dict(s=30, c='tab:orange',
+                                                                    marker='x')),
+            ('infeasible in the database', lambda p: not p['db_feasible'],
+             dict(s=6, c='0.75', alpha=0.4))):
+        chosen = [p for p in points if sel(p)]
+        ax.scatter([p['depth_m'] * mm for p in chosen], [p['height_m'] * mm for p in chosen],
+                   label=label, **style)
     for outcome, marker, colour, hollow in (('stepped over', 'o', 'g', True),
                                             ('executed, failed', 'X', 'r', False),
-                                            ('refused by the planner', 's', '0.4', True)):
+                                            ('refused by the planner', 's', '0.4', True),
+                                            ('refused: infeasible (database)', 'D', 'b', True)):
         sel = [r for r in runs if r.get('outcome') == outcome]
         if sel:
             ax.scatter([r['depth_m'] * mm for r in sel], [r['height_m'] * mm for r in sel],
@@ -191,9 +209,11 @@ def figure(points: list[dict], runs: list[dict], path: Path) -> None:
                        zorder=5)
     ax.scatter([PAPER_H_MAX[0] * mm], [PAPER_H_MAX[1] * mm], marker='*', s=200, c='k',
                label='paper: h_max(50 mm) = 242.1 mm', zorder=6)
+    top = max([h for _, h in h_db] + [PAPER_H_MAX[1]]) * mm
+    ax.set_ylim(0.0, 1.25 * top)
     ax.set_xlabel('obstacle depth w [mm]'), ax.set_ylabel('obstacle height h [mm]')
     ax.set_title('step-over envelope: database vs planner vs MuJoCo')
-    ax.grid(alpha=0.3), ax.legend(fontsize=8, loc='center right')
+    ax.grid(alpha=0.3), ax.legend(fontsize=8, loc='upper right')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -208,11 +228,13 @@ def _closest(reason: str) -> str:
 
 def table(points: list[dict], runs: list[dict]) -> str:
     """One markdown row per depth."""
-    lines = ['| depth | database h_max | planned up to | executed | first refusal above the edge |',
-             '|---|---|---|---|---|']
+    lines = ['| depth | database h_max | planned up to | planned / promised (h <= h_max - '
+             f'{SPARE_M * 1000:.0f} mm) | executed | first refusal above the edge |',
+             '|---|---|---|---|---|---|']
     for d in sorted({p['depth_m'] for p in points}):
         h_db = next(p['db_h_max_m'] for p in points if p['depth_m'] == d)
         edge = planned_edge(points, d)
+        kept, promised = consistency([p for p in points if p['depth_m'] == d])
         done = [r for r in runs if abs(r['depth_m'] - d) < 1e-9]
         executed = '; '.join(
             f'{r["height_m"] * 1000:.0f} mm: ' + (
@@ -224,9 +246,8 @@ def table(points: list[dict], runs: list[dict]) -> str:
         why = (f'{refusal["height_m"] * 1000:.0f} mm: {_closest(refusal["reason"])}'
                if refusal else '—')
         lines.append(f'| {d * 1000:.0f} mm | {h_db * 1000:.0f} mm | '
-                     f'{edge * 1000:.0f} mm | {executed} | {why} |' if edge is not None else
-                     f'| {d * 1000:.0f} mm | {h_db * 1000:.0f} mm | nothing | {executed} | '
-                     f'{why} |')
+                     f'{f"{edge * 1000:.0f} mm" if edge is not None else "nothing"} | '
+                     f'{kept} / {promised} | {executed} | {why} |')
     return '\n'.join(lines)
 
 
@@ -256,6 +277,12 @@ def main(argv: list[str] | None = None) -> int:
     (out / 'envelope.json').write_text(json.dumps({'points': points, 'runs': runs}, indent=1))
     figure(points, runs, out / 'envelope.png')
     print(table(points, runs))
+    kept, promised = consistency(points)
+    stepped = sum(r['success'] for r in runs if r.get('planned'))
+    print(f'envelope: of the {promised} grid boxes the database calls feasible with '
+          f'{SPARE_M * 1000:.0f} mm to spare, {kept} plan ({100.0 * kept / max(promised, 1):.1f} '
+          f'%); of the {sum(bool(r.get("planned")) for r in runs)} planned boxes run through '
+          f'the whole graph, {stepped} stepped over')
     print(f'envelope: wrote {out / "envelope.json"} and {out / "envelope.png"}')
     return 0
 

@@ -7,8 +7,8 @@ output; stops the graph; then reads the bag back and writes into --out: report.j
 §8; min_clearance_m measured by putting every recorded state into MuJoCo), bag/bag_0.mcap,
 fig6_foot_paths.png and fig7_components.png (like the paper's Figs. 6 and 7) and
 com_support.png. Exit code 0 only when the step-over succeeded (no robot–obstacle contact,
-no fall, both heels beyond the box, CoM inside the support polygon throughout); 1 when it
-failed or was refused; 2 for bad arguments or a used --out.
+no leg touching the other, no fall, both heels beyond the box, CoM inside the support
+polygon throughout); 1 when it failed or was refused; 2 for bad arguments or a used --out.
 
 Example:  scripts/stepover.py --depth 0.05 --height 0.15
 """
@@ -183,6 +183,8 @@ def main(argv=None) -> int:
         problems = []
         if report['collisions']:
             problems.append(f'{report["collisions"]} robot-obstacle contacts')
+        if report.get('leg_contacts'):
+            problems.append(f'{report["leg_contacts"]} contacts of one leg with the other')
         if report['fell']:
             problems.append('the robot fell')
         if report['max_com_outside_support_m'] > 0.0:

@@ -1,16 +1,19 @@
 """End to end: scripts/stepover.py runs the whole graph (separate processes, Fast DDS, MuJoCo)
 and its report.json is checked against physical tolerances.
 
-Sizes: the paper's 50 x 150 mm box (run once per session, see conftest), a shallow-high
-(20 x 160 mm), a deep-low (120 x 50 mm) and one near the planner's limit for its depth
-(80 x 130 mm); and an infeasible one, refused with the robot left where it was.
+Sizes: the paper's 50 x 150 mm box (run once per session, see conftest) and three near the
+edge of the envelope the database promises (h_max(w) - 10 mm or closer): shallow-high
+(20 x 160 mm, h_max 181 mm), the paper's other depth (110 x 110 mm, h_max 127 mm) and a
+deep one (130 x 90 mm, h_max 117 mm: the planner refused everything from 140 mm depth on
+before the database modelled the executed motion); and an infeasible one, refused with the
+robot left where it was.
 """
 
 import pytest
 
 from task_runs import PAPER_BOX, run_stepover
 
-SIZES = [(0.02, 0.16), (0.12, 0.05), (0.08, 0.13)]   # besides the paper's (conftest)
+SIZES = [(0.02, 0.16), (0.11, 0.11), (0.13, 0.09)]   # besides the paper's (conftest)
 # Executed clearance may fall short of the planned one by the tracking of the feet: measured
 # here, the swing sole follows its plan within 2.6 mm while it crosses the box (/wbc/state
 # sole task errors) and a landed sole stands up to 3.9 mm closer to the box than planned
@@ -23,6 +26,7 @@ def _assert_stepped_over(proc, r, out, depth):
     assert proc.returncode == 0
     assert r['feasible'] and r['planned']                # database, then the planner
     assert r['collisions'] == 0                          # no robot-obstacle contact
+    assert r['leg_contacts'] == 0                        # no leg on the other one
     assert not r['fell']
     # measured in MuJoCo from the bag at every recorded state, against the planned margin
     assert r['min_clearance_m'] >= r['planned_min_clearance_m'] - TRACKING_TOLERANCE_M, (

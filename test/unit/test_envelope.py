@@ -28,6 +28,21 @@ def test_bad_flags_are_refused_before_anything_runs(flags, message, tmp_path):
     assert not (tmp_path / 'o').exists()
 
 
+def test_the_planner_executes_what_the_database_promises():
+    """Issue #11: of the boxes the database calls feasible with 10 mm to spare, at least 95 %
+    plan (a grid over the database's whole envelope, every 20 mm in depth and height), and
+    every refusal names the number that failed."""
+    from envelope import consistency, sweep
+    depths = [0.01, 0.03, 0.05, 0.07, 0.09, 0.11, 0.13, 0.15]
+    heights = [round(0.02 * i, 3) for i in range(1, 10)]
+    points = sweep(depths, heights, progress=lambda _: None)
+    kept, promised = consistency(points)
+    assert promised > 40
+    assert kept >= 0.95 * promised, [(p['depth_m'], p['height_m'], p['reason'][:200])
+                                     for p in points if p['db_feasible'] and not p['planned']]
+    assert all(p['planned'] or any(c.isdigit() for c in p['reason']) for p in points)
+
+
 def test_sweep_sets_the_database_beside_the_planner():
     from envelope import first_refusal, planned_edge, sweep
     points = sweep([0.05], [0.05, 0.10, 0.40, 0.60], progress=lambda _: None)

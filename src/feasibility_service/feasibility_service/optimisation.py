@@ -51,6 +51,7 @@ VARIABLES = ('h', 's', 'x_o',
              *(f'{name}_{v}' for name, _, _ in CONTROL_POSTURES
                for v in ('waist_x', 'sole_angle')))
 INDEX = {name: i for i, name in enumerate(VARIABLES)}
+MOMENTS = ('F2', 'A', 'F3', 'L', 'D', 'T', 'G2', 'B', 'G3')   # in the order they happen
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +74,10 @@ class SolverSettings:
                                      # than the step (the swing path overshoots)
     control_reserve: float = 0.01    # [m] swing legs reach the control points f2, f3 this
                                      # much short of their reach (the path arches about them)
+    # the critical moments modelled (all of them; fewer only to measure what each one costs,
+    # scripts/build_feasibility_db.py --ablation) and x_o placed by eq. (1)
+    moments: tuple[str, ...] = MOMENTS
+    x_o_by_eq1: bool = True
     max_iterations: int = 200
     tolerance: float = 1e-7
     seed: int = 0
@@ -197,7 +202,10 @@ def constraint_values(x: Sequence[float], depth: float, m: SagittalModel,
     postures = postures_from(x, depth, m, settings)
     reach = settings.reach_ratio * (m.thigh + m.shank)
     values: dict[str, float] = {}
+    moments = settings.moments
     for name, posture in postures.items():
+        if name not in moments:
+            continue
         for role, leg in (('support', posture.support), ('swing', posture.swing)):
             key = f'{name}_{role}'
             for box, poly in leg_polygons(m, leg).items():
@@ -226,22 +234,24 @@ def constraint_values(x: Sequence[float], depth: float, m: SagittalModel,
     values['rear_toe_gap'] = x_o - m.foot_front - settings.gap_x
     values['front_heel_gap'] = s - m.foot_back - settings.gap_x - (x_o + depth)
     # ... and x_o is eq. (1)'s for h = h_max: the far face x'' behind the front heel
-    values['x_o_by_eq1'] = 1e-4 - values['front_heel_gap']
+    if settings.x_o_by_eq1:
+        values['x_o_by_eq1'] = 1e-4 - values['front_heel_gap']
     # the landing and take-off legs could span the step plus the reserve
     for name, foot_x in (('L', s + settings.reach_reserve), ('T', -settings.reach_reserve)):
-        hip = (v[f'{name}_waist_x'], v[f'{name}_waist_z'])
-        values[f'{name}_reach_reserve'] = reach - math.dist(hip, (foot_x, m.ankle_to_sole))
+        if name in moments:
+            hip = (v[f'{name}_waist_x'], v[f'{name}_waist_z'])
+            values[f'{name}_reach_reserve'] = reach - math.dist(hip, (foot_x, m.ankle_to_sole))
     # one crossing height (A; the control postures use it by construction); the landing
     # and the take-off no higher; phase 2 between the higher of those and 0.10 m above
     crossing = postures['A'].support.hip[1]
     values['B_waist_height_lo'] = postures['B'].support.hip[1] - crossing + 1e-3
     values['B_waist_height_hi'] = crossing - postures['B'].support.hip[1] + 1e-3
     values['crossing_waist_not_too_high'] = settings.max_waist_height - crossing
-    values['L_waist_not_above_crossing'] = crossing - v['L_waist_z']
-    values['T_waist_not_above_crossing'] = crossing - v['T_waist_z']
     for name in 'LT':
-        values[f'{name}_waist_not_too_low'] = v[f'{name}_waist_z'] - settings.min_waist_height
-    low = max(v['L_waist_z'], v['T_waist_z'])
+        if name in moments:
+            values[f'{name}_waist_not_above_crossing'] = crossing - v[f'{name}_waist_z']
+            values[f'{name}_waist_not_too_low'] = v[f'{name}_waist_z'] - settings.min_waist_height
+    low = max([v[f'{n}_waist_z'] for n in 'LT' if n in moments] or [crossing])
     values['D_waist_not_lower'] = v['D_waist_z'] - low
     values['D_waist_raise_at_most_100mm'] = low + 0.10 - v['D_waist_z']
     return values
