@@ -309,7 +309,8 @@ def bench_stepover_plan(results: list[dict]) -> None:
     result = planner.plan(*paper, start)
     attempt = _timings(lambda: planner._build(
         paper[0], start, result.step_length, result.obstacle_distance, result.waist_low,
-        result.gap_z, result.waist_raise, 'bench', result.waist_height), 7)
+        result.gap_z, result.waist_raise, 'bench', result.waist_height,
+        result.waist_takeoff), 7)
     results.append(_entry('stepover_plan_attempt', attempt, baseline=None,
                           note='one build-and-check of the accepted parameters, paper case'))
     results.append(_entry('stepover_plan', _timings(lambda: planner.plan(*paper, start), 7),

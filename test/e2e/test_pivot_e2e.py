@@ -47,6 +47,11 @@ def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(tmp_
     assert r['object_max_tilt_deg'] < 10.0 and r['object_final_tilt_deg'] < 2.0
     assert not r['fell']
     assert r['min_com_margin_m'] > 0.01
+    # only the palms touch the box (MuJoCo's contacts, every tick): the forearms stay off it
+    assert r['collisions'] == 0, r['collision_geoms']
+    # the static balancing point (from the measured CoM and wrist forces) stays on its
+    # reference within 10 mm on average while the box is held (its peaks are not: README)
+    assert r['sbp_error_mean_m'] <= 0.010, r['sbp_error_mean_m']
     assert r['lockstep_misses'] == 0
     for name in ('pivot_footprints.png', 'pivot_grasp_forces.png', 'pivot_balance.png'):
         assert (out / name).stat().st_size > 10_000

@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
-"""Start a 3-node graph, write the node PIDs to a file, then hang until killed."""
+"""Start a 3-node graph from a thread that then ends, write the node PIDs to a file, then
+hang until killed (the nodes must outlive the thread, not the process)."""
 
 import sys
+import threading
 import time
 
 from hrp2_bringup.graph import Graph, NodeSpec
@@ -13,7 +15,11 @@ specs = [NodeSpec('feasibility_service', 'feasibility_server',
          NodeSpec('stepover_planner', 'stepover_planner',
                   wait_for_services=('/stepover/request',)),
          NodeSpec('rmc_controller', 'rmc_controller', wait_for_services=('/wbc/execute',))]
-pids = [graph.start(s).popen.pid for s in specs]
+pids = []
+starter = threading.Thread(target=lambda: pids.extend(graph.start(s).popen.pid for s in specs))
+starter.start()
+starter.join()
+time.sleep(1.0)     # a death signal tied to the ended thread would have fired by now
 with open(pid_file + '.tmp', 'w') as f:
     f.write(' '.join(map(str, pids)))
 import os  # noqa: E402

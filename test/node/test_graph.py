@@ -71,6 +71,8 @@ def test_node_that_never_gets_ready_times_out(graph):
 
 
 def test_no_orphans_when_the_orchestrator_is_killed(tmp_path):
+    """Nodes started from a thread that has ended live on (the death signal is tied to the
+    process, not that thread) and die when the orchestrator is SIGKILLed."""
     pid_file = tmp_path / 'pids'
     script = HELPERS / 'orchestrate_and_hang.py'
     proc = subprocess.Popen([sys.executable, str(script), str(tmp_path / 'logs'), str(pid_file)])
@@ -113,3 +115,17 @@ def test_two_graphs_on_one_machine_do_not_cross_talk(tmp_path):
     finally:
         a.stop()
         b.stop()
+
+
+def test_a_graph_leaves_this_process_environment_as_it_was(tmp_path, monkeypatch):
+    """The graph's discovery range and domain go to its children and its own rclpy context,
+    not into os.environ of the process that made it."""
+    monkeypatch.delenv('ROS_AUTOMATIC_DISCOVERY_RANGE', raising=False)
+    before = dict(os.environ)
+    graph = Graph(tmp_path, use_sim_time=False)
+    try:
+        assert graph.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+        assert graph.env['ROS_DOMAIN_ID'] == str(graph.domain_id)
+        assert dict(os.environ) == before
+    finally:
+        graph.stop()

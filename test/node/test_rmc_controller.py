@@ -346,3 +346,28 @@ def test_a_malformed_robot_state_is_ignored_not_fatal(graph):
     pub.publish(good)
     assert graph.spin_until(lambda: commands, timeout_s=10), controller.stderr_tail()
     assert commands[0].header.stamp.nanosec == 50_000_000 and controller.alive
+
+
+def test_a_long_plan_is_checked_off_the_control_path(graph):
+    """Issue #12 item 4: /wbc/execute decodes and checks a plan on a thread of its own, so the
+    controller keeps ticking meanwhile. A 46 s plan (9200 samples, longer than any the task
+    planners make) is accepted while the sim runs its lockstep with a 0.2 s timeout (the
+    default is 0.5 s; the check takes longer than 0.2 s here): not one tick is missed."""
+    from hrp2_interfaces.msg import SimStatus
+    statuses = []
+    graph.node.create_subscription(SimStatus, '/sim/status', statuses.append, QOS)
+    rec, _, _ = _start(graph, lockstep_timeout_s=0.2)
+    _wait(graph, rec, 1.0)
+    assert graph.spin_until(lambda: statuses, timeout_s=10)
+    poses, _ = _initial_poses()
+    plan = weight_shift_and_lift(_com_reference(rec), poses['l_sole'], poses['r_sole'],
+                                 poses['base_link'], hold_s=40.0, task_id='long')
+    assert plan.n > 9000
+    before = statuses[-1].lockstep_misses
+    resp = graph.call(ExecutePlan, '/wbc/execute', ExecutePlan.Request(plan=plan_to_msg(plan)))
+    assert resp.accepted, resp.message
+    _plan_start(graph, rec, plan)
+    _wait(graph, rec, rec.time + 1.0)
+    n = len(statuses)
+    assert graph.spin_until(lambda: len(statuses) > n, timeout_s=10)
+    assert statuses[-1].lockstep_misses == before, (before, statuses[-1].lockstep_misses)

@@ -42,3 +42,27 @@ def test_answers_pass_through():
     log = _Log()
     out = service_guard(log, '/y', answers)(Trigger.Request(), Trigger.Response())
     assert out.success and out.message == 'done' and not log.errors
+
+
+def test_a_coroutine_callback_is_guarded_too():
+    """/wbc/execute is a coroutine (it awaits the plan check on another thread): its
+    exceptions become refusals the same way, and its answers pass through."""
+    import asyncio
+
+    from hrp2_interfaces.srv import ExecutePlan
+
+    async def fails(request, response):
+        await asyncio.sleep(0)
+        raise ValueError('bad plan')
+
+    async def answers(request, response):
+        response.accepted, response.message = True, 'executing'
+        return response
+    log = _Log()
+    guarded = service_guard(log, '/wbc/execute', fails)
+    out = asyncio.run(guarded(ExecutePlan.Request(), ExecutePlan.Response(accepted=True)))
+    assert not out.accepted and 'ValueError: bad plan' in out.message
+    assert len(log.errors) == 1
+    out = asyncio.run(service_guard(log, '/x', answers)(ExecutePlan.Request(),
+                                                        ExecutePlan.Response()))
+    assert out.accepted and out.message == 'executing' and len(log.errors) == 1

@@ -5,21 +5,28 @@ two graphs on one machine or parallel tests never cross-talk; discovery is limit
 localhost), starts the very files ``ros2 run <pkg> <exe>`` starts (found on
 AMENT_PREFIX_PATH under ``lib/<pkg>/<exe>``) with a parameter file, waits until each node's
 services/topics are visible, and stops everything in reverse order: SIGINT, then SIGTERM,
-then SIGKILL after grace periods. Children get ``PR_SET_PDEATHSIG`` so that they die with
-the orchestrating process even when it is killed with SIGKILL.
+then SIGKILL after grace periods, each sent to the node's own process group. Children die
+with the orchestrating process even when it is killed with SIGKILL: each is started through
+a two-line wrapper that sets ``PR_SET_PDEATHSIG`` and then execs the node (no
+``preexec_fn`` in a process whose DDS threads already run), and always from one spawner
+thread that lives as long as the process (the death signal follows the thread that forked,
+so a node started from a short-lived thread would otherwise die with that thread). The
+environment of each child is passed to it; this process's own is left as it was.
 """
 
 from __future__ import annotations
 
 import atexit
-import ctypes
 import dataclasses
 import fcntl
 import os
+import queue
 import random
 import signal
 import subprocess
+import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -114,9 +121,48 @@ class DomainLease:
             self._handle = None
 
 
-def _die_with_parent() -> None:
-    libc = ctypes.CDLL('libc.so.6', use_errno=True)
-    libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+# run by the child's own interpreter before it becomes the node: SIGTERM when the parent
+# dies, and exit at once if it already has (the parent pid is no longer the orchestrator)
+DIE_WITH_PARENT = ('import ctypes, os, sys; '
+                   f'ctypes.CDLL("libc.so.6", use_errno=True).prctl({PR_SET_PDEATHSIG}, '
+                   f'{int(signal.SIGTERM)}); '
+                   'os.getppid() == int(sys.argv[1]) or sys.exit(3); '
+                   'os.execvp(sys.argv[2], sys.argv[2:])')
+
+
+class _Spawner:
+    """One daemon thread of this process that starts every child (see the module
+    docstring): ``popen`` hands the call to it and waits for the result."""
+
+    _lock = threading.Lock()
+    _instance: '_Spawner | None' = None
+
+    def __init__(self) -> None:
+        self._jobs: queue.Queue = queue.Queue()
+        threading.Thread(target=self._run, name='graph-spawner', daemon=True).start()
+
+    @classmethod
+    def get(cls) -> '_Spawner':
+        with cls._lock:
+            if cls._instance is None:
+                cls._instance = cls()
+            return cls._instance
+
+    def _run(self) -> None:
+        while True:
+            args, kwargs, done = self._jobs.get()
+            try:
+                done.put((subprocess.Popen(args, **kwargs), None))
+            except BaseException as exc:  # noqa: BLE001 - handed back to the caller
+                done.put((None, exc))
+
+    def popen(self, args: list[str], **kwargs: Any) -> subprocess.Popen:
+        done: queue.Queue = queue.Queue(maxsize=1)
+        self._jobs.put((args, kwargs, done))
+        popen, exc = done.get()
+        if exc is not None:
+            raise exc
+        return popen
 
 
 @dataclasses.dataclass
@@ -153,10 +199,19 @@ class GraphClient:
         import rclpy  # imported here so that the module loads without a ROS environment
         self._rclpy = rclpy
         self.domain_id = domain_id
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=self.domain_id,
-                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        # rcl reads the discovery range from the environment when the context starts; set it
+        # for that moment only
+        before = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        try:
+            rclpy.init(context=self.context, domain_id=self.domain_id,
+                       signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        finally:
+            if before is None:
+                del os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']
+            else:
+                os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = before
         self.node = rclpy.create_node(f'orchestrator_{os.getpid()}', context=self.context)
         from rclpy.executors import SingleThreadedExecutor
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -260,10 +315,11 @@ class Graph(GraphClient):
         params_file.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))
         log_path = self.log_dir / f'{spec.label}.log'
         with open(log_path, 'wb') as log:
-            popen = subprocess.Popen(
-                [*argv, '--ros-args', '--params-file', str(params_file)],
+            popen = _Spawner.get().popen(
+                [sys.executable, '-c', DIE_WITH_PARENT, str(os.getpid()), *argv,
+                 '--ros-args', '--params-file', str(params_file)],
                 env=self.env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                start_new_session=True, preexec_fn=_die_with_parent)
+                start_new_session=True)
         proc = ManagedProcess(spec, popen, log_path)
         self.processes.append(proc)
         if wait:
@@ -302,7 +358,7 @@ class Graph(GraphClient):
         for proc in procs:
             if proc.alive:
                 try:
-                    os.kill(proc.popen.pid, sig)
+                    os.killpg(proc.popen.pid, sig)   # its own group (start_new_session)
                 except ProcessLookupError:
                     pass
         deadline = time.monotonic() + grace_s

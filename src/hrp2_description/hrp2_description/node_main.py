@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import os
 import sys
 import traceback
@@ -39,19 +40,31 @@ REFUSAL_FLAGS = ('accepted', 'success', 'feasible')   # response fields set Fals
 def service_guard(logger: Any, name: str, callback: Callable) -> Callable:
     """``callback`` for ``create_service`` that cannot end the node: an exception inside it
     becomes a refusal (``accepted``/``success``/``feasible`` false, the error in
-    ``message``), logged with its traceback. The node keeps serving."""
+    ``message``), logged with its traceback. The node keeps serving. A coroutine callback
+    (``async def``, run by the executor as a task) is guarded the same way."""
+    def refuse(response, exc: Exception):
+        logger.error(f'{name}: {type(exc).__name__}: {exc}\n{traceback.format_exc()}')
+        for flag in REFUSAL_FLAGS:
+            if hasattr(response, flag):
+                setattr(response, flag, False)
+        if hasattr(response, 'message'):
+            response.message = (f'refused: {name} could not handle the request '
+                                f'({type(exc).__name__}: {exc})')
+        return response
+
+    if inspect.iscoroutinefunction(callback):
+        async def guarded_async(request, response):
+            try:
+                return await callback(request, response)
+            except Exception as exc:  # noqa: BLE001 - no request may end the node
+                return refuse(response, exc)
+        return guarded_async
+
     def guarded(request, response):
         try:
             return callback(request, response)
         except Exception as exc:  # noqa: BLE001 - no request may end the node
-            logger.error(f'{name}: {type(exc).__name__}: {exc}\n{traceback.format_exc()}')
-            for flag in REFUSAL_FLAGS:
-                if hasattr(response, flag):
-                    setattr(response, flag, False)
-            if hasattr(response, 'message'):
-                response.message = (f'refused: {name} could not handle the request '
-                                     f'({type(exc).__name__}: {exc})')
-            return response
+            return refuse(response, exc)
     return guarded
 
 

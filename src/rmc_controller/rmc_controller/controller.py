@@ -113,9 +113,35 @@ class ControllerCore:
                           for s in 'lr'}
 
     # -- plans ----------------------------------------------------------------------------
+    def check_plan(self, plan: Plan) -> None:
+        """What a plan must satisfy wherever the robot is: :meth:`Plan.validate` and every
+        foot within its leg's reach of the hip at every sample. It reads only the robot's
+        geometry, so it may run on another thread while the controller ticks.
+
+        Raises:
+            PlanError: with the reason.
+        """
+        plan.validate()
+        reach = self.geometry.thigh_length + self.geometry.shank_length
+        hip_y = self.geometry.hip_offset_y
+        waist_rot = quat_xyzw_to_matrix(plan.waist[:, 3:])
+        for side, arr in (('l', plan.left_foot), ('r', plan.right_foot)):
+            hip = plan.waist[:, :3] + waist_rot @ np.array(
+                [0.0, hip_y if side == 'l' else -hip_y, 0.0])
+            ankle = arr[:, :3] + quat_xyzw_to_matrix(arr[:, 3:]) @ np.array(
+                [0.0, 0.0, self.geometry.ankle_to_sole])
+            distance = np.linalg.norm(ankle - hip, axis=1)
+            if np.any(distance > reach):
+                k = int(np.argmax(distance > reach))
+                raise PlanError(
+                    f'sample {k} ({k * plan.dt:.2f} s): the {side} foot is '
+                    f'{distance[k]:.3f} m from its hip, beyond the leg '
+                    f'length {reach:.3f} m (unreachable)')
+
     def start_plan(self, plan: Plan, now: float, replace: bool = False,
-                   replace_from: float = 0.0) -> str:
-        """Accept a plan if it starts where the robot is and stays reachable.
+                   replace_from: float = 0.0, checked: bool = False) -> str:
+        """Accept a plan if it starts where the robot is and stays reachable
+        (:meth:`check_plan`, skipped when ``checked``: it was run already).
 
         With ``replace`` a running plan is swapped for this one (a cancel or a re-plan): the
         new plan's first sample stands for time ``replace_from`` of the running plan, so it
@@ -125,7 +151,8 @@ class ControllerCore:
         Raises:
             PlanError: with the reason; nothing changes.
         """
-        plan.validate()
+        if not checked:
+            self.check_plan(plan)
         if self.mode == 'executing' and not replace:
             raise PlanError(f'busy executing plan {self.plan.task_id!r}')
         offset = 0.0
@@ -155,21 +182,6 @@ class ControllerCore:
                 raise PlanError(f'the plan starts with {name} {d * 1000:.0f} mm from where it '
                                 f'is (tolerance {self.config.start_tolerance_foot_m * 1000:.0f}'
                                 f' mm)')
-        reach = self.geometry.thigh_length + self.geometry.shank_length
-        hip_y = self.geometry.hip_offset_y
-        waist_rot = quat_xyzw_to_matrix(plan.waist[:, 3:])
-        for side, arr in (('l', plan.left_foot), ('r', plan.right_foot)):
-            hip = plan.waist[:, :3] + waist_rot @ np.array(
-                [0.0, hip_y if side == 'l' else -hip_y, 0.0])
-            ankle = arr[:, :3] + quat_xyzw_to_matrix(arr[:, 3:]) @ np.array(
-                [0.0, 0.0, self.geometry.ankle_to_sole])
-            distance = np.linalg.norm(ankle - hip, axis=1)
-            if np.any(distance > reach):
-                k = int(np.argmax(distance > reach))
-                raise PlanError(
-                    f'sample {k} ({k * plan.dt:.2f} s): the {side} foot is '
-                    f'{distance[k]:.3f} m from its hip, beyond the leg '
-                    f'length {reach:.3f} m (unreachable)')
         replaced = self.plan.task_id if self.mode == 'executing' else ''
         self.plan, self.plan_start, self.mode, self.reason = plan, now - offset, 'executing', ''
         if not replaced:

@@ -15,6 +15,7 @@ and the recorder, so that the bag holds every command from t = 0).
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import numpy as np
 from geometry_msgs.msg import Point
@@ -23,6 +24,7 @@ from hrp2_interfaces.srv import ExecutePlan
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 from hrp2_description.joint_names import JOINT_NAMES
@@ -205,26 +207,37 @@ class RmcControllerNode(Node):
         wbc.header.frame_id = 'world'
         self.pub_state.publish(wbc)
 
-    def _on_execute(self, request: ExecutePlan.Request,
-                    response: ExecutePlan.Response) -> ExecutePlan.Response:
+    async def _on_execute(self, request: ExecutePlan.Request,
+                          response: ExecutePlan.Response) -> ExecutePlan.Response:
+        """Decode and check the plan on a thread of its own (a long plan takes a good part of
+        a second), so that the executor goes on ticking meanwhile; then start it here, at
+        the tick the check ended (where the robot is then)."""
         if self._last_tick < 0.0:
             response.accepted = False
             response.message = ('plan refused: no robot state received yet (the controller is '
                                 'not in the loop with the sim; retry when /wbc/state flows)')
             return response
+        checked = Future(executor=self.executor)
+
+        def check() -> None:
+            try:
+                plan = plan_from_msg(request.plan)
+                self.core.check_plan(plan)
+                checked.set_result(plan)
+            except Exception as exc:  # noqa: BLE001 - handed back to the service callback
+                checked.set_exception(exc)
+        threading.Thread(target=check, name='plan-check', daemon=True).start()
         try:
-            plan = plan_from_msg(request.plan)
+            plan = await checked
             response.message = self.core.start_plan(plan, self._last_tick + CONTROL_PERIOD_S,
                                                     replace=request.replace,
-                                                    replace_from=request.replace_from)
+                                                    replace_from=request.replace_from,
+                                                    checked=True)
             response.accepted = True
         except PlanError as exc:
             response.accepted = False
             response.message = f'plan refused: {exc}'
             self.get_logger().warning(response.message)
-        # decoding and checking a long plan keeps this executor busy for a while (≈0.5 s for
-        # 7000 samples here); the state messages queued meanwhile are not a stalled sim
-        self._last_state_wall = self._wall.now()
         return response
 
     def _watchdog(self) -> None:

@@ -22,14 +22,16 @@ leg can reach from the waist (sagittal leg inverse kinematics within the joint l
 the largest leg clearance. The waist x follows from the CoM references: at every sample the
 quasi-static CoM of the sagittal model (the one the feasibility analysis uses) is put on its
 reference by moving the waist. The whole motion is then checked: every leg outline (thigh,
-shank, foot, sole) of both legs against the obstacle rectangle; plans whose minimum clearance
+knee, shank, ankle, foot, sole) of both legs against the obstacle rectangle; plans whose minimum clearance
 is below the safety margin are rejected, after trying larger vertical gaps.
 
-**Deviation from the database's step length (documented in the README):** the database's s_l
-comes from critical postures (the feasibility analysis) and is ~0.6 m; a quasi-static
-landing with the CoM still over the rear foot reaches less. s_l is therefore capped by the
-landing reach of the legs at the lowest allowed waist height, and the waist is lowered from
-eq. (3)'s height as far as that s_l needs.
+Step length and waist come from the feasibility database (eq. 1, eq. 3), which models this
+motion (``feasibility_service.optimisation``; the margins, gaps and reach are its
+``SolverSettings``). **Deviation from the paper (documented in the README):** the waist is
+not constant: high while a foot crosses, lower at the landing and the take-off (the highest
+that spans the step with the CoM held and clears the box), following the swing foot's
+height in between, and lower still for the samples where the swing path arches or
+overshoots beyond what the legs reach.
 """
 
 from __future__ import annotations
@@ -161,7 +163,8 @@ class StepOverPlan:
     obstacle_distance: float         # x_o, eq. (1) [m]
     waist_eq3: tuple[float, float]   # eq. (3): waist x displacement and height [m]
     waist_height: float              # crossing height in phases 1 and 3 [m]
-    waist_low: float                 # landing / take-off height for the long reach [m]
+    waist_low: float                 # landing height for the long reach [m]
+    waist_takeoff: float             # take-off height of the rear foot [m]
     waist_raise: float               # extra height in the middle of phase 2 [m]
     gap_z: float                     # z', z'' used [m]
     swings: list[SwingPath]
@@ -185,6 +188,7 @@ class StepOverPlan:
             'obstacle_distance_m': self.obstacle_distance,
             'waist_eq3_x_m': self.waist_eq3[0], 'waist_eq3_z_m': self.waist_eq3[1],
             'waist_height_m': self.waist_height, 'waist_low_m': self.waist_low,
+            'waist_takeoff_m': self.waist_takeoff,
             'waist_raise_m': self.waist_raise, 'attempts': self.attempts,
             'gap_z_m': self.gap_z, 'planned_min_clearance_m': self.min_clearance,
             'planned_min_clearance_at': self.min_clearance_at,
@@ -557,7 +561,8 @@ class StepOverPlanner:
                             plan=plan, obstacle=obstacle, step_length=s_l,
                             step_length_database=s_db, obstacle_distance=x_o,
                             waist_eq3=(waist_x3, waist_z3), waist_height=waist_high,
-                            waist_low=waist_z, waist_raise=raise_m, gap_z=gap_z,
+                            waist_low=waist_z, waist_takeoff=waist_takeoff,
+                            waist_raise=raise_m, gap_z=gap_z,
                             swings=swings, phases=phases, min_clearance=clearance,
                             min_clearance_at=where, min_floor_clearance=floor,
                             approach_steps=steps, attempts=len(errors) + 1,
@@ -661,9 +666,9 @@ class StepOverPlanner:
     def _reachable_waist(self, com_x: np.ndarray, waist_z: np.ndarray, stance: np.ndarray,
                          swing: np.ndarray) -> np.ndarray:
         """The highest waist, not above ``waist_z``, from which both legs reach their ankles
-        within ``reach_ratio`` with the CoM on ``com_x``, per sample (bisection down to the
-        deepest squat; that height where even it does not reach, and the plan's check then
-        says so). A swing path arches and overshoots about its control points; this keeps
+        within ``reach_ratio`` with the CoM on ``com_x``, per sample (bisection; where even
+        the deepest squat does not reach, that squat, and the plan's reach check then
+        refuses). A swing path arches and overshoots about its control points; this keeps
         the waist low enough there instead of stretching the leg."""
         lo = np.full(len(waist_z), self.config.min_waist_height_m)
         hi = np.asarray(waist_z, float).copy()
