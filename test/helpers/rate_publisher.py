@@ -10,7 +10,6 @@ import sys
 import time
 
 import rclpy
-from geometry_msgs.msg import Point
 from hrp2_interfaces.msg import TaskStatus, WholeBodyPlan
 from sensor_msgs.msg import JointState
 
@@ -34,7 +33,7 @@ for k in range(n):
     pubs['/test/status'].publish(TaskStatus(task_id=str(k), task='stepover', state=1,
                                             progress=k / n))
     pubs['/test/plan'].publish(WholeBodyPlan(task_id='p', dt=float(k),
-                                             com=[Point(x=float(k), y=1.0, z=2.0)]))
+                                             com=[float(k), 1.0, 2.0]))
     time.sleep(max(0.0, start + (k + 1) / rate - time.monotonic()))
 print(f'published {n}', flush=True)
 time.sleep(1.0)

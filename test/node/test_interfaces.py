@@ -2,7 +2,6 @@
 
 import sys
 
-from geometry_msgs.msg import Point, Pose
 from hrp2_bringup.graph import NodeSpec
 from hrp2_interfaces.msg import WholeBodyPlan
 from hrp2_interfaces.srv import CheckFeasibility
@@ -28,11 +27,8 @@ def test_service_call_crosses_processes(graph):
 
 def _plan(n: int) -> WholeBodyPlan:
     plan = WholeBodyPlan(task_id='t-42', dt=0.005)
-    plan.com = [Point(x=0.01 * i, y=-0.002 * i, z=0.8) for i in range(n)]
-    plan.waist = [Pose() for _ in range(n)]
-    for i, pose in enumerate(plan.waist):
-        pose.position.x = 0.001 * i
-        pose.orientation.w = 1.0
+    plan.com = [v for i in range(n) for v in (0.01 * i, -0.002 * i, 0.8)]
+    plan.waist = [v for i in range(n) for v in (0.001 * i, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)]
     plan.support = [i % 3 for i in range(n)]
     plan.impedance_enabled = [bool(i % 2) for i in range(n)]
     plan.impedance_force = [25.0 + i for i in range(n)]
@@ -62,9 +58,9 @@ def test_topics_of_custom_and_standard_types_echo(graph):
     assert graph.spin_until(publish_and_check, timeout_s=20.0, period_s=0.1), got.keys()
     echoed = got['plan']
     assert echoed.task_id == plan.task_id and echoed.dt == plan.dt
-    assert [(p.x, p.y, p.z) for p in echoed.com] == [(p.x, p.y, p.z) for p in plan.com]
-    assert [p.position.x for p in echoed.waist] == [p.position.x for p in plan.waist]
-    assert [p.orientation.w for p in echoed.waist] == [1.0] * 50
+    assert list(echoed.com) == list(plan.com) and len(echoed.com) == 3 * 50
+    assert list(echoed.waist) == list(plan.waist)
+    assert list(echoed.waist[6::7]) == [1.0] * 50          # every sample's quaternion w
     assert list(echoed.support) == list(plan.support)
     assert list(echoed.impedance_enabled) == list(plan.impedance_enabled)
     assert list(echoed.impedance_force) == list(plan.impedance_force)

@@ -71,7 +71,7 @@ def test_records_every_message_at_200_hz(graph, tmp_path):
         assert via_rosbags[topic] == expected, topic
     # the full plan message survives field by field
     plans = [m.ros_msg for m in read_ros2_messages(str(bag / 'bag_0.mcap'), topics=['/test/plan'])]
-    assert [(p.com[0].x, p.com[0].y, p.com[0].z) for p in plans[:3]] == [
+    assert [tuple(p.com[:3]) for p in plans[:3]] == [
         (0.0, 1.0, 2.0), (1.0, 1.0, 2.0), (2.0, 1.0, 2.0)]
     # rosbag2 conventions: profile, encodings, metadata record, statistics
     with open(bag / 'bag_0.mcap', 'rb') as f:
@@ -86,8 +86,8 @@ def test_records_every_message_at_200_hz(graph, tmp_path):
     assert all('offered_qos_profiles' in c.metadata for c in summary.channels.values())
     plan_schema = next(s for s in summary.schemas.values()
                        if s.name == 'hrp2_interfaces/msg/WholeBodyPlan')
-    assert b'MSG: geometry_msgs/Pose' in plan_schema.data
     assert b'MSG: std_msgs/Header' in plan_schema.data
+    assert b'MSG: builtin_interfaces/Time' in plan_schema.data   # a dependency's dependency
     assert 'serialized_metadata' in metadata['rosbag2']
     assert metadata['rosbag2']['ros_distro'] == 'jazzy'
     # the recorder printed its per-topic counts

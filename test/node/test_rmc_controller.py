@@ -160,7 +160,7 @@ def test_bad_plans_are_refused_and_nothing_moves(graph):
     good = weight_shift_and_lift(com_ref, poses['l_sole'], poses['r_sole'], poses['base_link'])
     cases = {}
     msg = plan_to_msg(good)
-    msg.com[10].x = float('nan')
+    msg.com[10 * 3] = float('nan')               # sample 10's x
     cases['NaN'] = (msg, 'NaN')
     msg = plan_to_msg(good)
     msg.support = msg.support[:-3]
@@ -349,10 +349,11 @@ def test_a_malformed_robot_state_is_ignored_not_fatal(graph):
 
 
 def test_a_long_plan_is_checked_off_the_control_path(graph):
-    """Issue #12 item 4: /wbc/execute decodes and checks a plan on a thread of its own, so the
-    controller keeps ticking meanwhile. A 46 s plan (9200 samples, longer than any the task
-    planners make) is accepted while the sim runs its lockstep with a 0.2 s timeout (the
-    default is 0.5 s; the check takes longer than 0.2 s here): not one tick is missed."""
+    """Issue #12 item 4: a plan's arrays are flat (a 9200-sample plan decodes in 4 ms; as
+    Point[]/Pose[] it took 0.26 s on the executor, 0.38 s with hands) and /wbc/execute checks
+    it on a thread of its own while the controller keeps ticking. A 46 s plan (longer than
+    any the task planners make) is accepted while the sim runs its lockstep with a 0.2 s
+    timeout (the default is 0.5 s): not one tick is missed."""
     from hrp2_interfaces.msg import SimStatus
     statuses = []
     graph.node.create_subscription(SimStatus, '/sim/status', statuses.append, QOS)

@@ -159,11 +159,15 @@ def test_plan_round_trip_and_validation():
     with pytest.raises(PlanError, match='dt'):
         plan_from_msg(msg)
     msg = plan_to_msg(plan)
-    msg.waist = msg.waist[:5]
+    msg.waist = msg.waist[:5 * 7]
     with pytest.raises(PlanError, match='waist has 5 samples'):
         plan_from_msg(msg)
     msg = plan_to_msg(plan)
-    msg.left_foot[3].orientation.w = 2.0
+    msg.waist = msg.waist[:-2]                     # not a whole number of poses
+    with pytest.raises(PlanError, match='waist has .* values; it must hold 7 per sample'):
+        plan_from_msg(msg)
+    msg = plan_to_msg(plan)
+    msg.left_foot[3 * 7 + 6] = 2.0                 # sample 3's quaternion w
     with pytest.raises(PlanError, match='unit length'):
         plan_from_msg(msg)
     # hand and impedance arrays come together or not at all

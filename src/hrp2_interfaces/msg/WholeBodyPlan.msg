@@ -1,6 +1,8 @@
 # A whole-body reference sampled every dt, executed by rmc_controller.
-# All poses in frame world. Every per-sample array has the same length N
-# (poses: N elements; vectors: N elements).
+# All poses in frame world. Every per-sample array has N samples, stored flat, sample after
+# sample: a point is 3 numbers (x y z), a pose 7 (x y z qx qy qz qw), so com has 3N and
+# each pose array 7N values (flat arrays: a 9000-sample plan decodes in under a millisecond,
+# where Point[]/Pose[] took a quarter of a second and stalled the controller's executor).
 uint8 SUPPORT_DOUBLE=0
 uint8 SUPPORT_LEFT=1
 uint8 SUPPORT_RIGHT=2
@@ -8,12 +10,12 @@ uint8 SUPPORT_RIGHT=2
 std_msgs/Header header
 string task_id
 float64 dt                              # sample period [s]
-geometry_msgs/Point[] com               # centre-of-mass reference [m]
-geometry_msgs/Pose[] waist              # base_link pose reference
-geometry_msgs/Pose[] left_foot          # l_sole pose reference
-geometry_msgs/Pose[] right_foot         # r_sole pose reference
-geometry_msgs/Pose[] left_hand          # l_gripper pose reference
-geometry_msgs/Pose[] right_hand         # r_gripper pose reference
+float64[] com                           # centre-of-mass reference [m], 3N
+float64[] waist                         # base_link pose reference, 7N
+float64[] left_foot                     # l_sole pose reference, 7N
+float64[] right_foot                    # r_sole pose reference, 7N
+float64[] left_hand                     # l_gripper pose reference, 7N (or empty)
+float64[] right_hand                    # r_gripper pose reference, 7N (or empty)
 uint8[] support                         # SUPPORT_* per sample
 bool[] hands_active                     # hands tracked (true) or free posture (false), per sample
 # Hand impedance (paper eq. 4) per sample

@@ -7,6 +7,8 @@ message that says what is wrong.
 
 from __future__ import annotations
 
+import array
+
 import dataclasses
 
 import numpy as np
@@ -149,36 +151,46 @@ class Plan:
         return int(min(self.n - 1, max(0, round(t / self.dt))))
 
 
-def _poses_to_msg(arr: np.ndarray) -> list:
-    from geometry_msgs.msg import Point, Pose, Quaternion
-    return [Pose(position=Point(x=float(p[0]), y=float(p[1]), z=float(p[2])),
-                 orientation=Quaternion(x=float(p[3]), y=float(p[4]), z=float(p[5]),
-                                        w=float(p[6]))) for p in arr]
-
-
-def _poses_from_msg(poses) -> np.ndarray:
-    return np.array([[p.position.x, p.position.y, p.position.z, p.orientation.x,
-                      p.orientation.y, p.orientation.z, p.orientation.w]
-                     for p in poses]).reshape(-1, 7)
-
-
 def plan_to_msg(plan: Plan):
-    """The WholeBodyPlan message of a plan."""
-    from geometry_msgs.msg import Point
+    """The WholeBodyPlan message of a plan (per-sample arrays flat: 3 or 7 values each)."""
     from hrp2_interfaces.msg import WholeBodyPlan
     msg = WholeBodyPlan(task_id=plan.task_id, dt=float(plan.dt))
     msg.header.frame_id = 'world'
-    msg.com = [Point(x=float(c[0]), y=float(c[1]), z=float(c[2])) for c in plan.com]
+    msg.com = _flat(plan.com)
     for name in POSE_FIELDS:
-        setattr(msg, name, _poses_to_msg(getattr(plan, name)))
+        setattr(msg, name, _flat(getattr(plan, name)))
     msg.support = [int(s) for s in plan.support]
     msg.hands_active = [bool(v) for v in plan.hands_active]
     msg.impedance_enabled = [bool(v) for v in plan.impedance_enabled]
-    msg.impedance_force = [float(v) for v in plan.impedance_force]
-    msg.impedance_mass = [float(v) for v in plan.impedance_mass]
-    msg.impedance_damping = [float(v) for v in plan.impedance_damping]
+    msg.impedance_force = _flat(plan.impedance_force)
+    msg.impedance_mass = _flat(plan.impedance_mass)
+    msg.impedance_damping = _flat(plan.impedance_damping)
     msg.phase = list(plan.phase)
     return msg
+
+
+def _flat(values) -> array.array:
+    """float64[] of a message from an array of any shape (row after row)."""
+    return array.array('d', np.ascontiguousarray(values, dtype=float).ravel().tobytes())
+
+
+def _samples(values, width: int, name: str) -> np.ndarray:
+    """(N, width) from a flat float64[] field; also from a Point[]/Pose[] sequence, as bags
+    recorded before the arrays were flat hold them.
+
+    Raises:
+        PlanError: a flat array whose length is not a multiple of ``width``.
+    """
+    if len(values) and hasattr(values[0], 'x' if width == 3 else 'position'):
+        if width == 3:
+            return np.array([[c.x, c.y, c.z] for c in values], float).reshape(-1, 3)
+        return np.array([[p.position.x, p.position.y, p.position.z, p.orientation.x,
+                          p.orientation.y, p.orientation.z, p.orientation.w]
+                         for p in values], float).reshape(-1, 7)
+    flat = np.asarray(values, dtype=float)
+    if flat.size % width:
+        raise PlanError(f'{name} has {flat.size} values; it must hold {width} per sample')
+    return flat.reshape(-1, width)
 
 
 def _uint8s(values) -> np.ndarray:
@@ -194,12 +206,10 @@ def plan_from_msg(msg) -> Plan:
     Raises:
         PlanError: see :meth:`Plan.validate`.
     """
+    poses = {name: _samples(getattr(msg, name), 7, name) for name in POSE_FIELDS}
     plan = Plan(
-        task_id=msg.task_id, dt=msg.dt,
-        com=np.array([[c.x, c.y, c.z] for c in msg.com]).reshape(-1, 3),
-        waist=_poses_from_msg(msg.waist), left_foot=_poses_from_msg(msg.left_foot),
-        right_foot=_poses_from_msg(msg.right_foot), support=_uint8s(msg.support),
-        left_hand=_poses_from_msg(msg.left_hand), right_hand=_poses_from_msg(msg.right_hand),
+        task_id=msg.task_id, dt=msg.dt, com=_samples(msg.com, 3, 'com'),
+        support=_uint8s(msg.support), **poses,
         hands_active=np.array(msg.hands_active, dtype=bool),
         impedance_enabled=np.array(msg.impedance_enabled, dtype=bool),
         impedance_force=np.array(msg.impedance_force, float),

@@ -21,6 +21,7 @@ import numpy as np
 from geometry_msgs.msg import Point
 from hrp2_interfaces.msg import RobotState, WbcState
 from hrp2_interfaces.srv import ExecutePlan
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -87,8 +88,11 @@ class RmcControllerNode(Node):
         self.pub_command = self.create_publisher(JointState, '/joint_commands', PUBLISHER_QOS)
         self.pub_state = self.create_publisher(WbcState, '/wbc/state', PUBLISHER_QOS)
         self.create_subscription(RobotState, '/sim/robot_state', self._on_state, QOS)
+        # a callback group of its own: while a request awaits its plan check, the state
+        # subscription (default group) goes on ticking
         self.create_service(ExecutePlan, '/wbc/execute', service_guard(
-            self.get_logger(), '/wbc/execute', self._on_execute))
+            self.get_logger(), '/wbc/execute', self._on_execute),
+            callback_group=MutuallyExclusiveCallbackGroup())
         self.create_timer(0.1, self._watchdog, clock=self._wall)
         self.get_logger().info('rmc_controller ready: holding half-sitting')
 
@@ -217,7 +221,8 @@ class RmcControllerNode(Node):
             response.message = ('plan refused: no robot state received yet (the controller is '
                                 'not in the loop with the sim; retry when /wbc/state flows)')
             return response
-        checked = Future(executor=self.executor)
+        executor = self.executor
+        checked = Future(executor=executor)
 
         def check() -> None:
             try:
@@ -226,6 +231,7 @@ class RmcControllerNode(Node):
                 checked.set_result(plan)
             except Exception as exc:  # noqa: BLE001 - handed back to the service callback
                 checked.set_exception(exc)
+            executor.wake()   # resume the waiting request now, not at the next message
         threading.Thread(target=check, name='plan-check', daemon=True).start()
         try:
             plan = await checked
