@@ -188,3 +188,30 @@ def test_vectorised_legs_match_the_scalar_model():
             assert np.allclose(sorted(map(tuple, np.round(polys[i, j], 12))),
                                sorted(map(tuple, np.round(leg_polygons(m, s1)[name], 12))))
     assert checked > 100
+
+
+@pytest.mark.parametrize('change, violated', [
+    ({'h': +0.03}, 'clearance'),                        # a taller box meets a leg
+    ({'L_waist_x': +0.05}, 'L_com'),                    # landing: CoM off the rear foot
+    ({'T_waist_x': -0.05}, 'T_com'),                    # take-off: CoM off the front foot
+    ({'A_swing_hip': -0.40}, 'A_swing_hip_pitch_lower'),  # thigh above the horizontal
+    ({'L_waist_z': -0.09}, 'L_waist_not_too_low'),      # squatting below 0.46 m
+    ({'T_waist_z': +0.10}, 'T_waist_not_above_crossing'),
+    ({'s': +0.05}, 'reach'),                            # a step longer than the legs span
+    ({'x_o': -0.05}, 'rear_toe_gap'),                   # the rear toe closer than x' to the box
+    ({'F3_waist_x': -0.08}, 'F3_'),                     # f3 out of reach / CoM off the sole
+])
+def test_each_kind_of_constraint_catches_its_violation(db, change, violated):
+    """The optimum at 50 mm depth satisfies every constraint; moving one variable the way
+    that breaks one rule of the executed motion is flagged by a constraint of that rule."""
+    from feasibility_service.optimisation import INDEX, constraint_values
+    m = build_sagittal_model()
+    settings = SolverSettings(**db.db['metadata']['solver_settings'])
+    row = db.db['depths'][5]
+    x = np.array(row['variables'], float)
+    assert min(constraint_values(x, row['depth'], m, settings).values()) >= -1e-6
+    for name, delta in change.items():
+        x[INDEX[name]] += delta
+    broken = [k for k, v in constraint_values(x, row['depth'], m, settings).items()
+              if v < -1e-4]
+    assert any(violated in k for k in broken), broken

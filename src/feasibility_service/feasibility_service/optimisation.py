@@ -61,7 +61,9 @@ class SolverSettings:
 
     starts: int = 10                 # multi-start initial guesses
     clearance_margin: float = 0.015  # [m] every leg box vs the obstacle (planner's margin)
-    com_margin: float = 0.01         # [m] double support: CoM inside the support by this
+    com_margin: float = 0.01         # [m] the CoM anywhere over a sole, this far in: the
+                                     # older model, kept for --ablation (the CoM is held
+                                     # at com_bias, within com_tolerance, in this one)
     com_bias: float = 0.06           # [m] single support: CoM this far from the sole centre,
                                      # towards the swing foot's landing
     com_tolerance: float = 0.003     # [m] ... within this
