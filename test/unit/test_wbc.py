@@ -273,3 +273,28 @@ def test_a_running_plan_is_replaced_where_it_is():
     with pytest.raises(PlanError, match='r_sole'):
         core.start_plan(wrong, 3.5, replace=True, replace_from=3.5)
     assert core.plan.task_id == 'rest'
+
+
+def test_hands_out_of_reach_are_refused():
+    """Issue #12 item 1: a hand reference beyond the arm's reach of the chest joint (the
+    shoulder's distance plus the stretched arm, read from the URDF) is refused naming the
+    sample; the grasp of the pivot's box, at the side faces, is accepted."""
+    from rmc_controller.controller import ControllerCore
+    from hrp2_tasks.plan_builder import grasp_poses, reach_and_squeeze
+    core = ControllerCore()
+    core.wbc.update_kinematics()
+    pose = {n: pin.SE3ToXYZQUAT(core.wbc.frame_pose(n)) for n in
+            ('l_sole', 'r_sole', 'base_link', 'l_gripper', 'r_gripper')}
+    left, right = grasp_poses(0.42, 0.35, 0.62)
+    plan = reach_and_squeeze(core.wbc.com, pose['l_sole'], pose['r_sole'], pose['base_link'],
+                             pose['l_gripper'], pose['r_gripper'], left, right)
+    core.check_plan(plan)
+    g = core.geometry
+    assert 0.9 < g.chest_to_shoulder + g.arm_reach < 0.95   # 0.309 + 0.25 + 0.25 + 0.121 m
+    far = reach_and_squeeze(core.wbc.com, pose['l_sole'], pose['r_sole'], pose['base_link'],
+                            pose['l_gripper'], pose['r_gripper'], left, right)
+    ramp = np.clip((np.arange(far.n) - 200) / 400.0, 0.0, 1.0)     # 0.6 m over 2 s
+    far.left_hand[:, 0] += 0.6 * ramp
+    with pytest.raises(PlanError, match=r'sample \d+ .*left hand is 0\.9\d+ m from the chest '
+                                        r"joint, beyond the arm's reach 0\.93\d m"):
+        core.check_plan(far)

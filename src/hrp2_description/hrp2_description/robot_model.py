@@ -121,6 +121,10 @@ class RobotGeometry:
     foot_outer: float        # sole away from it
     sole_thickness: float    # height of the sole contact box
     total_mass: float        # [kg]
+    chest_joint: tuple[float, float, float]   # chest yaw joint from the waist frame
+    chest_to_shoulder: float  # chest joint to either shoulder joint (distance)
+    arm_reach: float         # shoulder to palm centre, arm stretched (upper arm, forearm,
+                             # wrist to gripper)
 
 
 def _floats(text: str) -> list[float]:
@@ -151,6 +155,10 @@ def robot_geometry() -> RobotGeometry:
         foot_outer=centre[1] + size[1] / 2.0,
         sole_thickness=size[2],
         total_mass=mass,
+        chest_joint=tuple(origin('chest_yaw')),
+        chest_to_shoulder=float(np.linalg.norm(origin('l_shoulder_pitch'))),
+        arm_reach=float(abs(origin('l_elbow')[2]) + abs(origin('l_wrist_yaw')[2])
+                        + np.linalg.norm(origin('l_gripper_fixed'))),
     )
 
 

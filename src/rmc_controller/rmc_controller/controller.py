@@ -114,9 +114,11 @@ class ControllerCore:
 
     # -- plans ----------------------------------------------------------------------------
     def check_plan(self, plan: Plan) -> None:
-        """What a plan must satisfy wherever the robot is: :meth:`Plan.validate` and every
-        foot within its leg's reach of the hip at every sample. It reads only the robot's
-        geometry, so it may run on another thread while the controller ticks.
+        """What a plan must satisfy wherever the robot is: :meth:`Plan.validate`, every
+        foot within its leg's reach of the hip and every hand within its arm's reach of the
+        chest joint (the shoulder's distance from it plus the stretched arm: the chest may
+        pitch) at every sample. It reads only the robot's geometry, so it may run on another
+        thread while the controller ticks.
 
         Raises:
             PlanError: with the reason.
@@ -137,6 +139,19 @@ class ControllerCore:
                     f'sample {k} ({k * plan.dt:.2f} s): the {side} foot is '
                     f'{distance[k]:.3f} m from its hip, beyond the leg '
                     f'length {reach:.3f} m (unreachable)')
+        if not plan.uses_hands:
+            return
+        g = self.geometry
+        arm = g.chest_to_shoulder + g.arm_reach
+        chest = plan.waist[:, :3] + waist_rot @ np.array(g.chest_joint)
+        for side, arr in (('left', plan.left_hand), ('right', plan.right_hand)):
+            distance = np.linalg.norm(arr[:, :3] - chest, axis=1)
+            if np.any(distance > arm):
+                k = int(np.argmax(distance > arm))
+                raise PlanError(
+                    f'sample {k} ({k * plan.dt:.2f} s): the {side} hand is '
+                    f'{distance[k]:.3f} m from the chest joint, beyond the arm\'s reach '
+                    f'{arm:.3f} m (unreachable)')
 
     def start_plan(self, plan: Plan, now: float, replace: bool = False,
                    replace_from: float = 0.0, checked: bool = False) -> str:
