@@ -4,8 +4,9 @@ For every ``/sim/robot_state`` stamped t_k (joints, base pose and the four F/T w
 one message, which sim_bridge publishes first each tick) it runs one tick of
 :class:`ControllerCore` and publishes ``/joint_commands`` stamped t_k and ``/wbc/state``.
 Idle, it holds a balanced half-sitting stance. ``/wbc/execute`` validates a WholeBodyPlan
-(lengths, NaN, start close to the current state, feet within reach) and executes it, or
-refuses it with a message and keeps standing. A plan is aborted, holding the posture, when
+(lengths, NaN, jumps, start close to the current state, feet and hands within reach; on a
+thread of its own, the ticks go on meanwhile) and executes it, or refuses it with a message
+and keeps standing. A plan is aborted, holding the posture, when
 the CoM leaves the support polygon beyond a margin, the QP fails, or the state messages stop
 for ``state_timeout_s`` of wall time. With ``command_subscribers`` N > 0 the first command
 waits until N subscribers of ``/joint_commands`` are matched (the task scripts pass 2: the sim
