@@ -21,7 +21,7 @@ HEADER = """\
 #   ros-jazzy-ament-cmake-include-directories ros-jazzy-ament-cmake-ros         interface build
 #   ros-jazzy-python-cmake-module ros-jazzy-fastrtps-cmake-module               interface build
 #   colcon-common-extensions pin mujoco osqp numpy scipy mcap mcap-ros2-support
-#   rosbags matplotlib pytest
+#   rosbags matplotlib pytest hypothesis (the fuzzing tests, issue #12)
 #   pin-pink daqp quadprog proxsuite: only the controller benchmark's peer baseline (Pink
 #   with each QP backend; issues #5, #13)
 # Everything else is a transitive dependency of those, pinned so that a fresh machine gets
