@@ -360,6 +360,12 @@ class _Builder:
         r = self.rows
         n = len(r['com'])
         imp = np.array(r['impedance'], bool)
+        # sample 0 is where the piece starts: it belongs to its first segment (the first
+        # piece's start row was labelled 'reach' before its narrow stance, and a task's
+        # first status then named a phase that comes later)
+        phase = list(r['phase'])
+        if len(phase) > 1:
+            phase[0] = phase[1]
         plan = Plan(task_id=task_id, dt=self.dt, com=np.array(r['com']),
                     waist=np.array(r['waist']), left_foot=np.array(r['left_foot']),
                     right_foot=np.array(r['right_foot']), support=np.array(r['support'], int),
@@ -368,7 +374,7 @@ class _Builder:
                     impedance_force=float(force) * np.array(r['force']),
                     impedance_mass=np.full(n, PAPER_IMPEDANCE_MASS),
                     impedance_damping=np.full(n, PAPER_IMPEDANCE_DAMPING),
-                    phase=list(r['phase']))
+                    phase=phase)
         plan.box_path = np.array(r['box'])
         return plan
 
