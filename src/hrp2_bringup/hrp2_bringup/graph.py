@@ -293,8 +293,13 @@ class Graph(GraphClient):
         self.use_sim_time = use_sim_time
         self._lease = DomainLease(domain_id)
         super().__init__(self._lease.domain_id)
+        # one BLAS/OpenMP thread per node unless the user says otherwise: five processes
+        # share two cores in lockstep, and OpenBLAS's spinning worker threads (one per core
+        # by default) take the cores the sim and the controller wait for
+        threads = {name: os.environ.get(name, '1')
+                   for name in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS')}
         self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id),
-                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', **threads)
         self.processes: list[ManagedProcess] = []
         self._stopped = False
         atexit.register(self.stop)
