@@ -73,6 +73,16 @@ class TickOutput:
     event: str = ''
 
 
+def _refuse_beyond(plan: Plan, distance: np.ndarray, limit: float, what: str,
+                   relation: str) -> None:
+    """PlanError naming the first sample whose ``distance`` exceeds ``limit``, if any."""
+    beyond = distance > limit
+    if np.any(beyond):
+        k = int(np.argmax(beyond))
+        raise PlanError(f'sample {k} ({k * plan.dt:.2f} s): {what} is {distance[k]:.3f} m '
+                        f'{relation} {limit:.3f} m (unreachable)')
+
+
 class ControllerCore:
     """Stands, executes plans, aborts safely (see module docstring)."""
 
@@ -124,34 +134,23 @@ class ControllerCore:
             PlanError: with the reason.
         """
         plan.validate()
-        reach = self.geometry.thigh_length + self.geometry.shank_length
-        hip_y = self.geometry.hip_offset_y
+        g = self.geometry
+        leg = g.thigh_length + g.shank_length
         waist_rot = quat_xyzw_to_matrix(plan.waist[:, 3:])
         for side, arr in (('l', plan.left_foot), ('r', plan.right_foot)):
             hip = plan.waist[:, :3] + waist_rot @ np.array(
-                [0.0, hip_y if side == 'l' else -hip_y, 0.0])
+                [0.0, g.hip_offset_y if side == 'l' else -g.hip_offset_y, 0.0])
             ankle = arr[:, :3] + quat_xyzw_to_matrix(arr[:, 3:]) @ np.array(
-                [0.0, 0.0, self.geometry.ankle_to_sole])
-            distance = np.linalg.norm(ankle - hip, axis=1)
-            if np.any(distance > reach):
-                k = int(np.argmax(distance > reach))
-                raise PlanError(
-                    f'sample {k} ({k * plan.dt:.2f} s): the {side} foot is '
-                    f'{distance[k]:.3f} m from its hip, beyond the leg '
-                    f'length {reach:.3f} m (unreachable)')
+                [0.0, 0.0, g.ankle_to_sole])
+            _refuse_beyond(plan, np.linalg.norm(ankle - hip, axis=1), leg,
+                           f'the {side} foot', 'from its hip, beyond the leg length')
         if not plan.uses_hands:
             return
-        g = self.geometry
         arm = g.chest_to_shoulder + g.arm_reach
         chest = plan.waist[:, :3] + waist_rot @ np.array(g.chest_joint)
         for side, arr in (('left', plan.left_hand), ('right', plan.right_hand)):
-            distance = np.linalg.norm(arr[:, :3] - chest, axis=1)
-            if np.any(distance > arm):
-                k = int(np.argmax(distance > arm))
-                raise PlanError(
-                    f'sample {k} ({k * plan.dt:.2f} s): the {side} hand is '
-                    f'{distance[k]:.3f} m from the chest joint, beyond the arm\'s reach '
-                    f'{arm:.3f} m (unreachable)')
+            _refuse_beyond(plan, np.linalg.norm(arr[:, :3] - chest, axis=1), arm,
+                           f'the {side} hand', "from the chest joint, beyond the arm's reach")
 
     def start_plan(self, plan: Plan, now: float, replace: bool = False,
                    replace_from: float = 0.0, checked: bool = False) -> str:
