@@ -27,7 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
-from run_dirs import run_dir  # noqa: E402
+from run_dirs import exit_status, run_dir  # noqa: E402
 
 MIN_HELD_FORCE_N = 1.0     # a hand whose 20-sample mean force falls below this while the box
                            # is held has lost contact: it let go [N]
@@ -217,4 +217,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(exit_status(main, 'pivot'))

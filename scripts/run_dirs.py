@@ -1,9 +1,12 @@
-"""Where a task script writes its run (``--out``): one rule for every script."""
+"""What the task scripts share: where a run goes (``--out``, one rule for every script) and
+how a run ends on Ctrl-C."""
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 import project_env
 
@@ -21,3 +24,14 @@ def run_dir(out: str | None, task: str) -> tuple[Path, str]:
     if path.is_dir() and any(path.iterdir()):
         return path, f'--out {path} is not empty (it holds another run?); give a new or empty directory'
     return path, ''
+
+
+def exit_status(main: Callable[[], int], name: str) -> int:
+    """``main()``'s exit status; on Ctrl-C (SIGINT) 130, once the ``with Graph`` inside it
+    has stopped every node (the recorder last, so the bag is closed)."""
+    try:
+        return main()
+    except KeyboardInterrupt:
+        print(f'{name}: interrupted; every node of the graph was stopped', file=sys.stderr,
+              flush=True)
+        return 130

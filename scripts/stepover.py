@@ -24,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
-from run_dirs import run_dir  # noqa: E402
+from run_dirs import exit_status, run_dir  # noqa: E402
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -208,4 +208,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(exit_status(main, 'stepover'))

@@ -7,6 +7,7 @@
   <maintainer email="maintainers@hrp2-wholebody.org">HRP-2 whole-body maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>hrp2_interfaces</exec_depend>
   <exec_depend>hrp2_description</exec_depend>
   <exec_depend>feasibility_service</exec_depend>

@@ -100,7 +100,7 @@ def test_a_cut_anywhere_is_read_as_far_as_it_goes(paper_stepover_run, tmp_path):
             continue
         assert not info.complete and 'cut short' in info.problem
         seen.update(re.findall(r'breaks off after \d+ messages \((\w+)\)', info.problem))
-        assert sum(1 for _ in raw_messages(cut)) <= info.message_count
+        assert sum(1 for _ in raw_messages(cut)) == info.message_count > 0
     print(sorted(seen))
 
 

@@ -6,12 +6,17 @@ edge of the envelope the database promises (h_max(w) - 10 mm or closer): shallow
 (20 x 160 mm, h_max 181 mm), the paper's other depth (110 x 110 mm, h_max 127 mm) and a
 deep one (130 x 90 mm, h_max 117 mm: the planner refused everything from 140 mm depth on
 before the database modelled the executed motion); and an infeasible one, refused with the
-robot left where it was.
+robot left where it was; and a run stopped with Ctrl-C.
 """
+
+import os
+import signal
+import subprocess
+import sys
 
 import pytest
 
-from task_runs import PAPER_BOX, run_stepover
+from task_runs import PAPER_BOX, STEPOVER, run_stepover
 
 SIZES = [(0.02, 0.16), (0.11, 0.11), (0.13, 0.09)]   # besides the paper's (conftest)
 # Executed clearance may fall short of the planned one by the tracking of the feet: measured
@@ -59,3 +64,62 @@ def test_infeasible_is_refused_and_nothing_moves(tmp_path):
     assert not r['success'] and not r['feasible'] and not r['planned']
     assert 'infeasible' in r['reason'] and 'h_max' in r['reason']
     assert r['base_displacement_m'] < 0.002, r['base_displacement_m']
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every process below ``pid`` (from /proc: each process's parent)."""
+    parents = {}
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                stat = open(f'/proc/{entry}/stat').read()
+            except OSError:
+                continue
+            parents[int(entry)] = int(stat.rsplit(')', 1)[1].split()[1])
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {p for p, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = open(f'/proc/{pid}/stat').read()
+    except OSError:
+        return False
+    return stat.rsplit(')', 1)[1].split()[0] != 'Z'
+
+
+def test_sigint_mid_run_stops_every_process_and_closes_the_bag(tmp_path):
+    """Ctrl-C to scripts/stepover.py while the robot steps: the script stops every node it
+    started (none left running), the recorder closes its bag (complete, readable), and the
+    script exits 130 with a plain message, no traceback."""
+    from hrp2_bringup.bag_replay import bag_info
+    out = tmp_path / 'run'
+    proc = subprocess.Popen([sys.executable, str(STEPOVER), '--depth', '0.05', '--height',
+                             '0.15', '--out', str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    lines = []
+    try:
+        for line in proc.stdout:
+            lines.append(line)
+            if line.startswith('stepover: accepted'):
+                break
+        nodes = _descendants(proc.pid)
+        proc.send_signal(signal.SIGINT)
+        rest = proc.communicate(timeout=120)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    output = ''.join(lines) + rest
+    print(output)
+    assert any(line.startswith('stepover: accepted') for line in lines), output
+    assert len(nodes) >= 5, nodes                 # sim, feasibility, controller, planner, bag
+    assert proc.returncode == 130, output
+    assert 'interrupted; every node of the graph was stopped' in rest
+    assert 'Traceback' not in output
+    assert not [p for p in nodes if _alive(p)]
+    info = bag_info(out / 'bag' / 'bag_0.mcap')
+    assert info.complete, info.problem
+    assert info.topic('/joint_states').count > 0

@@ -2,8 +2,8 @@
 """Publish JointState, TaskStatus and WholeBodyPlan at a fixed rate with sequence numbers.
 
 Usage: rate_publisher.py RATE_HZ DURATION_S. Waits until each topic has a subscriber, then
-publishes message k with k encoded in every type (JointState.position[0], TaskStatus.task_id,
-WholeBodyPlan.dt) and prints ``published N`` per topic at the end.
+prints ``publishing``, publishes message k with k encoded in every type (JointState.position[0],
+TaskStatus.task_id, WholeBodyPlan.dt) and prints ``published N`` at the end.
 """
 
 import sys
@@ -25,6 +25,7 @@ while any(p.get_subscription_count() == 0 for p in pubs.values()):
         sys.exit('no subscriber appeared')
     time.sleep(0.05)
 time.sleep(0.5)  # let the reliable readers finish matching
+print('publishing', flush=True)
 names = [f'j{i}' for i in range(30)]
 n = int(rate * duration)
 start = time.monotonic()

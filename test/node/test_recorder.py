@@ -9,6 +9,7 @@ from hrp2_bringup.graph import NodeSpec
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
 
 from conftest import HELPERS
 
@@ -98,8 +99,13 @@ def test_sigterm_mid_run_leaves_a_readable_file(graph, tmp_path):
     bag = tmp_path / 'bag'
     recorder = graph.start(_recorder(bag))
     publisher = graph.start(_publisher(200.0, 6.0), wait=False)
-    # wait until the publisher matched and has been publishing for ~2 s
-    time.sleep(4.0)
+    # mid-run: the publisher has started, and this process (subscribed only after it started,
+    # so that it cannot be the subscriber the publisher waited for) has seen 1 s of messages
+    assert graph.spin_until(lambda: 'publishing' in publisher.stderr_tail(5), timeout_s=60)
+    seen = []
+    graph.node.create_subscription(JointState, '/test/joints', seen.append, 100)
+    assert graph.spin_until(lambda: len(seen) >= 200, timeout_s=60)
+    assert 'published' not in publisher.stderr_tail(5)     # still publishing
     recorder.popen.send_signal(signal.SIGTERM)
     recorder.popen.wait(timeout=20)
     assert recorder.popen.returncode == 0

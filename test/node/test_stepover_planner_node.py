@@ -1,17 +1,24 @@
 """stepover_planner with sim_bridge, feasibility_server and rmc_controller as real processes:
-dry runs, refusals with numbers, the perceived obstacle, busy refusal, status."""
+dry runs, refusals with numbers, the perceived obstacle, busy refusal, status, fuzzing."""
 
 import math
+import os
+import time
 
 import pytest
+from fuzzing import ANY_FLOAT, EXAMPLES, FRAMES, FUZZ, internal_error, quaternions
 from hrp2_bringup.graph import NodeSpec
-from hrp2_interfaces.msg import ContactArray, Obstacle, TaskStatus, WbcState
+from hrp2_interfaces.msg import ContactArray, Obstacle, SimStatus, TaskStatus, WbcState
 from hrp2_interfaces.srv import RequestStepOver
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sim_time import spin_sim_seconds
 from std_srvs.srv import Trigger
 
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+BUSY_EXAMPLES = 40      # random requests while a step-over runs
 
 
 def _obstacle(depth, height, x=0.40, width=0.6):
@@ -68,6 +75,25 @@ def _base(seen):
     return (p.x, p.y, p.z)
 
 
+@st.composite
+def _stepover_requests(draw):
+    """Obstacles of any contents (NaN/inf/negative/huge sizes, other frames, positions off
+    the floor, tilted or zero quaternions), dry runs or not. A request that could start
+    the robot (an all-zero obstacle, i.e. the box in the scene, without dry_run) is kept
+    out: a step-over is not what this test is about."""
+    size = st.one_of(ANY_FLOAT, st.floats(0.0, 0.4), st.just(0.0))
+    o = Obstacle(depth=draw(size), height=draw(size), width=draw(size))
+    o.header.frame_id = draw(FRAMES)
+    place = st.one_of(ANY_FLOAT, st.floats(-1.0, 2.0), st.just(0.0))
+    o.pose.position.x, o.pose.position.y = draw(place), draw(place)
+    o.pose.position.z = draw(st.one_of(st.just(0.0), ANY_FLOAT))
+    (o.pose.orientation.x, o.pose.orientation.y, o.pose.orientation.z,
+     o.pose.orientation.w) = draw(quaternions())
+    dry_run = draw(st.booleans())
+    assume(dry_run or o.depth != 0.0 or o.height != 0.0 or o.width != 0.0)
+    return RequestStepOver.Request(obstacle=o, dry_run=dry_run), draw(st.booleans())
+
+
 def test_dry_run_gives_the_numbers_and_nothing_moves(stack):
     graph, request, seen = stack
     before = _base(seen)
@@ -76,7 +102,7 @@ def test_dry_run_gives_the_numbers_and_nothing_moves(stack):
     assert 'dry run' in r.message
     assert 0.30 < r.step_length < 0.45
     assert r.obstacle_distance > 0.13 and r.min_clearance >= 0.015 and r.duration > 20.0
-    graph.spin_until(lambda: False, timeout_s=2.0)
+    assert spin_sim_seconds(graph, seen['odom'], 2.0)
     assert math.dist(before, _base(seen)) < 0.002
     assert not [s for s in seen['status'] if s.state == TaskStatus.RUNNING]
 
@@ -97,9 +123,19 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
     assert r.accepted, r.message
     second = request(_obstacle(0.05, 0.15), dry_run=True)
     assert not second.accepted and 'busy' in second.message
+    busy = []
+
+    @settings(FUZZ, max_examples=BUSY_EXAMPLES)
+    @given(example=_stepover_requests())
+    def while_busy(example):          # any request at all while a task runs: busy
+        answer = graph.call(RequestStepOver, '/stepover/request', example[0], timeout_s=30)
+        busy.append(answer)
+        assert not answer.accepted and 'busy' in answer.message, answer.message
+    while_busy()
+    assert len(busy) == BUSY_EXAMPLES
     assert graph.spin_until(lambda: any(s.phase == 'phase1_front_foot' for s in seen['status']),
                             timeout_s=240)
-    graph.spin_until(lambda: False, timeout_s=1.0)  # well into the swing
+    assert spin_sim_seconds(graph, seen['odom'], 1.0)  # well into the swing
     running = [s for s in seen['status'] if s.state == TaskStatus.RUNNING]
     assert running[-1].task_id == r.task_id and running[-1].task == 'stepover'
     progress = [s.progress for s in running]
@@ -112,7 +148,7 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
                             timeout_s=240)
     end = next(s for s in seen['status'] if s.state in final)
     assert end.state == TaskStatus.CANCELED, end.message
-    graph.spin_until(lambda: False, timeout_s=1.0)
+    assert spin_sim_seconds(graph, seen['odom'], 1.0)
     assert min(o.pose.pose.position.z for o in seen['odom']) > 0.4     # no fall
     last = wbc[-1]
     assert last.phase == 'idle' and last.com_margin > 0.05            # balanced, both feet
@@ -123,22 +159,105 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
     assert again.accepted, again.message
 
 
-def test_a_dead_controller_fails_the_task_instead_of_leaving_it_busy(stack):
-    """The controller is killed mid-task: the step-over ends FAILED within seconds and a new
-    request is answered on its merits, not refused as busy."""
-    graph, request, seen = stack
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time a process has used [s] (/proc/<pid>/stat)."""
+    fields = open(f'/proc/{pid}/stat').read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _running_task(graph, request, seen):
+    """Start the paper's step-over and wait until it is 1 s of sim time into its run; the
+    status messages with their arrival (wall) times from here on."""
+    arrivals = []
+    graph.node.create_subscription(TaskStatus, '/task/status', lambda m: arrivals.append(
+        (time.monotonic(), m)), QOS)
     r = request(_obstacle(0.05, 0.15))
     assert r.accepted, r.message
     assert graph.spin_until(lambda: any(s.state == TaskStatus.RUNNING for s in seen['status']),
                             timeout_s=120)
+    assert spin_sim_seconds(graph, seen['odom'], 1.0)
+    return r, arrivals
+
+
+def _failed_after(graph, arrivals, since):
+    """Wait for the FAILED status; (its latency after ``since`` [wall s], the status)."""
+    assert graph.spin_until(lambda: any(m.state == TaskStatus.FAILED for _, m in arrivals),
+                            timeout_s=60)
+    when, failed = next((t, m) for t, m in arrivals if m.state == TaskStatus.FAILED)
+    return when - since, failed
+
+
+def test_a_dead_controller_fails_the_task_within_2_s_and_the_sim_holds(stack, tmp_path):
+    """The recorder, then the controller, are SIGKILLed mid-task: the bag is readable as far
+    as it goes; the step-over ends FAILED within 2 s (wall) naming the controller; the sim
+    keeps stepping on its held command (counted lockstep misses) and the robot stands; a new request is answered on its merits, not refused as busy."""
+    from hrp2_bringup.bag_replay import ReplayError, bag_info, raw_messages
+    graph, request, seen = stack
+    recorder = graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
+                                    parameters={'output_dir': str(tmp_path / 'bag')}))
+    sim_status = []
+    graph.node.create_subscription(SimStatus, '/sim/status', sim_status.append, QOS)
+    r, arrivals = _running_task(graph, request, seen)
+    mcap = tmp_path / 'bag' / 'bag_0.mcap'
+
+    def recording_joint_states():  # the recorder writes its chunk in progress every second
+        try:
+            topic = bag_info(mcap).topic('/joint_states')
+        except (OSError, ReplayError):
+            return False
+        return topic is not None and topic.count > 100
+    assert graph.spin_until(recording_joint_states, timeout_s=60, period_s=0.2)
+    recorder.popen.kill()
+    recorder.popen.wait(timeout=10)
     controller = next(p for p in graph.processes if p.spec.executable == 'rmc_controller')
     controller.popen.kill()
-    assert graph.spin_until(lambda: any(s.state == TaskStatus.FAILED for s in seen['status']),
-                            timeout_s=60)
-    failed = next(s for s in seen['status'] if s.state == TaskStatus.FAILED)
-    assert 'controller' in failed.message and failed.task_id == r.task_id
+    killed = time.monotonic()
+    latency, failed = _failed_after(graph, arrivals, killed)
+    print(f'controller killed: FAILED {latency:.2f} s later: {failed.message}')
+    assert latency < 2.0, latency
+    assert 'is rmc_controller running?' in failed.message and failed.task_id == r.task_id
+    # the sim steps on with the last command held, one tick per lockstep time-out, each
+    # counted as a miss (that the held command is the last one: test_sim_bridge)
+    misses = sim_status[-1].lockstep_misses
+    assert graph.spin_until(lambda: sim_status[-1].lockstep_misses >= misses + 3,
+                            timeout_s=60), (misses, sim_status[-1].lockstep_misses)
+    assert sim_status[-1].running and seen['odom'][-1].pose.pose.position.z > 0.5
     again = request(_obstacle(0.05, 0.15), dry_run=True)
     assert 'busy' not in again.message, again.message
+    info = bag_info(mcap)
+    assert not info.complete and 'cut short' in info.problem           # SIGKILL: no summary
+    assert info.topic('/joint_states').count > 100, info.text()
+    assert sum(1 for _ in raw_messages(mcap)) == info.message_count
+
+
+def test_a_dead_sim_fails_the_task_within_2_s_and_nothing_spins(stack):
+    """sim_bridge is SIGKILLed mid-task: the step-over ends FAILED within 2 s (wall) naming
+    the sim; the controller reports the silence and, like the planner, idles (CPU time
+    measured) instead of spinning; a new request is answered with a reason, not busy."""
+    graph, request, seen = stack
+    r, arrivals = _running_task(graph, request, seen)
+    sim = next(p for p in graph.processes if p.spec.executable == 'sim_bridge')
+    sim.popen.kill()
+    killed = time.monotonic()
+    latency, failed = _failed_after(graph, arrivals, killed)
+    print(f'sim killed: FAILED {latency:.2f} s later: {failed.message}')
+    assert latency < 2.0, latency
+    assert 'sim_bridge died or hangs' in failed.message and failed.task_id == r.task_id
+    controller = next(p for p in graph.processes if p.spec.executable == 'rmc_controller')
+    planner = next(p for p in graph.processes if p.spec.executable == 'stepover_planner')
+    assert graph.spin_until(lambda: 'state messages stopped' in controller.stderr_tail(),
+                            timeout_s=30), controller.stderr_tail()
+    before = {p.spec.executable: _cpu_seconds(p.popen.pid) for p in (controller, planner)}
+    wall = time.monotonic()
+    graph.spin_until(lambda: False, timeout_s=3.0)     # a CPU measurement window
+    wall = time.monotonic() - wall
+    for p in (controller, planner):
+        share = (_cpu_seconds(p.popen.pid) - before[p.spec.executable]) / wall
+        print(f'{p.spec.executable}: {100 * share:.1f} % of a core with the sim dead')
+        assert p.alive and share < 0.15, (p.spec.executable, share)
+    again = graph.call(RequestStepOver, '/stepover/request', RequestStepOver.Request(
+        obstacle=_obstacle(0.05, 0.15), dry_run=True), timeout_s=60)
+    assert not again.accepted and again.message and 'busy' not in again.message, again.message
 
 
 def test_the_stepover_action_gives_feedback_and_cancels_through_the_protocol(stack):
@@ -236,7 +355,7 @@ def test_stance_brings_a_foot_that_is_ahead_back_beside_the_other(stack):
     assert graph.spin_until(lambda: any(s.state == TaskStatus.SUCCEEDED and
                                         s.task_id.startswith('stance-')
                                         for s in seen['status']), timeout_s=240)
-    graph.spin_until(lambda: False, timeout_s=1.0)
+    assert spin_sim_seconds(graph, seen['odom'], 1.0)
     together = measured()
     assert abs(together.left_sole[0] - together.right_sole[0]) < 0.01
     assert abs(together.left_sole[1] - start.left_sole[1]) < 0.01  # its own lane
@@ -247,7 +366,7 @@ def test_stance_brings_a_foot_that_is_ahead_back_beside_the_other(stack):
     assert not busy_free.success and 'already side by side' in busy_free.message
 
 
-# last in the module: its shared stack lives until the module ends
+# these two last in the module: their shared stack lives until the module ends
 @pytest.mark.parametrize('obstacle, match', [
     (_obstacle(0.05, 0.60), r'infeasible.*h_max for this depth is 16\d'),   # database says no
     # feasible in the database, but the swing thigh would pass the horizontal between f2
@@ -268,5 +387,48 @@ def test_refusals_say_why_and_nothing_moves(shared_stack, obstacle, match):
     r = request(obstacle)
     assert not r.accepted
     assert re.search(match, r.message), r.message
-    graph.spin_until(lambda: False, timeout_s=1.0)
+    assert spin_sim_seconds(graph, seen['odom'], 1.0)
     assert math.dist(before, _base(seen)) < 0.002
+
+
+def test_fuzzed_requests_and_cancels_are_answered_and_nothing_moves(shared_stack):
+    """Random /stepover/request (and /stepover/cancel while idle): every one answered by the
+    planner's own checks, never an exception; only dry runs are accepted, with finite
+    numbers and a box with positive sizes; no task starts, the base has not moved."""
+    graph, request, seen = shared_stack
+    assert request(Obstacle(), dry_run=True).accepted     # the planner has its first state
+    before = _base(seen)
+    counts = {'requests': 0, 'dry runs accepted': 0, 'refused': 0, 'cancels': 0}
+    reasons = {}
+
+    @FUZZ
+    @given(example=_stepover_requests())
+    def fuzz(example):
+        req, cancel_too = example
+        r = graph.call(RequestStepOver, '/stepover/request', req, timeout_s=60)
+        counts['requests'] += 1
+        assert r.message and not internal_error(r.message), r.message
+        if r.accepted:
+            counts['dry runs accepted'] += 1
+            assert req.dry_run and r.message.startswith('dry run'), r.message
+            o = req.obstacle
+            if o.depth or o.height or o.width:
+                assert all(math.isfinite(v) and v > 0 for v in (o.depth, o.height, o.width))
+            assert all(math.isfinite(v) for v in (r.step_length, r.obstacle_distance,
+                                                  r.min_clearance, r.duration))
+        else:
+            counts['refused'] += 1
+            key = ' '.join(r.message.split()[:3])
+            reasons[key] = reasons.get(key, 0) + 1
+        if cancel_too:
+            c = graph.call(Trigger, '/stepover/cancel', Trigger.Request(), timeout_s=10)
+            counts['cancels'] += 1
+            assert not c.success and 'no step-over is running' in c.message, c.message
+    fuzz()
+    assert counts['requests'] >= EXAMPLES
+    assert counts['dry runs accepted'] > 0 and counts['refused'] > 0, counts
+    assert spin_sim_seconds(graph, seen['odom'], 1.0)
+    assert math.dist(before, _base(seen)) < 0.002
+    assert not [s for s in seen['status'] if s.state == TaskStatus.RUNNING]
+    print(f'/stepover/request fuzzing: {counts}; refusals by their first words: '
+          f'{sorted(reasons.items(), key=lambda kv: -kv[1])}')

@@ -8,9 +8,9 @@ import pytest
 from hrp2_description import urdf_generator
 from hrp2_description.joint_names import FRAME_NAMES, JOINT_NAMES, UnknownName, joint_index
 from hrp2_description.mujoco_scene import (
-    SCENARIOS, SceneError, SceneSpec, build_mujoco_scene, default_scene)
+    CLEAR_OF_TOES_X, SCENARIOS, SceneError, SceneSpec, build_mujoco_scene, default_scene)
 from hrp2_description.quaternion import (
-    matrix_to_quat_xyzw, quat_xyzw_to_matrix, wxyz_to_xyzw, xyzw_to_wxyz)
+    level_yaw, matrix_to_quat_xyzw, quat_xyzw_to_matrix, wxyz_to_xyzw, xyzw_to_wxyz)
 from hrp2_description.robot_model import (
     configuration, frame_id, half_sitting_q, joint_q_indices, load_pinocchio_model,
     robot_geometry, urdf_path)
@@ -149,6 +149,48 @@ def test_every_scenario_compiles_and_bad_scenes_are_refused():
             bad, obstacle=dataclasses.replace(bad.obstacle, depth=float('nan'))))
     with pytest.raises(SceneError, match='needs an object'):
         build_mujoco_scene(SceneSpec('pivot'))
+    with pytest.raises(SceneError, match=r'obstacle.depth = 1e\+300; valid: 0.005 to 1'):
+        build_mujoco_scene(dataclasses.replace(
+            bad, obstacle=dataclasses.replace(bad.obstacle, depth=1e300)))
+    pivot = default_scene('pivot')
+    with pytest.raises(SceneError, match=r'object.mass = 1e\+06; valid: 0.1 to 50'):
+        build_mujoco_scene(dataclasses.replace(
+            pivot, object=dataclasses.replace(pivot.object, mass=1e6)))
+    # a box whose footprint reaches back over the feet, also when only its turn does so
+    with pytest.raises(SceneError, match='over the feet'):
+        build_mujoco_scene(dataclasses.replace(
+            bad, obstacle=dataclasses.replace(bad.obstacle, x=0.2, depth=0.1)))
+    with pytest.raises(SceneError, match='over the feet'):
+        build_mujoco_scene(dataclasses.replace(
+            bad, obstacle=dataclasses.replace(bad.obstacle, yaw=np.pi / 2)))   # 0.6 m wide
+
+
+def test_boxes_clear_of_the_toes_are_clear_of_the_soles(model):
+    """CLEAR_OF_TOES_X (the nearest a box may start) is at least 20 mm ahead of the soles'
+    front edges in half-sitting, measured on the model's collision boxes."""
+    import mujoco as mj
+    scene = build_mujoco_scene(default_scene('stand'))
+    data = mj.MjData(scene)
+    mj.mj_forward(scene, data)
+    front = []
+    for name in ('l_sole_collision', 'r_sole_collision'):
+        g = mj.mj_name2id(scene, mj.mjtObj.mjOBJ_GEOM, name)
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        world = data.geom_xpos[g] + (corners * scene.geom_size[g]) @ \
+            data.geom_xmat[g].reshape(3, 3).T
+        front.append(world[:, 0].max())
+    assert 0.10 < max(front) <= CLEAR_OF_TOES_X - 0.02, front
+
+
+def test_level_yaw_takes_only_level_unit_quaternions():
+    half = np.sin(0.3 / 2), np.cos(0.3 / 2)
+    assert level_yaw((0.0, 0.0, half[0], half[1])) == pytest.approx(0.3)
+    assert level_yaw((0.0, 0.0, 0.0, 1.0)) == 0.0
+    for q, words in (((0.0, 0.0, 0.0, 0.0), 'length 0'), ((0, 0, 0, 2.0), 'length 2'),
+                     ((np.nan, 0, 0, 1), 'not a finite'), ((0.1, 0, 0, 0.995), 'tilts by 11'),
+                     ((0, 0, 1), 'not a finite')):
+        with pytest.raises(ValueError, match=words):
+            level_yaw(q)
 
 
 @pytest.mark.parametrize('joint', ['knee', 'ankle'])

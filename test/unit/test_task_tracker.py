@@ -1,6 +1,9 @@
 """Shared task state machine: running, busy, success, failure, cancel."""
 
-from hrp2_tasks.task_tracker import CANCELED, FAILED, RUNNING, SUCCEEDED, TaskTracker
+import pytest
+from hrp2_tasks.task_tracker import (
+    CANCELED, CONTROLLER_SILENT_S, FAILED, RUNNING, SIM_SILENT_S, STALL_GRACE_S, SUCCEEDED,
+    TaskTracker)
 
 
 def test_success_after_the_controller_goes_idle():
@@ -53,14 +56,64 @@ def test_a_sim_reset_mid_task_is_a_failure_not_a_success():
     assert t.observe('s-2', 'approach', 0.1, 0.5).state == RUNNING
 
 
-def test_a_silent_controller_fails_the_task_after_the_timeout():
+def _checks(t, start, end, sim=False):
+    """Run the silence check every 0.1 s from ``start`` to ``end`` (the node's timer),
+    hearing the sim at each one when ``sim``; the first failure or None."""
+    for k in range(int(round((end - start) / 0.1)) + 1):
+        now = start + 0.1 * k
+        if sim:
+            t.heard_sim(now)
+        failed = t.check_silence(now)
+        if failed is not None:
+            return now, failed
+    return None
+
+
+def test_a_silent_controller_fails_the_task_within_two_seconds():
     t = TaskTracker('stepover')
     assert t.check_silence(100.0) is None                   # nothing runs
     t.start('s-1', 's-1', 'approach')
     t.heard(100.0)
     t.observe('s-1', 'approach', 0.1, 0.5)
-    assert t.check_silence(104.0, timeout_s=5.0) is None
-    t.heard(104.5)                                          # still talking
-    assert t.check_silence(109.0, timeout_s=5.0) is None
-    failed = t.check_silence(110.0, timeout_s=5.0)
-    assert failed.state == FAILED and 'controller' in failed.message and not t.running
+    assert _checks(t, 100.0, 101.0, sim=True) is None
+    t.heard(101.0)                                          # still talking
+    when, failed = _checks(t, 101.0, 105.0, sim=True)
+    assert 101.0 + CONTROLLER_SILENT_S < when <= 101.0 + 2.0
+    assert failed.state == FAILED and not t.running
+    assert 'while the sim goes on: is rmc_controller running?' in failed.message
+
+
+def test_the_sim_is_watched_only_once_heard():
+    t = TaskTracker('stepover')
+    t.start('s-1', 's-1', 'approach')
+    t.heard(0.0)
+    when, failed = _checks(t, 0.0, 3.0)            # no /clock subscription: the controller
+    assert 'rmc_controller' in failed.message and when > CONTROLLER_SILENT_S
+
+
+def test_a_silent_sim_is_named_as_the_cause():
+    t = TaskTracker('pivot')
+    t.start('p-1', 'p-1', 'stance')
+    t.heard(10.0)
+    t.heard_sim(10.0)
+    when, failed = _checks(t, 10.0, 15.0)
+    assert 10.0 + SIM_SILENT_S < when <= 10.0 + SIM_SILENT_S + 0.15
+    assert 'no message from the sim for 1.1 s: sim_bridge died or hangs' in failed.message
+
+
+def test_a_stall_of_this_process_is_not_taken_for_a_silent_controller():
+    """The checks themselves stopped for 3 s (a long callback in the task node): the states
+    queued meanwhile are not read yet, so the tracker starts counting again."""
+    t = TaskTracker('stepover')
+    t.start('s-1', 's-1', 'approach')
+    t.heard(100.0)
+    assert _checks(t, 100.0, 100.5, sim=True) is None
+    assert t.check_silence(103.5) is None                   # the first check after the stall
+    t.heard(103.6)                                          # the queued states arrive
+    assert _checks(t, 103.6, 104.6, sim=True) is None
+    assert t.running
+    # a stall right when the controller died: the failure comes soon after the stall
+    assert t.check_silence(107.0) is None                   # 2.4 s of silence, but stalled
+    when, failed = _checks(t, 107.1, 110.0, sim=True)
+    assert when == pytest.approx(107.0 + STALL_GRACE_S + 0.1), when
+    assert 'while the sim goes on' in failed.message

@@ -195,14 +195,22 @@ def bag_info(mcap: str | Path) -> BagInfo:
 def raw_messages(mcap: str | Path, topics: list[str] | None = None,
                  start_ns: int | None = None, end_ns: int | None = None
                  ) -> Iterator[tuple[str, int, bytes]]:
-    """(topic, log time [ns], CDR bytes) in log-time order; stops quietly where a bag that
-    was cut short breaks."""
-    from mcap.reader import make_reader
+    """(topic, log time [ns], CDR bytes) in log-time order; a bag cut short (no summary: the
+    recorder was killed) in file order, which is the order the recorder received them, up
+    to where it breaks (a log-time-ordered read of such a file yields nothing)."""
+    from mcap.reader import NonSeekingReader, make_reader
     broken = _broken_bag_errors()
     with Path(mcap).open('rb') as stream:
         try:
-            for _, channel, message in make_reader(stream).iter_messages(
-                    topics=topics, start_time=start_ns, end_time=end_ns, log_time_order=True):
+            complete = make_reader(stream).get_summary() is not None
+        except broken:
+            complete = False
+        stream.seek(0)
+        reader = make_reader(stream) if complete else NonSeekingReader(stream)
+        try:
+            for _, channel, message in reader.iter_messages(
+                    topics=topics, start_time=start_ns, end_time=end_ns,
+                    log_time_order=complete):
                 yield channel.topic, message.log_time, message.data
         except broken:
             return

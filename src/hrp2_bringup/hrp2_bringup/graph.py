@@ -216,6 +216,10 @@ class GraphClient:
         from rclpy.executors import SingleThreadedExecutor
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        # one client per service for the life of this process: each new client is a new
+        # reply reader that the server must discover before its first reply can reach it
+        # (a fresh client per call lost that race now and then: an answer never came)
+        self._clients: dict = {}
 
     def close(self) -> None:
         """Destroy the node and shut its context down."""
@@ -238,18 +242,18 @@ class GraphClient:
         Raises:
             TimeoutError: no server or no answer in time.
         """
-        client = self.node.create_client(srv_type, name)
+        client = self._clients.get((srv_type, name))
+        if client is None:
+            client = self._clients[(srv_type, name)] = self.node.create_client(srv_type, name)
         wait = timeout_s if discovery_s is None else discovery_s
-        try:
-            if not client.wait_for_service(timeout_sec=wait):
-                raise TimeoutError(f'service {name} not available within {wait} s')
-            future = client.call_async(request)
-            self.wait_future(future, timeout_s)
-            if not future.done():
-                raise TimeoutError(f'service {name} did not answer within {timeout_s} s')
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+        if not client.wait_for_service(timeout_sec=wait):
+            raise TimeoutError(f'service {name} not available within {wait} s')
+        future = client.call_async(request)
+        self.wait_future(future, timeout_s)
+        if not future.done():
+            client.remove_pending_request(future)
+            raise TimeoutError(f'service {name} did not answer within {timeout_s} s')
+        return future.result()
 
     def wait_future(self, future: Any, timeout_s: float) -> bool:
         """Spin until ``future`` is done; returns whether it is.

@@ -13,7 +13,9 @@ py-spy during a pivot run, and the recorder shares two cores with the lockstep g
 message is logged at the time the middleware received it; its MCAP ``publish_time`` is the
 publisher's source timestamp (what ``scripts/bench.py tick_profile`` reads). The node serves
 no parameter services (nothing would answer them).
-SIGINT or SIGTERM close the bag cleanly; per-topic counts are printed at exit.
+SIGINT or SIGTERM close the bag cleanly; per-topic counts are printed at exit. The chunk in
+progress is written out every ``FLUSH_PERIOD_S``, so that a recorder killed outright (SIGKILL,
+a crash) leaves a bag readable up to at most that long before its end.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ from hrp2_description.node_main import answered_help, construct
 from hrp2_description.parameters import Param, declare
 from hrp2_bringup.ros2_bag_writer import QosProfile, Ros2BagWriter
 
+FLUSH_PERIOD_S = 1.0    # wall time between writes of the chunk in progress (+0.1–0.2 % of
+                        # bag size, measured on a step-over and a pivot bag)
 
 @dataclasses.dataclass(frozen=True)
 class RecorderConfig:
@@ -193,11 +197,16 @@ def spin_until_signal(node: Recorder, drain_quiet_s: float = 0.3) -> None:
         signal.signal(sig, lambda *_: stop.set())
     period = node.config.drain_period_s
     next_discovery = time.monotonic() + node.config.discovery_period_s
+    next_flush = time.monotonic() + FLUSH_PERIOD_S
     while not stop.is_set() and rclpy.ok():
         node.drain()
-        if time.monotonic() >= next_discovery:
+        now = time.monotonic()
+        if now >= next_discovery:
             node.discover()
-            next_discovery = time.monotonic() + node.config.discovery_period_s
+            next_discovery = now + node.config.discovery_period_s
+        if now >= next_flush:
+            node.writer.flush()
+            next_flush = now + FLUSH_PERIOD_S
         stop.wait(period)
     quiet_since = time.monotonic()
     while time.monotonic() - quiet_since < drain_quiet_s and rclpy.ok():

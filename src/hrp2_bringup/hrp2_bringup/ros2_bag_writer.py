@@ -111,6 +111,13 @@ class Ros2BagWriter:
                 metadata=metadata)
             self._topics[name] = _Topic(name, type_name, channel_id, list(qos), type_hash)
 
+    def flush(self) -> None:
+        """Write the chunk in progress (if any) and flush the file: what was written so far
+        survives the process being killed."""
+        with self._lock:
+            if not self._closed:
+                self._writer.flush()
+
     def write(self, topic: str, data: bytes, log_time_ns: int,
               publish_time_ns: int | None = None) -> None:
         """Append one serialized (CDR) message.

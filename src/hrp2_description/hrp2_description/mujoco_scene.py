@@ -37,6 +37,16 @@ FT_SITES = {'l_ankle': 'l_sole', 'r_ankle': 'r_sole',
             'l_wrist': 'l_hand_link', 'r_wrist': 'r_hand_link'}
 SOLE_GEOMS = ('l_sole_collision', 'r_sole_collision')
 IMU_SITE = 'imu'
+# Valid (low, high) of each scene value [m, kg, rad]: the sim's parameters and /sim/reset
+# both check these (a box 1e300 m deep or a 1e6 kg object is a request, not a world)
+OBSTACLE_RANGES = {'depth': (0.005, 1.0), 'height': (0.005, 1.0), 'width': (0.01, 3.0),
+                   'x': (0.15, 5.0), 'y': (-2.0, 2.0), 'yaw': (-np.pi, np.pi)}
+OBJECT_RANGES = {'width': (0.05, 1.0), 'depth': (0.05, 1.0), 'height': (0.1, 2.0),
+                 'mass': (0.1, 50.0), 'x': (0.15, 5.0), 'y': (-2.0, 2.0),
+                 'yaw': (-np.pi, np.pi)}
+# Every box's footprint must lie ahead of this x [m]: the soles end at 0.139 m in half-sitting
+# (ankle x 0.009 + 0.130 sole front); a box placed over the feet would throw the robot
+CLEAR_OF_TOES_X = 0.16
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,28 +104,40 @@ def default_scene(scenario: str) -> SceneSpec:
 
 
 def validate_scene(spec: SceneSpec) -> None:
-    """Reject NaN, non-positive sizes, a missing obstacle/object.
+    """Reject NaN, values outside ``OBSTACLE_RANGES``/``OBJECT_RANGES``, a box over the feet,
+    a missing obstacle/object.
 
     Raises:
-        SceneError: saying which value is wrong.
+        SceneError: saying which value is wrong and its valid range.
     """
     if spec.scenario not in SCENARIOS:
         raise SceneError(f'unknown scenario {spec.scenario!r}; valid: {", ".join(SCENARIOS)}')
-    for label, item in (('obstacle', spec.obstacle), ('object', spec.object)):
+    for label, item, ranges in (('obstacle', spec.obstacle, OBSTACLE_RANGES),
+                                ('object', spec.object, OBJECT_RANGES)):
         if item is None:
             continue
         for field in dataclasses.fields(item):
             value = getattr(item, field.name)
             if isinstance(value, float) and not np.isfinite(value):
                 raise SceneError(f'{label}.{field.name} is {value}; it must be finite')
-        sizes = ('depth', 'height', 'width') + (('mass',) if label == 'object' else ())
-        for name in sizes:
-            if getattr(item, name) <= 0.0:
-                raise SceneError(f'{label}.{name} = {getattr(item, name)}; it must be > 0')
+            low, high = ranges.get(field.name, (-np.inf, np.inf))
+            if not low <= value <= high:
+                raise SceneError(f'{label}.{field.name} = {value:g}; valid: {low:g} to '
+                                 f'{high:g}')
+        near = item.x - footprint_half_extent_x(item.depth, item.width, item.yaw)
+        if near < CLEAR_OF_TOES_X:
+            raise SceneError(f'the {label} reaches back to x = {near:.3f} m, over the feet; '
+                             f'its footprint must start at x >= {CLEAR_OF_TOES_X} m')
     if spec.scenario == 'stepover' and spec.obstacle is None:
         raise SceneError('scenario stepover needs an obstacle')
     if spec.scenario == 'pivot' and spec.object is None:
         raise SceneError('scenario pivot needs an object')
+
+
+def footprint_half_extent_x(depth: float, width: float, yaw: float) -> float:
+    """How far a box's footprint (``depth`` along its x, ``width`` along its y, turned by
+    ``yaw``) reaches along world x from its centre [m]."""
+    return 0.5 * (depth * abs(np.cos(yaw)) + width * abs(np.sin(yaw)))
 
 
 def _yaw_wxyz(yaw: float) -> list[float]:

@@ -66,3 +66,24 @@ def quat_xyzw_pitch(q_xyzw) -> np.ndarray:
     """Pitch [rad] of quaternions (x, y, z, w) that only pitch (about y); (N, 4) -> (N,)."""
     q = np.asarray(q_xyzw, dtype=float)
     return 2.0 * np.arctan2(q[..., 1], q[..., 3])
+
+
+def level_yaw(q_xyzw, tilt_tolerance: float = 1e-3) -> float:
+    """Heading [rad] of the orientation of something that stands level on the floor (a box on
+    its bottom face): a finite unit quaternion (x, y, z, w) that only turns about world z.
+
+    Raises:
+        ValueError: naming what is wrong (not finite, not of unit length, tilted by more than
+            ``tilt_tolerance`` rad).
+    """
+    q = np.asarray(q_xyzw, dtype=float)
+    if q.shape != (4,) or not np.all(np.isfinite(q)):
+        raise ValueError(f'orientation {q.tolist()} is not a finite quaternion (x, y, z, w)')
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > 1e-3:
+        raise ValueError(f'orientation {q.tolist()} has length {norm:.3g}, not 1')
+    tilt = float(np.arccos(np.clip(quat_xyzw_to_matrix(q / norm)[2, 2], -1.0, 1.0)))
+    if tilt > tilt_tolerance:
+        raise ValueError(f'orientation tilts by {np.degrees(tilt):.2f} deg; a box stands on '
+                         'its bottom face (a rotation about z only)')
+    return quat_xyzw_yaw(q / norm)

@@ -41,11 +41,12 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
 from hrp2_description.mujoco_scene import (
-    SCENARIOS, ObjectSpec, ObstacleSpec, SceneError, SceneSpec, default_scene, validate_scene)
+    CLEAR_OF_TOES_X, OBJECT_RANGES, OBSTACLE_RANGES, SCENARIOS, ObjectSpec, ObstacleSpec,
+    SceneError, SceneSpec, default_scene, validate_scene)
 from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.parameters import Param, ParameterError, declare
 from hrp2_description.quaternion import (
-    matrix_to_quat_xyzw, quat_xyzw_to_matrix, quat_xyzw_yaw, yaw_quat_xyzw)
+    level_yaw, matrix_to_quat_xyzw, quat_xyzw_to_matrix, yaw_quat_xyzw)
 from hrp2_description.robot_model import urdf_text
 from hrp2_tasks.stamps import header_seconds, seconds_to_stamp
 from hrp2_sim_bridge.simulation import CommandError, Simulation, SimulationDiverged
@@ -66,17 +67,24 @@ PARAMETERS = (
           '(0 = as fast as possible)', '', 0.0, 100.0),
     Param('marker_period_ticks', 20, '/visualization/scene every N ticks', 'ticks', 1, 100000),
     Param('status_period_ticks', 20, '/sim/status every N ticks', 'ticks', 1, 100000),
-    Param('obstacle_depth', ObstacleSpec.depth, 'step-over box: size along x', 'm', 0.005, 1.0),
-    Param('obstacle_height', ObstacleSpec.height, 'step-over box: height', 'm', 0.005, 1.0),
-    Param('obstacle_width', ObstacleSpec.width, 'step-over box: size along y', 'm', 0.01, 3.0),
+    Param('obstacle_depth', ObstacleSpec.depth, 'step-over box: size along x', 'm',
+          *OBSTACLE_RANGES['depth']),
+    Param('obstacle_height', ObstacleSpec.height, 'step-over box: height', 'm',
+          *OBSTACLE_RANGES['height']),
+    Param('obstacle_width', ObstacleSpec.width, 'step-over box: size along y', 'm',
+          *OBSTACLE_RANGES['width']),
     Param('obstacle_x', ObstacleSpec.x, 'step-over box: x of its centre (the near face is at '
-          'obstacle_x - obstacle_depth / 2)', 'm', 0.15, 5.0),
+          f'obstacle_x - obstacle_depth / 2, at least {CLEAR_OF_TOES_X} m)', 'm',
+          *OBSTACLE_RANGES['x']),
     Param('object_width', ObjectSpec.width, 'pivot box: size along y (between the hands)', 'm',
-          0.05, 1.0),
-    Param('object_depth', ObjectSpec.depth, 'pivot box: size along x', 'm', 0.05, 1.0),
-    Param('object_height', ObjectSpec.height, 'pivot box: height', 'm', 0.1, 2.0),
-    Param('object_mass', ObjectSpec.mass, 'pivot box: mass', 'kg', 0.1, 50.0),
-    Param('object_x', ObjectSpec.x, 'pivot box: x of its centre', 'm', 0.15, 5.0),
+          *OBJECT_RANGES['width']),
+    Param('object_depth', ObjectSpec.depth, 'pivot box: size along x', 'm',
+          *OBJECT_RANGES['depth']),
+    Param('object_height', ObjectSpec.height, 'pivot box: height', 'm',
+          *OBJECT_RANGES['height']),
+    Param('object_mass', ObjectSpec.mass, 'pivot box: mass', 'kg', *OBJECT_RANGES['mass']),
+    Param('object_x', ObjectSpec.x, 'pivot box: x of its centre (its near face at least '
+          f'{CLEAR_OF_TOES_X} m)', 'm', *OBJECT_RANGES['x']),
     Param('object_fixed', False, 'pivot box welded to the world (controller tests only)'),
 )
 
@@ -127,25 +135,31 @@ def scene_from_request(request: ResetSim.Request) -> SceneSpec:
     """The scene a /sim/reset request asks for; zeros mean the defaults.
 
     Raises:
-        SceneError: unknown scenario or invalid sizes.
+        SceneError: unknown scenario, a value outside its range (``validate_scene``), an
+            orientation that is not a level unit quaternion.
     """
     spec = default_scene(request.scenario)
     o = request.obstacle
     if spec.obstacle is not None and (o.depth or o.height or o.width):
-        yaw = quat_xyzw_yaw(_xyzw(o.pose.orientation))
         spec = dataclasses.replace(spec, obstacle=ObstacleSpec(
             depth=o.depth, height=o.height, width=o.width or ObstacleSpec.width,
             x=o.pose.position.x if o.pose.position.x else ObstacleSpec.x,
-            y=o.pose.position.y, yaw=float(yaw)))
+            y=o.pose.position.y, yaw=_level_yaw('obstacle', o.pose.orientation)))
     if spec.object is not None:
         size, pose, base = request.object_size, request.object_pose, spec.object
-        yaw = quat_xyzw_yaw(_xyzw(pose.orientation))
         spec = dataclasses.replace(spec, object=ObjectSpec(
             width=size.y or base.width, depth=size.x or base.depth, height=size.z or base.height,
             mass=request.object_mass or base.mass, x=pose.position.x or base.x,
-            y=pose.position.y, yaw=float(yaw)))
+            y=pose.position.y, yaw=_level_yaw('object', pose.orientation)))
     validate_scene(spec)
     return spec
+
+
+def _level_yaw(label: str, q) -> float:
+    try:
+        return level_yaw(_xyzw(q))
+    except ValueError as exc:
+        raise SceneError(f'{label} pose: {exc}') from None
 
 
 class SimBridge(Node):

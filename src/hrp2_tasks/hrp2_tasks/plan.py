@@ -22,6 +22,9 @@ POSE_FIELDS = ('waist', 'left_foot', 'right_foot', 'left_hand', 'right_hand')
 MAX_COM_SPEED = 1.0              # [m/s]
 MAX_LINK_SPEED = 1.5             # [m/s] feet and hands
 MAX_ANGULAR_SPEED = 4.0          # [rad/s] waist, feet and hands
+# Reserved task id: an empty plan with it is a connection probe, answered (refused) at once
+# without a log line (hrp2_tasks.side_client sends one before its first real /wbc/execute)
+PROBE_TASK_ID = 'connection-probe'
 
 
 class PlanError(ValueError):

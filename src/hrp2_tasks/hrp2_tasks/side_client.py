@@ -14,8 +14,27 @@ class SideClientError(RuntimeError):
     """A service was not there or did not answer in time."""
 
 
+PROBE_WAIT_S = 1.0      # how long one connection probe waits for its answer [s]
+
+
+def execute_probe():
+    """The probe of ``/wbc/execute``: an empty plan with the reserved task id, which the
+    controller refuses at once without a log line."""
+    from hrp2_interfaces.msg import WholeBodyPlan
+    from hrp2_interfaces.srv import ExecutePlan
+
+    from hrp2_tasks.plan import PROBE_TASK_ID
+    return ExecutePlan.Request(plan=WholeBodyPlan(task_id=PROBE_TASK_ID))
+
+
 class SideClient:
     """A private node and executor for calls and reads inside callbacks.
+
+    Before a client's first real request, one *probe* (a request the server answers without
+    acting on it) must come back: a server can see a new client's request before its reply
+    writer has matched the client's reply reader, and then the reply is lost (seen here: a
+    /wbc/execute that a freshly started planner sent was never answered, while the
+    controller had been up for seconds). A lost probe costs nothing and is sent again.
 
     Args:
         name: node name of the helper (e.g. ``pivot_manager_client``).
@@ -27,10 +46,17 @@ class SideClient:
         self.node = rclpy.create_node(name)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
+        self._probes: dict = {}      # client -> its probe request, until one came back
 
-    def client(self, srv_type, name: str):
-        """A service client on the helper node."""
-        return self.node.create_client(srv_type, name)
+    def client(self, srv_type, name: str, probe):
+        """A service client on the helper node.
+
+        Args:
+            probe: a request of ``srv_type`` that the server answers without side effects.
+        """
+        client = self.node.create_client(srv_type, name)
+        self._probes[client] = probe
+        return client
 
     def call(self, client, request, timeout_s: float):
         """Call and wait for the answer.
@@ -38,14 +64,34 @@ class SideClient:
         Raises:
             SideClientError: the service is missing or did not answer in ``timeout_s``.
         """
+        deadline = time.monotonic() + timeout_s
         if not client.wait_for_service(timeout_sec=min(timeout_s, 5.0)):
             raise SideClientError(f'service {client.srv_name} is not available')
+        if client in self._probes:
+            self._connect(client, deadline)
         future = client.call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+        self.executor.spin_until_future_complete(
+            future, timeout_sec=max(0.0, deadline - time.monotonic()))
         if not future.done() or future.result() is None:
+            client.remove_pending_request(future)
             raise SideClientError(f'service {client.srv_name} did not answer in '
                                   f'{timeout_s:.0f} s')
         return future.result()
+
+    def _connect(self, client, deadline: float) -> None:
+        """Send the client's probe until one answer comes back (see the class docstring)."""
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                raise SideClientError(f'service {client.srv_name} did not answer (a '
+                                      'connection probe was never answered)')
+            future = client.call_async(self._probes[client])
+            self.executor.spin_until_future_complete(future, timeout_sec=min(PROBE_WAIT_S,
+                                                                             left))
+            if future.done() and future.result() is not None:
+                del self._probes[client]
+                return
+            client.remove_pending_request(future)
 
     def latest(self, topics: dict, timeout_s: float = 2.0) -> dict:
         """One fresh message of each topic ({key: (type, topic)}); missing keys are absent.

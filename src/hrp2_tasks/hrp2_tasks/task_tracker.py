@@ -13,7 +13,17 @@ import dataclasses
 
 PENDING, RUNNING, SUCCEEDED, FAILED, CANCELED = 0, 1, 2, 3, 4   # TaskStatus constants
 RESET_TOLERANCE_S = 0.0025   # controller states older than the newest by more: a sim reset
-CONTROLLER_SILENT_S = 10.0   # wall time without a controller state that fails a running task
+# Wall time without a controller state that fails a running task: the controller answers every
+# tick (200 Hz of sim time; a lockstep sim waits at most 0.5 s for it), so 1.5 s of silence is a
+# dead or hung controller or sim, and the FAILED status goes out within 2 s (issue #12)
+CONTROLLER_SILENT_S = 1.5
+# Wall time without a message from the sim that fails a running task: the sim publishes /clock
+# every tick, at least every lockstep_timeout_s (0.5 s) when no command comes
+SIM_SILENT_S = 1.0
+# The silence check itself late by more than this: this process was stalled (a long callback),
+# and what arrived meanwhile is not read yet; the check then waits STALL_GRACE_S more
+CHECK_STALL_S = 0.5
+STALL_GRACE_S = 0.3
 STATE_NAMES = {PENDING: 'PENDING', RUNNING: 'RUNNING', SUCCEEDED: 'SUCCEEDED',
                FAILED: 'FAILED', CANCELED: 'CANCELED'}
 
@@ -52,6 +62,8 @@ class TaskTracker:
         self._last_status = -1.0
         self._last_stamp = -1.0    # newest controller state seen while running [s]
         self._heard_wall = None    # wall time [s] of the last controller state (any)
+        self._sim_heard_wall = None   # ... of the last message from the sim (/clock)
+        self._checked_wall = None     # ... of the last silence check
 
     @property
     def running(self) -> bool:
@@ -87,18 +99,38 @@ class TaskTracker:
         """A controller state arrived at wall time ``wall_s`` (decoded or not)."""
         self._heard_wall = wall_s
 
-    def check_silence(self, wall_s: float, timeout_s: float = CONTROLLER_SILENT_S
-                      ) -> Status | None:
-        """FAILED when a task runs and the controller has been silent for ``timeout_s`` of
-        wall time (it died or hangs): the task does not stay "running" for ever."""
+    def heard_sim(self, wall_s: float) -> None:
+        """A message from the sim (its ``/clock``) arrived at wall time ``wall_s``."""
+        self._sim_heard_wall = wall_s
+
+    def check_silence(self, wall_s: float, timeout_s: float = CONTROLLER_SILENT_S,
+                      sim_timeout_s: float = SIM_SILENT_S) -> Status | None:
+        """FAILED when a task runs and the sim has been silent for ``sim_timeout_s`` (it died
+        or hangs) or the controller for ``timeout_s`` of wall time while the sim goes on:
+        the task does not stay "running" for ever. Call it every 0.1 s or so.
+
+        The sim is watched only once :meth:`heard_sim` was called."""
+        stalled = self._checked_wall is not None and wall_s - self._checked_wall > CHECK_STALL_S
+        self._checked_wall = wall_s
         if not self.running:
             return None
         if self._heard_wall is None:
             self._heard_wall = wall_s
+        if stalled:       # at the earliest STALL_GRACE_S from now, once the queue is read
+            self._heard_wall = max(self._heard_wall, wall_s - timeout_s + STALL_GRACE_S)
+            if self._sim_heard_wall is not None:
+                self._sim_heard_wall = max(self._sim_heard_wall,
+                                           wall_s - sim_timeout_s + STALL_GRACE_S)
+        if self._sim_heard_wall is not None and wall_s - self._sim_heard_wall > sim_timeout_s:
+            return self.finish(FAILED, f'no message from the sim for '
+                                       f'{wall_s - self._sim_heard_wall:.1f} s: sim_bridge died '
+                                       f'or hangs (or, in lockstep, waits for a controller '
+                                       f'that stopped); the task was dropped')
         silent = wall_s - self._heard_wall
         if silent > timeout_s:
-            return self.finish(FAILED, f'no state from the controller for {silent:.1f} s '
-                                       f'(is rmc_controller running?); the task was dropped')
+            return self.finish(FAILED, f'no state from the controller for {silent:.1f} s while '
+                                       f'the sim goes on: is rmc_controller running? The task '
+                                       f'was dropped')
         return None
 
     def observe(self, controller_plan: str, controller_phase: str, progress: float,

@@ -31,6 +31,7 @@ from hrp2_interfaces.srv import ExecutePlan, RequestPivot
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -44,7 +45,7 @@ from hrp2_description.parameters import Param, declare
 from hrp2_description.quaternion import quat_xyzw_to_matrix
 from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
-from hrp2_tasks.side_client import SideClient, SideClientError
+from hrp2_tasks.side_client import SideClient, SideClientError, execute_probe
 from hrp2_tasks.start_state import start_state_from_configuration
 from hrp2_tasks.stamps import header_seconds
 from hrp2_tasks.task_action import TaskAction
@@ -81,8 +82,9 @@ class PivotManagerNode(Node):
         # /wbc/state arrives at 200 Hz: raw, every WBC_DECIMATION-th decoded; /scene/object
         # (200 Hz too) is read only when a request or the next piece needs the box
         self.create_subscription(WbcState, '/wbc/state', self._on_wbc_raw, 10, raw=True)
+        self.create_subscription(ClockMsg, '/clock', self._on_clock_raw, 10, raw=True)
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
-        self.create_timer(0.5, self._check_controller,
+        self.create_timer(0.1, self._check_controller,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/pivot_plan',
                                                  latched)
@@ -92,7 +94,7 @@ class PivotManagerNode(Node):
         self.create_service(Trigger, '/pivot/cancel', service_guard(
             self.get_logger(), '/pivot/cancel', self.cancel))
         self.side = SideClient('pivot_manager_client')
-        self.cli_execute = self.side.client(ExecutePlan, '/wbc/execute')
+        self.cli_execute = self.side.client(ExecutePlan, '/wbc/execute', execute_probe())
         self._action_box0: Box | None = None     # the box when the action's goal started
         self.action = TaskAction(self, PivotAction, '/pivot', self._start_goal,
                                  self._cancel_goal, self._finish_goal)
@@ -120,6 +122,9 @@ class PivotManagerNode(Node):
         p, o = od.pose.pose.position, od.pose.pose.orientation
         q = configuration(self.model, joints, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
         return start_state_from_configuration(q)
+
+    def _on_clock_raw(self, _: bytes) -> None:
+        self.tracker.heard_sim(time.monotonic())
 
     def _on_wbc_raw(self, data: bytes) -> None:
         self.tracker.heard(time.monotonic())
@@ -285,10 +290,12 @@ class PivotManagerNode(Node):
             first, builder = self.planner.begin(box, start, params, f'{task_id}-grasp')
             answer = self._execute(first)
         except (PivotError, SideClientError) as exc:
+            answer = None
             response.message = str(exc)
-            return response
-        if not answer.accepted:
+        if answer is not None and not answer.accepted:
             response.message = f'the controller refused the plan: {answer.message}'
+        if answer is None or not answer.accepted:
+            self.get_logger().warning(f'pivot {task_id} not started: {response.message}')
             return response
         self._task = {'id': task_id, 'plan': first, 'builder': builder,
                       'sequences_left': params.sequences, 'done_s': 0.0,

@@ -34,7 +34,7 @@ from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.parameters import Param, declare
 from hrp2_description.world_constants import CONTROL_PERIOD_S
 from rmc_controller.controller import ControllerConfig, ControllerCore
-from hrp2_tasks.plan import PlanError, plan_from_msg
+from hrp2_tasks.plan import PROBE_TASK_ID, PlanError, plan_from_msg
 from hrp2_tasks.stamps import header_seconds
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -217,6 +217,10 @@ class RmcControllerNode(Node):
         """Decode and check the plan on a thread of its own (a long plan takes a good part of
         a second), so that the executor goes on ticking meanwhile; then start it here, at
         the tick the check ended (where the robot is then)."""
+        if request.plan.task_id == PROBE_TASK_ID:
+            response.accepted = False
+            response.message = 'plan refused: a connection probe (no plan), answered'
+            return response
         if self._last_tick < 0.0:
             response.accepted = False
             response.message = ('plan refused: no robot state received yet (the controller is '

@@ -44,6 +44,7 @@ from hrp2_interfaces.srv import CheckFeasibility, ExecutePlan, RequestStepOver
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -51,12 +52,12 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from hrp2_description.joint_names import JOINT_NAMES
+from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
 from hrp2_description.node_main import run_node, service_guard
-from hrp2_description.quaternion import quat_xyzw_yaw
+from hrp2_description.quaternion import level_yaw
 from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
-from hrp2_tasks.side_client import SideClient, SideClientError
+from hrp2_tasks.side_client import SideClient, SideClientError, execute_probe
 from hrp2_tasks.stamps import header_seconds
 from hrp2_tasks.task_action import TaskAction
 from hrp2_tasks.task_tracker import RUNNING, Status, TaskTracker
@@ -68,6 +69,8 @@ from stepover_planner.planner import Feasibility, Obstacle, PlanningError, StepO
 STATUS_RATE_HZ = 10.0
 SCENE_SIZE_TOLERANCE_M = 0.005      # a requested obstacle within these of the perceived one
 SCENE_POSITION_TOLERANCE_M = 0.01   # is that one
+SCENE_YAW_TOLERANCE_RAD = math.radians(2.0)
+FLOOR_TOLERANCE_M = 0.005           # an obstacle pose this far off the floor is refused
 WBC_DECIMATION = 10     # decode every 10th /wbc/state (20 Hz)
 
 
@@ -90,9 +93,10 @@ class StepOverPlannerNode(Node):
         # /wbc/state (200 Hz) arrives raw and is decoded every WBC_DECIMATION-th message:
         # decoding all three at 200 Hz cost this node a third of a core
         self.create_subscription(WbcState, '/wbc/state', self._on_wbc_raw, 10, raw=True)
+        self.create_subscription(ClockMsg, '/clock', self._on_clock_raw, 10, raw=True)
         self._wbc_count = 0
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
-        self.create_timer(0.5, self._check_controller,
+        self.create_timer(0.1, self._check_controller,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/stepover_plan',
                                                  latched)
@@ -108,14 +112,18 @@ class StepOverPlannerNode(Node):
             self.get_logger(), '/stepover/stance', self.stance))
         # private client node + executor for calls made inside a service callback
         self.side = SideClient('stepover_planner_client')
-        self.cli_feasibility = self.side.client(CheckFeasibility, '/feasibility/check')
-        self.cli_execute = self.side.client(ExecutePlan, '/wbc/execute')
+        self.cli_feasibility = self.side.client(CheckFeasibility, '/feasibility/check',
+                                                CheckFeasibility.Request(depth=0.05, height=0.1))
+        self.cli_execute = self.side.client(ExecutePlan, '/wbc/execute', execute_probe())
         self.action = TaskAction(self, StepOverAction, '/stepover', self._start_goal,
                                  self._cancel_goal)
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_obstacle(self, msg: ObstacleMsg) -> None:
         self.obstacle = msg
+
+    def _on_clock_raw(self, _: bytes) -> None:
+        self.tracker.heard_sim(time.monotonic())
 
     def _on_wbc_raw(self, data: bytes) -> None:
         self.tracker.heard(time.monotonic())
@@ -170,15 +178,37 @@ class StepOverPlannerNode(Node):
             raise PlanningError(str(exc)) from exc
 
     def _obstacle_from(self, msg: ObstacleMsg) -> Obstacle:
+        """The requested box (an all-zero one: the perceived ``/scene/obstacle``).
+
+        Raises:
+            PlanningError: another frame than the world, a value that is not finite or not
+                positive, a box that does not stand level on the floor.
+        """
         if msg.depth == 0.0 and msg.height == 0.0 and msg.width == 0.0:
             if self.obstacle is None:
                 raise PlanningError('the request has no obstacle and none is perceived on '
                                     '/scene/obstacle')
             msg = self.obstacle
+        if msg.header.frame_id not in ('', WORLD_FRAME):
+            raise PlanningError(f'obstacle frame {msg.header.frame_id!r}: give the box in the '
+                                f'{WORLD_FRAME!r} frame (or leave frame_id empty)')
+        p = msg.pose.position
+        sizes = (msg.depth, msg.height, msg.width)
+        if not all(math.isfinite(v) and v > 0.0 for v in sizes):
+            raise PlanningError('obstacle depth, height and width must be positive numbers, '
+                                f'got {msg.depth}, {msg.height} and {msg.width} m')
+        if not all(math.isfinite(v) for v in (p.x, p.y, p.z)):
+            raise PlanningError(f'obstacle position ({p.x}, {p.y}, {p.z}) is not finite')
+        if abs(p.z) > FLOOR_TOLERANCE_M:
+            raise PlanningError(f'obstacle pose z = {p.z:.3f} m: the pose is the centre of the '
+                                'bottom face of a box standing on the floor (z = 0)')
         q = msg.pose.orientation
-        yaw = quat_xyzw_yaw((q.x, q.y, q.z, q.w))
+        try:
+            yaw = level_yaw((q.x, q.y, q.z, q.w))
+        except ValueError as exc:
+            raise PlanningError(f'obstacle pose: {exc}') from None
         return Obstacle(float(msg.depth), float(msg.height), float(msg.width),
-                        float(msg.pose.position.x), float(msg.pose.position.y), yaw)
+                        float(p.x), float(p.y), yaw)
 
     def request(self, request: RequestStepOver.Request,
                 response: RequestStepOver.Response) -> RequestStepOver.Response:
@@ -188,10 +218,6 @@ class StepOverPlannerNode(Node):
             if self.tracker.running:
                 raise PlanningError(self.tracker.busy_message())
             obstacle = self._obstacle_from(request.obstacle)
-            if not all(math.isfinite(v) for v in (obstacle.depth, obstacle.height)) or \
-                    obstacle.depth <= 0.0 or obstacle.height <= 0.0:
-                raise PlanningError(f'obstacle depth and height must be positive numbers, got '
-                                    f'{obstacle.depth} and {obstacle.height} m')
             self._fresh_state()
             if self.joints is None or self.odom is None:
                 raise PlanningError('no /joint_states or /odom received yet')
@@ -283,7 +309,8 @@ class StepOverPlannerNode(Node):
 
         def box(o: Obstacle) -> str:
             return (f'{o.depth * 1000:.0f} x {o.height * 1000:.0f} x {o.width * 1000:.0f} mm '
-                    f'(depth x height x width), near face at x = {o.near_x:.3f} m')
+                    f'(depth x height x width), near face at x = {o.near_x:.3f} m, yaw '
+                    f'{math.degrees(o.yaw):.1f} deg')
         if self.obstacle is None:
             return 'no /scene/obstacle received yet (the box in the world is not known)'
         scene = self._perceived_obstacle()
@@ -292,8 +319,10 @@ class StepOverPlannerNode(Node):
         sizes = [(obstacle.depth, scene.depth), (obstacle.height, scene.height),
                  (obstacle.width, scene.width)]
         places = [(obstacle.x, scene.x), (obstacle.y, scene.y)]
+        turn = abs(math.remainder(obstacle.yaw - scene.yaw, 2.0 * math.pi))
         if all(abs(a - b) <= SCENE_SIZE_TOLERANCE_M for a, b in sizes) and \
-                all(abs(a - b) <= SCENE_POSITION_TOLERANCE_M for a, b in places):
+                all(abs(a - b) <= SCENE_POSITION_TOLERANCE_M for a, b in places) and \
+                turn <= SCENE_YAW_TOLERANCE_RAD:
             return ''
         return f'the requested obstacle, {box(obstacle)}, is not the one in the scene, {box(scene)}'
 
@@ -335,10 +364,13 @@ class StepOverPlannerNode(Node):
         try:
             answer = self._call(self.cli_execute, ExecutePlan.Request(plan=plan_to_msg(plan)),
                                 10.0)
+            failure = '' if answer.accepted else \
+                f'the controller refused the {what}: {answer.message}'
         except PlanningError as exc:
-            return str(exc)
-        if not answer.accepted:
-            return f'the controller refused the {what}: {answer.message}'
+            failure = str(exc)
+        if failure:
+            self.get_logger().warning(f'{plan.task_id} not started: {failure}')
+            return failure
         self.plan = plan
         self._publish(self.tracker.start(plan.task_id, plan.task_id, plan.phase[0], summary))
         return ''
