@@ -1,6 +1,9 @@
 """Shared hypothesis settings and strategies of the fuzzing tests (issue #12 item 2).
 
-Hypothesis runs derandomized (the same examples every run) so that a failure reproduces.
+Hypothesis runs derandomized: its seed comes from the test's code (and, as seen here, from
+where the checkout lies), so a failure reproduces in the same checkout. Counts that a test
+needs (an accepted request among the random ones) come from explicit ``@example``s, not from
+the draw.
 """
 
 import math

@@ -8,7 +8,7 @@ import pytest
 from fuzzing import ANY_FLOAT, BAD_FLOAT, EXAMPLES, FUZZ, internal_error
 from hrp2_bringup.graph import NodeSpec
 from hrp2_interfaces.srv import RequestPivot
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -172,6 +172,7 @@ def test_fuzzed_requests_and_cancels_are_answered_and_nothing_moves(still_pivot_
 
     @FUZZ
     @given(request=_pivot_requests(), cancel_too=st.booleans())
+    @example(request=RequestPivot.Request(sequences=1, dry_run=True), cancel_too=True)
     def fuzz(request, cancel_too):
         r = graph.call(RequestPivot, '/pivot/request', request, timeout_s=60)
         counts['requests'] += 1

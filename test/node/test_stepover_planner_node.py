@@ -11,6 +11,7 @@ from hrp2_bringup.graph import NodeSpec
 from hrp2_interfaces.msg import ContactArray, Obstacle, SimStatus, TaskStatus, WbcState
 from hrp2_interfaces.srv import RequestStepOver
 from hypothesis import assume, given, settings
+from hypothesis import example as hypothesis_example
 from hypothesis import strategies as st
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -190,7 +191,8 @@ def _failed_after(graph, arrivals, since):
 def test_a_dead_controller_fails_the_task_within_2_s_and_the_sim_holds(stack, tmp_path):
     """The recorder, then the controller, are SIGKILLed mid-task: the bag is readable as far
     as it goes; the step-over ends FAILED within 2 s (wall) naming the controller; the sim
-    keeps stepping on its held command (counted lockstep misses) and the robot stands; a new request is answered on its merits, not refused as busy."""
+    keeps stepping on its held command (counted lockstep misses) and the robot stands; a
+    new request is answered on its merits, not refused as busy."""
     from hrp2_bringup.bag_replay import ReplayError, bag_info, raw_messages
     graph, request, seen = stack
     recorder = graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
@@ -403,6 +405,8 @@ def test_fuzzed_requests_and_cancels_are_answered_and_nothing_moves(shared_stack
 
     @FUZZ
     @given(example=_stepover_requests())
+    @hypothesis_example(example=(RequestStepOver.Request(obstacle=_obstacle(0.05, 0.15),
+                                                         dry_run=True), True))
     def fuzz(example):
         req, cancel_too = example
         r = graph.call(RequestStepOver, '/stepover/request', req, timeout_s=60)

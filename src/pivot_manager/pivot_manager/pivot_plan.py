@@ -76,6 +76,12 @@ class PivotError(ValueError):
     """The pivot cannot be planned as requested; the message gives the valid range."""
 
 
+def _shown(value: float, decimals: int) -> str:
+    """A requested value in an error message: fixed decimals, or 3 significant digits when it
+    is huge (a fuzzed 1e300 printed in full took a screen)."""
+    return f'{value:.{decimals}f}' if abs(value) < 1e6 else f'{value:.3g}'
+
+
 @dataclasses.dataclass(frozen=True)
 class PivotParameters:
     """The request, SI units; zeros in a request mean the paper's values."""
@@ -112,33 +118,35 @@ class PivotParameters:
         if not 1 <= self.sequences <= MAX_SEQUENCES:
             raise PivotError(f'sequences = {self.sequences}; valid: 1..{MAX_SEQUENCES}')
         if not 0.0 < self.rotation <= MAX_ROTATION:
-            raise PivotError(f'rotation angle {self.rotation / DEG:.1f} deg; valid: (0, '
-                             f'{MAX_ROTATION / DEG:.0f}] deg (a magnitude: the sign alternates '
+            raise PivotError(f'rotation angle {_shown(self.rotation / DEG, 1)} deg; valid: '
+                             f'(0, {MAX_ROTATION / DEG:.0f}] deg (a magnitude: the sign alternates '
                              f'by itself, -phi at the right vertex, +phi at the left)')
         lo, hi = AXIS_ANGLE_RANGE
         if not lo <= self.axis_angle <= hi:
-            raise PivotError(f'axis angle {self.axis_angle / DEG:.1f} deg; valid: '
+            raise PivotError(f'axis angle {_shown(self.axis_angle / DEG, 1)} deg; valid: '
                              f'{lo / DEG:.0f}..{hi / DEG:.0f} deg (the axis must touch the '
                              f'bottom face only at the vertex)')
         tip = min(tip_over_angle(box, side, self.axis_angle) for side in ('right', 'left'))
         limit = min(MAX_INCLINATION, TIP_MARGIN * tip)
         if not 0.0 < self.inclination <= limit:
-            raise PivotError(f'inclination {self.inclination / DEG:.1f} deg; valid: (0, '
-                             f'{limit / DEG:.1f}] deg for this box (it tips over its vertex at '
+            raise PivotError(f'inclination {_shown(self.inclination / DEG, 1)} deg; valid: '
+                             f'(0, {limit / DEG:.1f}] deg for this box (it tips over its vertex at '
                              f'{tip / DEG:.1f} deg; the arms reach {MAX_INCLINATION / DEG:.0f} '
                              f'deg)')
         lo, hi = STEP_TRIGGER_RANGE
         if not lo <= self.step_trigger <= hi:
-            raise PivotError(f'step trigger distance D = {self.step_trigger * 1000:.0f} mm; '
-                             f'valid: {lo * 1000:.0f}..{hi * 1000:.0f} mm')
+            raise PivotError(f'step trigger distance D = '
+                             f'{_shown(self.step_trigger * 1000, 0)} mm; valid: '
+                             f'{lo * 1000:.0f}..{hi * 1000:.0f} mm')
         lo, hi = GRASP_HEIGHT_RANGE
         top = box.centre[2] + box.height / 2.0 - 0.06
         if not lo <= self.grasp_height <= min(hi, top):
-            raise PivotError(f'grasp height {self.grasp_height:.3f} m; valid: {lo:.2f}..'
+            raise PivotError(f'grasp height {_shown(self.grasp_height, 3)} m; valid: {lo:.2f}..'
                              f'{min(hi, top):.2f} m (arm reach and the box top)')
         lo, hi = GRASP_FORCE_RANGE
         if not lo <= self.grasp_force <= hi:
-            raise PivotError(f'grasp force {self.grasp_force:.1f} N; valid: {lo:.0f}..{hi:.0f} N')
+            raise PivotError(f'grasp force {_shown(self.grasp_force, 1)} N; valid: '
+                             f'{lo:.0f}..{hi:.0f} N')
 
 
 @dataclasses.dataclass(frozen=True)
