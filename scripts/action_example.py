@@ -87,11 +87,23 @@ def main(argv=None) -> int:
         status = {GoalStatus.STATUS_SUCCEEDED: 'SUCCEEDED', GoalStatus.STATUS_CANCELED:
                   'CANCELED', GoalStatus.STATUS_ABORTED: 'ABORTED'}.get(outcome.status,
                                                                         str(outcome.status))
-        print(f'result: {status}: {outcome.result}')
+        fields = ', '.join(f'{name} {_shown(getattr(outcome.result, name))}'
+                           for name in outcome.result.get_fields_and_field_types()
+                           if name not in ('message', 'success'))
+        print(f'result: {status}: {outcome.result.message}\n  {fields}')
         wanted = GoalStatus.STATUS_CANCELED if canceled else GoalStatus.STATUS_SUCCEEDED
         return 0 if outcome.status == wanted else 1
     finally:
         client.close()
+
+
+def _shown(value) -> str:
+    """A result field in words: numbers rounded, a displacement as x/y/theta."""
+    if isinstance(value, float):
+        return f'{value:.4g}'
+    if hasattr(value, 'theta'):
+        return f'(x {value.x:.4f} m, y {value.y:.4f} m, theta {value.theta:.4f} rad)'
+    return repr(value) if isinstance(value, str) else str(value)
 
 
 if __name__ == '__main__':

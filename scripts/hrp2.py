@@ -86,7 +86,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     sa.add_argument('--wait', action='store_true', help='follow it to its end')
     sa.add_argument('--timeout', type=float, default=120.0, help='--wait limit [s]')
     st = sub.add_parser('status', help='the task status')
-    st.add_argument('--follow', action='store_true', help='progress bar until the task ends')
+    st.add_argument('--follow', action='store_true',
+                    help='progress bar until the running task ends (ends at once when none runs)')
     st.add_argument('--timeout', type=float, default=900.0, help='--follow limit [s]')
     rs = sub.add_parser('reset', help='reset the simulation (/sim/reset)')
     rs.add_argument('--scenario', required=True, choices=('stand', 'stepover', 'pivot'))
@@ -272,8 +273,14 @@ def _bar(progress: float, width: int = 30) -> str:
     return '[' + '#' * n + '.' * (width - n) + f'] {100 * progress:5.1f} %'
 
 
+# status --follow: no /task/status this long after a task node was found means no task runs
+# (a running task's status comes at 10 Hz)
+NO_TASK_WAIT_S = 2.0
+
+
 def follow(client, timeout_s: float, task_id: str = '') -> int:
-    """Print the task's phases with a progress bar until it ends; 0 only on SUCCEEDED."""
+    """Print the task's phases with a progress bar until it ends; 0 only on SUCCEEDED.
+    Without ``task_id`` (``status --follow``): 0 at once when no task is running."""
     from hrp2_interfaces.msg import TaskStatus
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     last = {'msg': None, 'phase': None}
@@ -282,14 +289,22 @@ def follow(client, timeout_s: float, task_id: str = '') -> int:
         if task_id and msg.task_id != task_id:
             return
         last['msg'] = msg
-    client.node.create_subscription(TaskStatus, '/task/status', on_status,
-                                    QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    sub = client.node.create_subscription(
+        TaskStatus, '/task/status', on_status,
+        QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     tty = sys.stdout.isatty()
     deadline = time.monotonic() + timeout_s
+    matched_at = None        # when this client first saw a task node's /task/status
     while time.monotonic() < deadline:
         client.spin_until(lambda: False, timeout_s=0.2)
         m = last['msg']
         if m is None:
+            if matched_at is None and sub.get_publisher_count() > 0:
+                matched_at = time.monotonic()
+            if (not task_id and matched_at is not None
+                    and time.monotonic() - matched_at > NO_TASK_WAIT_S):
+                print('hrp2: no task is running (nothing to follow)', flush=True)
+                return 0
             continue
         line = f'{m.task} {m.task_id}: {m.phase:18s} {_bar(m.progress)}'
         if tty:

@@ -40,8 +40,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
 
 # report.json fields --check re-derives, per task (dotted paths into nested fields)
-COMMON_CHECKS = ['collisions', 'fell', 'floor_contacts', 'min_base_z_m', 'sim_duration_s',
-                 'min_com_margin_m', 'max_com_outside_support_m', 'base_displacement_m']
+COMMON_CHECKS = ['collisions', 'leg_contacts', 'fell', 'floor_contacts', 'min_base_z_m',
+                 'sim_duration_s', 'min_com_margin_m', 'max_com_outside_support_m',
+                 'base_displacement_m']
 CHECKS = {
     'stepover': COMMON_CHECKS + ['min_clearance_m', 'final_heel_x_m.left',
                                  'final_heel_x_m.right'],

@@ -70,6 +70,8 @@ def test_client_commands_against_a_running_graph(running_graph):
     status = _run(*d, 'status')
     assert status.returncode == 0, status.stderr
     assert 'scenario stepover' in status.stdout and 'task: none running' in status.stdout
+    idle = _run(*d, 'status', '--follow')                # nothing to follow: says so, ends
+    assert idle.returncode == 0 and 'no task is running' in idle.stdout, idle.stdout
 
     check = _run(*d, 'feasibility', '--depth', '0.05', '--height', '0.15')
     assert check.returncode == 0, check.stdout + check.stderr

@@ -155,6 +155,8 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
     assert last.phase == 'idle' and last.com_margin > 0.05            # balanced, both feet
     assert len(last.support_polygon) >= 6                               # both soles
     assert 'played back' in cancel.message
+    whole = [s.progress for s in seen['status'] if s.task_id == r.task_id]
+    assert whole == sorted(whole), whole      # the progress never goes back, cancel included
     assert not touches, touches[:3]       # the foot came back over the box without touching it
     again = request(_obstacle(0.05, 0.15), dry_run=True)
     assert again.accepted, again.message

@@ -86,6 +86,7 @@ class StepOverPlannerNode(Node):
         self.odom: Odometry | None = None
         self.tracker = TaskTracker('stepover', status_period_s=1.0 / STATUS_RATE_HZ)
         self.plan = None          # the running Plan
+        self._canceled_at = None  # task progress when a cancel began (None: not canceled)
         self._ids = itertools.count(1)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(ObstacleMsg, '/scene/obstacle', self._on_obstacle, latched)
@@ -138,8 +139,12 @@ class StepOverPlannerNode(Node):
         self.joints, self.odom = got.get('joints'), got.get('odom')
 
     def _on_wbc(self, msg: WbcState) -> None:
-        status = self.tracker.observe(msg.task_id, msg.phase, msg.plan_progress,
-                                      header_seconds(msg))
+        progress = msg.plan_progress
+        if self.tracker.canceling and self._canceled_at is not None:
+            # the cancel plan's own progress, carried on from where the task was: the task's
+            # progress never goes back (it went from 31 % to 2 % when a cancel began)
+            progress = self._canceled_at + (1.0 - self._canceled_at) * progress
+        status = self.tracker.observe(msg.task_id, msg.phase, progress, header_seconds(msg))
         if status is not None:
             self._publish(status)
 
@@ -291,6 +296,7 @@ class StepOverPlannerNode(Node):
             response.message = f'the controller refused the cancel plan: {answer.message}'
             return response
         self.tracker.follow(recovery.task_id, canceling=True)
+        self._canceled_at = self.tracker.progress
         self._publish(Status(self.tracker.task_id, 'stepover', RUNNING, 'cancel',
                              self.tracker.progress, 'canceling'))
         response.success = True
@@ -371,7 +377,7 @@ class StepOverPlannerNode(Node):
         if failure:
             self.get_logger().warning(f'{plan.task_id} not started: {failure}')
             return failure
-        self.plan = plan
+        self.plan, self._canceled_at = plan, None
         self._publish(self.tracker.start(plan.task_id, plan.task_id, plan.phase[0], summary))
         return ''
 
