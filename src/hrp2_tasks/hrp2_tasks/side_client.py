@@ -46,7 +46,8 @@ class SideClient:
         self.node = rclpy.create_node(name)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
-        self._probes: dict = {}      # client -> its probe request, until one came back
+        self._probes: dict = {}      # client -> its probe request
+        self._connected: set = set()  # clients whose probe came back (since the last time-out)
 
     def client(self, srv_type, name: str, probe):
         """A service client on the helper node.
@@ -67,13 +68,14 @@ class SideClient:
         deadline = time.monotonic() + timeout_s
         if not client.wait_for_service(timeout_sec=min(timeout_s, 5.0)):
             raise SideClientError(f'service {client.srv_name} is not available')
-        if client in self._probes:
+        if client not in self._connected:
             self._connect(client, deadline)
         future = client.call_async(request)
         self.executor.spin_until_future_complete(
             future, timeout_sec=max(0.0, deadline - time.monotonic()))
         if not future.done() or future.result() is None:
             client.remove_pending_request(future)
+            self._connected.discard(client)     # a restarted server: probe it again first
             raise SideClientError(f'service {client.srv_name} did not answer in '
                                   f'{timeout_s:.0f} s')
         return future.result()
@@ -89,7 +91,7 @@ class SideClient:
             self.executor.spin_until_future_complete(future, timeout_sec=min(PROBE_WAIT_S,
                                                                              left))
             if future.done() and future.result() is not None:
-                del self._probes[client]
+                self._connected.add(client)
                 return
             client.remove_pending_request(future)
 
