@@ -285,7 +285,9 @@ def run_republish(files, info, args) -> int:
     except KeyboardInterrupt:
         print(f'replay: stopped after {total} messages', flush=True)
     finally:
-        _await_acknowledgements(pubs, timeout_s=2.0)
+        # up to 10 s (it returns as soon as all is acknowledged): with 2 s for all the
+        # topics together, a loaded machine lost the last /joint_states of a window (1 of 1095)
+        _await_acknowledgements(pubs, timeout_s=10.0)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
