@@ -182,12 +182,20 @@ def _running_task(graph, request, seen):
     return r, arrivals
 
 
-def _failed_after(graph, arrivals, since):
-    """Wait for the FAILED status; (its latency after ``since`` [wall s], the status)."""
+def _process(graph, executable: str):
+    return next(p for p in graph.processes if p.spec.executable == executable)
+
+
+def _kill_and_wait_failed(graph, arrivals, executable: str):
+    """SIGKILL the node ``executable`` and wait for the FAILED status; (its latency after
+    the kill [wall s], the status)."""
+    _process(graph, executable).popen.kill()
+    killed = time.monotonic()
     assert graph.spin_until(lambda: any(m.state == TaskStatus.FAILED for _, m in arrivals),
                             timeout_s=60)
     when, failed = next((t, m) for t, m in arrivals if m.state == TaskStatus.FAILED)
-    return when - since, failed
+    print(f'{executable} killed: FAILED {when - killed:.2f} s later: {failed.message}')
+    return when - killed, failed
 
 
 def test_a_dead_controller_fails_the_task_within_2_s_and_the_sim_holds(stack, tmp_path):
@@ -213,11 +221,7 @@ def test_a_dead_controller_fails_the_task_within_2_s_and_the_sim_holds(stack, tm
     assert graph.spin_until(recording_joint_states, timeout_s=60, period_s=0.2)
     recorder.popen.kill()
     recorder.popen.wait(timeout=10)
-    controller = next(p for p in graph.processes if p.spec.executable == 'rmc_controller')
-    controller.popen.kill()
-    killed = time.monotonic()
-    latency, failed = _failed_after(graph, arrivals, killed)
-    print(f'controller killed: FAILED {latency:.2f} s later: {failed.message}')
+    latency, failed = _kill_and_wait_failed(graph, arrivals, 'rmc_controller')
     assert latency < 2.0, latency
     assert 'is rmc_controller running?' in failed.message and failed.task_id == r.task_id
     # the sim steps on with the last command held, one tick per lockstep time-out, each
@@ -230,7 +234,7 @@ def test_a_dead_controller_fails_the_task_within_2_s_and_the_sim_holds(stack, tm
     assert 'busy' not in again.message, again.message
     info = bag_info(mcap)
     assert not info.complete and 'cut short' in info.problem           # SIGKILL: no summary
-    assert info.topic('/joint_states').count > 100, info.text()
+    assert info.topic('/joint_states').count > 100, info.format()
     assert sum(1 for _ in raw_messages(mcap)) == info.message_count
 
 
@@ -240,15 +244,10 @@ def test_a_dead_sim_fails_the_task_within_2_s_and_nothing_spins(stack):
     measured) instead of spinning; a new request is answered with a reason, not busy."""
     graph, request, seen = stack
     r, arrivals = _running_task(graph, request, seen)
-    sim = next(p for p in graph.processes if p.spec.executable == 'sim_bridge')
-    sim.popen.kill()
-    killed = time.monotonic()
-    latency, failed = _failed_after(graph, arrivals, killed)
-    print(f'sim killed: FAILED {latency:.2f} s later: {failed.message}')
+    latency, failed = _kill_and_wait_failed(graph, arrivals, 'sim_bridge')
     assert latency < 2.0, latency
     assert 'sim_bridge died or hangs' in failed.message and failed.task_id == r.task_id
-    controller = next(p for p in graph.processes if p.spec.executable == 'rmc_controller')
-    planner = next(p for p in graph.processes if p.spec.executable == 'stepover_planner')
+    controller, planner = _process(graph, 'rmc_controller'), _process(graph, 'stepover_planner')
     assert graph.spin_until(lambda: 'state messages stopped' in controller.stderr_tail(),
                             timeout_s=30), controller.stderr_tail()
     before = {p.spec.executable: _cpu_seconds(p.popen.pid) for p in (controller, planner)}
