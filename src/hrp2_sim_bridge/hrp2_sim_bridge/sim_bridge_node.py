@@ -23,11 +23,12 @@ import dataclasses
 import json
 import threading
 import time
-from array import array
 
+import mujoco
+import numpy as np
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Vector3, Wrench, \
     WrenchStamped
-from hrp2_interfaces.msg import Contact, ContactArray, Obstacle, RobotState, SimStatus
+from hrp2_interfaces.msg import ContactArray, Obstacle, RobotState, SimStatus
 from hrp2_interfaces.srv import ResetSim
 from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -46,10 +47,12 @@ from hrp2_description.mujoco_scene import (
 from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.parameters import Param, ParameterError, declare
 from hrp2_description.quaternion import (
-    level_yaw, matrix_to_quat_xyzw, quat_xyzw_to_matrix, yaw_quat_xyzw)
+    level_yaw, quat_xyzw_to_matrix, wxyz_to_xyzw, yaw_quat_xyzw)
 from hrp2_description.robot_model import urdf_text
 from hrp2_tasks.stamps import header_seconds, seconds_to_stamp
-from hrp2_sim_bridge.simulation import CommandError, Simulation, SimulationDiverged
+from hrp2_sim_bridge.simulation import FT_SITES, CommandError, Simulation, SimulationDiverged
+from hrp2_sim_bridge.wire import (
+    FixedLayout, contact_array_bytes, set_array, set_point, set_pose, set_quaternion)
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
@@ -117,20 +120,6 @@ def _vec(v) -> Vector3:
     return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
 
-def _set_vec(msg, v) -> None:
-    msg.x, msg.y, msg.z = float(v[0]), float(v[1]), float(v[2])
-
-
-def _set_quat(msg, q_xyzw) -> None:
-    msg.x, msg.y, msg.z, msg.w = (float(q_xyzw[0]), float(q_xyzw[1]), float(q_xyzw[2]),
-                                  float(q_xyzw[3]))
-
-
-def _set_pose(msg: Pose, position, quat_xyzw) -> None:
-    _set_vec(msg.position, position)
-    _set_quat(msg.orientation, quat_xyzw)
-
-
 def scene_from_request(request: ResetSim.Request) -> SceneSpec:
     """The scene a /sim/reset request asks for; zeros mean the defaults.
 
@@ -153,6 +142,41 @@ def scene_from_request(request: ResetSim.Request) -> SceneSpec:
             y=pose.position.y, yaw=_level_yaw('object', pose.orientation)))
     validate_scene(spec)
     return spec
+
+
+def _set_wrenches(msg: RobotState, v) -> None:
+    for i, wrench in enumerate(msg.wrenches):
+        set_point('force')(wrench, v[6 * i:6 * i + 3])
+        set_point('torque')(wrench, v[6 * i + 3:6 * i + 6])
+
+
+def _set_clock(msg: Clock, sec: int, nanosec: int) -> None:
+    msg.clock.sec, msg.clock.nanosec = sec, nanosec
+
+
+def _marker_layout(boxes) -> FixedLayout:
+    """The MarkerArray of the scene's boxes (one CUBE each; slot ``pose<i>`` its pose)."""
+    markers = MarkerArray()
+    slots = {}
+    for i, (name, _, _, size) in enumerate(boxes):
+        m = Marker(ns=name, id=i, type=Marker.CUBE, action=Marker.ADD)
+        m.header.frame_id = WORLD_FRAME
+        m.scale = _vec(size)
+        if name == 'obstacle':
+            m.color.r, m.color.g, m.color.b = 0.8, 0.2, 0.2
+        elif name == 'object':
+            m.color.r, m.color.g, m.color.b = 0.6, 0.5, 0.3
+        else:
+            m.color.r, m.color.g, m.color.b = 0.7, 0.7, 0.75
+        m.color.a = 1.0
+        markers.markers.append(m)
+        slots[f'pose{i}'] = (7, set_pose(f'markers.{i}.pose'))
+    return FixedLayout(markers, slots, stamp_setter=_set_marker_stamps)
+
+
+def _set_marker_stamps(msg: MarkerArray, sec: int, nanosec: int) -> None:
+    for m in msg.markers:
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
 
 
 def _level_yaw(label: str, q) -> float:
@@ -270,6 +294,7 @@ class SimBridge(Node):
             return response
         with self._lock:
             self.sim.reset(scene)
+            self._markers = None        # the boxes may have other sizes now
             self.lockstep_misses = self.rejected_commands = self.clamped_commands = 0
             self.ticks = 0
             self._got_first_command = False
@@ -348,22 +373,44 @@ class SimBridge(Node):
 
     # -- publishing ---------------------------------------------------------------------
     def _prepare_messages(self) -> None:
-        """Allocate the per-tick messages once; each tick only writes their numbers."""
-        self._js = JointState(name=list(JOINT_NAMES))
-        self._robot_state = RobotState(joint_names=list(JOINT_NAMES))
-        self._robot_state.header.frame_id = WORLD_FRAME
-        self._odom = Odometry(child_frame_id='base_link')
-        self._odom.header.frame_id = WORLD_FRAME
-        self._wrench_msgs = {}
+        """The per-tick messages as serialized templates (:mod:`hrp2_sim_bridge.wire`):
+        each tick only writes their numbers and stamps."""
+        n = len(JOINT_NAMES)
+        robot_state = RobotState(joint_names=list(JOINT_NAMES), wrench_frames=list(FT_SITES),
+                                 wrenches=[Wrench() for _ in FT_SITES])
+        robot_state.header.frame_id = WORLD_FRAME
+        self._wire_robot_state = FixedLayout(robot_state, {
+            'positions': (n, set_array('joint_positions')),
+            'velocities': (n, set_array('joint_velocities')),
+            'base': (7, set_pose('base_pose')),
+            'wrenches': (6 * len(FT_SITES), _set_wrenches)})
+        self._wire_joints = FixedLayout(JointState(name=list(JOINT_NAMES)), {
+            'position': (n, set_array('position')), 'velocity': (n, set_array('velocity')),
+            'effort': (n, set_array('effort'))})
+        odom = Odometry(child_frame_id='base_link')
+        odom.header.frame_id = WORLD_FRAME
+        self._wire_odom = FixedLayout(odom, {
+            'pose': (7, set_pose('pose.pose')), 'linear': (3, set_point('twist.twist.linear')),
+            'angular': (3, set_point('twist.twist.angular'))})
+        self._wire_ft = {}
         for name in self.pub_ft:
             msg = WrenchStamped()
             msg.header.frame_id = name
-            self._wrench_msgs[name] = msg
-        self._imu = Imu()
-        self._imu.header.frame_id = 'base_link'
-        self._object_msg = PoseStamped()
-        self._object_msg.header.frame_id = WORLD_FRAME
+            self._wire_ft[name] = FixedLayout(msg, {'force': (3, set_point('wrench.force')),
+                                                    'torque': (3, set_point('wrench.torque'))})
+        self._wire_clock = FixedLayout(Clock(), {}, stamp_setter=_set_clock)
+        imu = Imu()
+        imu.header.frame_id = 'base_link'
+        self._wire_imu = FixedLayout(imu, {
+            'orientation': (4, set_quaternion('orientation')),
+            'gyro': (3, set_point('angular_velocity')),
+            'accel': (3, set_point('linear_acceleration'))})
+        obj = PoseStamped()
+        obj.header.frame_id = WORLD_FRAME
+        self._wire_object = FixedLayout(obj, {'pose': (7, set_pose('pose'))})
         self._contacts_were_empty = False
+        self._markers: FixedLayout | None = None   # rebuilt when the boxes change (a reset)
+        self._marker_shapes: list = []
 
     def publish_state(self, s) -> None:
         """Publish one state snapshot on every state topic.
@@ -373,59 +420,55 @@ class SimBridge(Node):
         contact-free tick.
         """
         stamp = seconds_to_stamp(s.time)
+        sec, nanosec = stamp.sec, stamp.nanosec
+        wrenches = np.concatenate([np.concatenate((w.force, w.torque))
+                                   for w in s.wrenches.values()])
+        base = np.concatenate((s.base_position, s.base_quat_xyzw))
         # the controller's one message first: it starts while the standard topics go out
-        bundle = self._robot_state
-        bundle.header.stamp = stamp
-        bundle.joint_positions = array('d', s.joint_positions.tobytes())
-        bundle.joint_velocities = array('d', s.joint_velocities.tobytes())
-        _set_pose(bundle.base_pose, s.base_position, s.base_quat_xyzw)
-        bundle.wrench_frames = list(s.wrenches)
-        bundle.wrenches = [Wrench(force=Vector3(x=float(w.force[0]), y=float(w.force[1]),
-                                                z=float(w.force[2])),
-                                  torque=Vector3(x=float(w.torque[0]), y=float(w.torque[1]),
-                                                 z=float(w.torque[2])))
-                           for w in s.wrenches.values()]
-        self.pub_robot_state.publish(bundle)
-        js = self._js
-        js.header.stamp = stamp
-        js.position = bundle.joint_positions
-        js.velocity = bundle.joint_velocities
-        js.effort = array('d', s.joint_efforts.tobytes())
-        self.pub_joints.publish(js)
-        odom = self._odom
-        odom.header.stamp = stamp
-        _set_pose(odom.pose.pose, s.base_position, s.base_quat_xyzw)
+        wire = self._wire_robot_state
+        wire.set_stamp(sec, nanosec)
+        wire.set('positions', s.joint_positions)
+        wire.set('velocities', s.joint_velocities)
+        wire.set('base', base)
+        wire.set('wrenches', wrenches)
+        self.pub_robot_state.publish(wire.bytes())
+        wire = self._wire_joints
+        wire.set_stamp(sec, nanosec)
+        wire.set('position', s.joint_positions)
+        wire.set('velocity', s.joint_velocities)
+        wire.set('effort', s.joint_efforts)
+        self.pub_joints.publish(wire.bytes())
+        wire = self._wire_odom
+        wire.set_stamp(sec, nanosec)
+        wire.set('pose', base)
         rotation = quat_xyzw_to_matrix(s.base_quat_xyzw)
-        _set_vec(odom.twist.twist.linear, rotation.T @ s.base_linear_velocity)  # REP 105
-        _set_vec(odom.twist.twist.angular, s.base_angular_velocity)
-        self.pub_odom.publish(odom)
-        for name, wrench in s.wrenches.items():
-            msg = self._wrench_msgs[name]
-            msg.header.stamp = stamp
-            _set_vec(msg.wrench.force, wrench.force)
-            _set_vec(msg.wrench.torque, wrench.torque)
-            self.pub_ft[name].publish(msg)
+        wire.set('linear', rotation.T @ s.base_linear_velocity)  # REP 105: in the child frame
+        wire.set('angular', s.base_angular_velocity)
+        self.pub_odom.publish(wire.bytes())
+        for i, name in enumerate(s.wrenches):
+            wire = self._wire_ft[name]
+            wire.set_stamp(sec, nanosec)
+            wire.set('force', wrenches[6 * i:6 * i + 3])
+            wire.set('torque', wrenches[6 * i + 3:6 * i + 6])
+            self.pub_ft[name].publish(wire.bytes())
         # /clock after the state topics: nothing in the lockstep waits for it
-        self.pub_clock.publish(Clock(clock=stamp))
-        imu = self._imu
-        imu.header.stamp = stamp
-        _set_quat(imu.orientation, s.base_quat_xyzw)
-        _set_vec(imu.angular_velocity, s.imu_gyro)
-        _set_vec(imu.linear_acceleration, s.imu_accel)
-        self.pub_imu.publish(imu)
+        self._wire_clock.set_stamp(sec, nanosec)
+        self.pub_clock.publish(self._wire_clock.bytes())
+        wire = self._wire_imu
+        wire.set_stamp(sec, nanosec)
+        wire.set('orientation', s.base_quat_xyzw)
+        wire.set('gyro', s.imu_gyro)
+        wire.set('accel', s.imu_accel)
+        self.pub_imu.publish(wire.bytes())
         if s.object_pose is not None:
-            self._object_msg.header.stamp = stamp
-            _set_pose(self._object_msg.pose, *s.object_pose)
-            self.pub_object.publish(self._object_msg)
+            wire = self._wire_object
+            wire.set_stamp(sec, nanosec)
+            wire.set('pose', np.concatenate(s.object_pose))
+            self.pub_object.publish(wire.bytes())
         if s.contacts or not self._contacts_were_empty:
-            contacts = ContactArray()
-            contacts.header.stamp, contacts.header.frame_id = stamp, WORLD_FRAME
-            contacts.contacts = [Contact(
-                geom1=c.geom1, geom2=c.geom2, body1=c.body1, body2=c.body2, kind=c.kind,
-                position=Point(x=float(c.position[0]), y=float(c.position[1]),
-                               z=float(c.position[2])),
-                distance=c.distance, normal_force=c.normal_force) for c in s.contacts]
-            self.pub_contacts.publish(contacts)
+            self.pub_contacts.publish(contact_array_bytes(sec, nanosec, WORLD_FRAME, [
+                ((c.geom1, c.geom2, c.body1, c.body2, c.kind),
+                 (*c.position.tolist(), c.distance, c.normal_force)) for c in s.contacts]))
             self._contacts_were_empty = not s.contacts
 
     def publish_status(self) -> None:
@@ -459,21 +502,16 @@ class SimBridge(Node):
         with self._lock:
             boxes = self.sim.geom_boxes()
             stamp = seconds_to_stamp(self.sim.time)
-        array = MarkerArray()
-        for i, (name, pos, rot, size) in enumerate(boxes):
-            m = Marker(ns=name, id=i, type=Marker.CUBE, action=Marker.ADD)
-            m.header.stamp, m.header.frame_id = stamp, WORLD_FRAME
-            m.pose = _pose(pos, matrix_to_quat_xyzw(rot))
-            m.scale = _vec(size)
-            if name == 'obstacle':
-                m.color.r, m.color.g, m.color.b = 0.8, 0.2, 0.2
-            elif name == 'object':
-                m.color.r, m.color.g, m.color.b = 0.6, 0.5, 0.3
-            else:
-                m.color.r, m.color.g, m.color.b = 0.7, 0.7, 0.75
-            m.color.a = 1.0
-            array.markers.append(m)
-        self.pub_markers.publish(array)
+        shapes = [(name, size.tolist()) for name, _, _, size in boxes]
+        if self._markers is None or self._marker_shapes != shapes:   # once per scene
+            self._markers = _marker_layout(boxes)
+            self._marker_shapes = shapes
+        quat = np.zeros(4)
+        for i, (_, pos, rot, _) in enumerate(boxes):
+            mujoco.mju_mat2Quat(quat, rot.reshape(9))
+            self._markers.set(f'pose{i}', (*pos, *wxyz_to_xyzw(quat)))
+        self._markers.set_stamp(stamp.sec, stamp.nanosec)
+        self.pub_markers.publish(self._markers.bytes())
 
     def close(self) -> None:
         """Stop the simulation thread."""

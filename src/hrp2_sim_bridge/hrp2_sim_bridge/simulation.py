@@ -9,6 +9,7 @@ non-finite state) stops stepping until :meth:`Simulation.reset`.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import mujoco
 import numpy as np
@@ -117,6 +118,10 @@ class Simulation:
         self._accel = model.sensor('imu_accelerometer').adr[0]
         self._object_body = model.body('object').id if scene.object is not None else None
         self._geom_kind = self._classify_geoms()
+        self._geom_names = [model.geom(g).name for g in range(model.ngeom)]
+        self._geom_body_names = [model.body(model.geom_bodyid[g]).name
+                                 for g in range(model.ngeom)]
+        self._pair_kind: dict[tuple[int, int], str | None] = {}
         self.home_joint_positions = half_sitting_joint_positions()
         q = half_sitting_q(self._pin_model)
         self.data.qpos[self._base_qpos:self._base_qpos + 3] = q[0:3]
@@ -180,11 +185,12 @@ class Simulation:
         if self.diverged:
             raise SimulationDiverged(self.divergence_message)
         mujoco.mj_step(self.model, self.data, nstep=self.steps_per_control)
-        counts = self.data.warning.number.copy()
-        new = np.nonzero(counts > self._warning_counts)[0]
-        self._warning_counts = counts
-        if len(new) or not (np.all(np.isfinite(self.data.qpos))
-                            and np.all(np.isfinite(self.data.qvel))):
+        counts = self.data.warning.number
+        # one sum per array: a NaN or inf anywhere makes it non-finite (cheaper than isfinite)
+        if (counts > self._warning_counts).any() or not math.isfinite(
+                float(self.data.qpos.sum()) + float(self.data.qvel.sum())):
+            new = np.nonzero(counts > self._warning_counts)[0]
+            self._warning_counts = counts.copy()
             names = [mujoco.mjtWarning(int(i)).name for i in new]
             self.diverged = True
             self.divergence_message = (
@@ -205,13 +211,11 @@ class Simulation:
         return Wrench(force=-self.data.sensordata[f_adr:f_adr + 3].copy(),
                       torque=-self.data.sensordata[t_adr:t_adr + 3].copy())
 
-    def contacts(self) -> list[ContactInfo]:
-        """Active contacts, classified."""
-        result = []
-        force = np.zeros(6)
-        for i in range(self.data.ncon):
-            c = self.data.contact[i]
-            k1, k2 = self._geom_kind[c.geom1], self._geom_kind[c.geom2]
+    def _contact_kind(self, g1: int, g2: int) -> str | None:
+        """What a contact between two geoms is (None: not reported), cached per pair."""
+        key = (g1, g2)
+        if key not in self._pair_kind:
+            k1, k2 = self._geom_kind[g1], self._geom_kind[g2]
             kinds = {k1, k2}
             robotic = kinds & {'robot', 'sole'}
             if robotic and 'obstacle' in kinds:
@@ -227,12 +231,28 @@ class Simulation:
             elif k1 in ('robot', 'sole') and k2 in ('robot', 'sole'):
                 kind = 'robot_self'   # one leg against the other
             else:
+                kind = None
+            self._pair_kind[key] = kind
+        return self._pair_kind[key]
+
+    def contacts(self) -> list[ContactInfo]:
+        """Active contacts, classified."""
+        result = []
+        n = self.data.ncon
+        if not n:
+            return result
+        force = np.zeros(6)
+        contact = self.data.contact
+        geoms = contact.geom[:n].tolist()
+        positions, distances = contact.pos[:n].copy(), contact.dist[:n].tolist()
+        for i, (g1, g2) in enumerate(geoms):
+            kind = self._contact_kind(g1, g2)
+            if kind is None:
                 continue
             mujoco.mj_contactForce(self.model, self.data, i, force)
-            b1 = self.model.body(self.model.geom_bodyid[c.geom1]).name
-            b2 = self.model.body(self.model.geom_bodyid[c.geom2]).name
-            result.append(ContactInfo(self.model.geom(c.geom1).name, self.model.geom(c.geom2).name,
-                                      b1, b2, kind, c.pos.copy(), float(c.dist), float(force[0])))
+            result.append(ContactInfo(self._geom_names[g1], self._geom_names[g2],
+                                      self._geom_body_names[g1], self._geom_body_names[g2],
+                                      kind, positions[i], distances[i], float(force[0])))
         return result
 
     def state(self) -> SimState:

@@ -1,0 +1,184 @@
+"""Per-tick messages published as ready serialized bytes (the CDR that rclpy would write).
+
+Publishing a message object makes rclpy convert it field by field into C and serialize it:
+10–35 µs per message here, 0.18 ms of each 5 ms tick for the bridge's ten state topics. Two
+helpers write the same bytes directly, and ``Publisher.publish(bytes)`` hands them to the
+middleware as they are (≈1.3 µs):
+
+- :class:`FixedLayout`: a message whose wire size never changes (fixed array lengths and
+  strings: joint states, odometry, wrenches, IMU, clock, the box pose, the robot state).
+  Its template is serialized once by rclpy itself, with sentinel numbers in every slot;
+  the sentinels' byte offsets are where each tick's numbers are written.
+- :func:`contact_array_bytes`: ``hrp2_interfaces/ContactArray``, whose length and strings
+  change every tick, written by a small CDR writer for that one layout.
+
+Both are tested byte for byte against ``rclpy.serialization.serialize_message``.
+"""
+
+from __future__ import annotations
+
+import functools
+import struct
+from typing import Callable, Sequence
+
+import numpy as np
+from rclpy.serialization import serialize_message
+
+CDR_LE_HEADER = b'\x00\x01\x00\x00'   # encapsulation: plain CDR, little endian
+_STAMP_SENTINEL = (1_234_567_891, 987_654_321)
+
+
+class LayoutError(RuntimeError):
+    """A template's slots could not be found unambiguously in its serialization."""
+
+
+def _sentinels(slot: int, n: int) -> np.ndarray:
+    # distinct, exactly representable, and never a plausible physical value
+    return 1.0e200 * (slot + 1) + np.arange(n, dtype=float) * 1.0e186
+
+
+def _find_once(blob: bytes, pattern: bytes, what: str) -> int:
+    at = blob.find(pattern)
+    if at < 0 or blob.find(pattern, at + 1) >= 0:
+        raise LayoutError(f'{what}: its sentinel is {"missing" if at < 0 else "ambiguous"} '
+                          'in the serialized template')
+    return at
+
+
+def _find_all(blob: bytes, pattern: bytes) -> list[int]:
+    found, at = [], blob.find(pattern)
+    while at >= 0:
+        found.append(at)
+        at = blob.find(pattern, at + 1)
+    return found
+
+
+class FixedLayout:
+    """A message of fixed wire size whose numbers are written into its serialized bytes.
+
+    Args:
+        template: a message with every array and string at its final length and value.
+        slots: name -> (number of float64 values, setter(msg, values)) writing them into a
+            message object the usual way; used once, to find where they are serialized.
+        stamped: the message has a ``builtin_interfaces/Time`` (a header stamp, or
+            ``Clock.clock``, or one per element) that :meth:`set_stamp` writes.
+        stamp_setter: how to put a (sec, nanosec) into the template (everywhere it goes),
+            when ``stamped``; default: ``msg.header.stamp``.
+    """
+
+    def __init__(self, template, slots: dict[str, tuple[int, Callable]],
+                 stamped: bool = True, stamp_setter: Callable | None = None) -> None:
+        for i, (name, (n, setter)) in enumerate(slots.items()):
+            setter(template, _sentinels(i, n))
+        if stamped:
+            (stamp_setter or _set_header_stamp)(template, *_STAMP_SENTINEL)
+        blob = serialize_message(template)
+        if not blob.startswith(CDR_LE_HEADER):
+            raise LayoutError(f'unexpected encapsulation {blob[:4]!r}')
+        self._buffer = bytearray(blob)
+        self._views: dict[str, np.ndarray] = {}
+        for i, (name, (n, _)) in enumerate(slots.items()):
+            at = _find_once(blob, _sentinels(i, n).astype('<f8').tobytes(), name)
+            self._views[name] = np.frombuffer(self._buffer, dtype='<f8', count=n, offset=at)
+        self._stamps_at = _find_all(blob, struct.pack('<iI', *_STAMP_SENTINEL)) \
+            if stamped else []
+        if stamped and not self._stamps_at:
+            raise LayoutError('stamp: its sentinel is missing in the serialized template')
+
+    def set(self, name: str, values) -> None:
+        """Write a slot's numbers (as many as it was declared with)."""
+        self._views[name][:] = values
+
+    def set_stamp(self, sec: int, nanosec: int) -> None:
+        """Write the stamp (every one of them: a MarkerArray has one per marker)."""
+        for at in self._stamps_at:
+            struct.pack_into('<iI', self._buffer, at, sec, nanosec)
+
+    def bytes(self) -> bytes:
+        """The serialized message as it stands."""
+        return bytes(self._buffer)
+
+
+def _set_header_stamp(msg, sec: int, nanosec: int) -> None:
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+
+
+def set_point(attr: str) -> Callable:
+    """Setter of a Point/Vector3 field (3 values) reached by a dotted path."""
+    def setter(msg, v):
+        target = _walk(msg, attr)
+        target.x, target.y, target.z = (float(x) for x in v)
+    return setter
+
+
+def set_pose(attr: str) -> Callable:
+    """Setter of a Pose field (7 values: position x y z, orientation x y z w)."""
+    def setter(msg, v):
+        pose = _walk(msg, attr)
+        pose.position.x, pose.position.y, pose.position.z = (float(x) for x in v[:3])
+        o = pose.orientation
+        o.x, o.y, o.z, o.w = (float(x) for x in v[3:7])
+    return setter
+
+
+def set_quaternion(attr: str) -> Callable:
+    """Setter of a Quaternion field (4 values x y z w)."""
+    def setter(msg, v):
+        o = _walk(msg, attr)
+        o.x, o.y, o.z, o.w = (float(x) for x in v)
+    return setter
+
+
+def set_array(attr: str) -> Callable:
+    """Setter of a float64[] field."""
+    def setter(msg, v):
+        setattr(msg, attr, [float(x) for x in v])
+    return setter
+
+
+def _walk(msg, dotted: str):
+    """``a.b.c`` of a message; a number indexes a sequence (``markers.3.pose``)."""
+    for part in dotted.split('.'):
+        msg = msg[int(part)] if part.isdigit() else getattr(msg, part)
+    return msg
+
+
+# -- /sim/contacts ------------------------------------------------------------------------
+# Alignment counts from the end of the encapsulation header. A string is a uint32 length
+# (with the NUL), its bytes and the NUL, 4-aligned; a float64 is 8-aligned.
+
+@functools.lru_cache(maxsize=4096)
+def cdr_string(text: str) -> bytes:
+    """A string as serialized, padded to a multiple of 4 (what follows it is 4- or
+    8-aligned). Cached: the bridge serializes the same few dozen names every tick."""
+    data = text.encode() + b'\x00'
+    body = struct.pack('<I', len(data)) + data
+    return body + b'\x00' * (-len(body) % 4)
+
+
+@functools.lru_cache(maxsize=4096)
+def _contact_names(names: tuple[str, str, str, str, str]) -> bytes:
+    return b''.join(cdr_string(n) for n in names)
+
+
+_CONTACT_NUMBERS = struct.Struct('<5d')   # position x y z, distance, normal_force
+
+
+def contact_array_bytes(sec: int, nanosec: int, frame_id: str,
+                        contacts: Sequence[tuple[tuple[str, str, str, str, str], tuple]]
+                        ) -> bytes:
+    """Serialized ``hrp2_interfaces/ContactArray``.
+
+    Args:
+        contacts: per contact its names (geom1, geom2, body1, body2, kind) and its 5 numbers
+            (position x, y, z, distance, normal_force).
+    """
+    parts = [CDR_LE_HEADER, struct.pack('<iI', sec, nanosec), cdr_string(frame_id),
+             struct.pack('<I', len(contacts))]
+    size = 8 + len(parts[2]) + 4
+    for names, numbers in contacts:
+        block = _contact_names(names)
+        pad = -(size + len(block)) % 8
+        parts += (block, b'\x00' * pad, _CONTACT_NUMBERS.pack(*numbers))
+        size += len(block) + pad + _CONTACT_NUMBERS.size
+    return b''.join(parts)

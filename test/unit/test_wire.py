@@ -1,0 +1,160 @@
+"""The bridge's ready-serialized messages are what rclpy serializes.
+
+``hrp2_sim_bridge.wire`` writes the CDR of the per-tick state topics itself; a wrong offset
+or alignment would hand every subscriber garbage (or a message that does not decode), so
+each layout is compared with ``rclpy.serialization.serialize_message`` of the same message
+built field by field: the same length, and decoded, the same message (not the same bytes:
+rclpy leaves its alignment padding uninitialised, 'odom_frame' came out padded with an
+'s'). The bridge's own publishing is checked against the simulation's numbers topic by
+topic.
+"""
+
+import math
+
+import numpy as np
+import pytest
+import rclpy
+from hrp2_interfaces.msg import Contact, ContactArray, RobotState
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from hrp2_sim_bridge.wire import (
+    FixedLayout, LayoutError, contact_array_bytes, set_array, set_point, set_pose)
+
+
+def _assert_same_message(ours: bytes, msg) -> None:
+    assert len(ours) == len(serialize_message(msg))
+    assert deserialize_message(ours, type(msg)) == msg
+
+
+def _contact(rng, names):
+    return Contact(geom1=names[0], geom2=names[1], body1=names[2], body2=names[3],
+                   kind=names[4], position=_point(rng.normal(size=3)),
+                   distance=float(rng.normal()), normal_force=float(rng.normal()))
+
+
+def _point(v):
+    from geometry_msgs.msg import Point
+    return Point(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+@pytest.mark.parametrize('count', [0, 1, 2, 7])
+def test_contact_array_matches_rclpy(count):
+    """Names of every length modulo 4 (each changes the padding before the numbers), the
+    empty name, a non-ASCII one, several frame ids."""
+    rng = np.random.default_rng(count)
+    pool = ['', 'a', 'ab', 'abc', 'abcd', 'l_sole_collision', 'floor', 'sole_floor', 'bö',
+            'r_shank_collision_x']
+    for frame in ('world', '', 'odom_frame'):
+        names = [tuple(pool[k] for k in rng.integers(0, len(pool), 5)) for _ in range(count)]
+        msg = ContactArray(contacts=[_contact(rng, n) for n in names])
+        msg.header.frame_id = frame
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 12345, 678_000_000
+        ours = contact_array_bytes(12345, 678_000_000, frame, [
+            ((c.geom1, c.geom2, c.body1, c.body2, c.kind),
+             (c.position.x, c.position.y, c.position.z, c.distance, c.normal_force))
+            for c in msg.contacts])
+        _assert_same_message(ours, msg)
+
+
+def test_fixed_layout_matches_rclpy_after_every_write():
+    rng = np.random.default_rng(3)
+    template = JointState(name=['a', 'bb', 'ccc'])
+    template.header.frame_id = 'world'
+    wire = FixedLayout(template, {'position': (3, set_array('position')),
+                                  'velocity': (3, set_array('velocity'))})
+    for _ in range(5):
+        p, v = rng.normal(size=3), rng.normal(size=3)
+        wire.set('position', p)
+        wire.set('velocity', v)
+        wire.set_stamp(7, 999_999_999)
+        expected = JointState(name=['a', 'bb', 'ccc'], position=p.tolist(), velocity=v.tolist())
+        expected.header.frame_id = 'world'
+        expected.header.stamp.sec, expected.header.stamp.nanosec = 7, 999_999_999
+        _assert_same_message(wire.bytes(), expected)
+
+
+def test_fixed_layout_refuses_a_slot_it_cannot_find():
+    """A setter that writes nothing (a wrong path) leaves no sentinel to find."""
+    with pytest.raises(LayoutError, match='twist'):
+        FixedLayout(Odometry(), {'twist': (3, lambda msg, v: None)})
+
+
+class _Capture:
+    """Stands in for a publisher: keeps what the bridge publishes."""
+
+    def __init__(self):
+        self.sent = []
+
+    def publish(self, msg):
+        self.sent.append(msg)
+
+
+def test_the_bridge_publishes_the_simulation_numbers():
+    """Every state topic of one tick, decoded, carries the numbers of the SimState (pivot
+    scene: the box pose and hand contacts too)."""
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu
+
+    from hrp2_description.quaternion import quat_xyzw_to_matrix
+    from hrp2_sim_bridge.sim_bridge_node import SimBridge
+    rclpy.init(args=['test', '--ros-args', '-p', 'scenario:=pivot', '-p', 'lockstep:=false'])
+    try:
+        node = SimBridge(start_loop=False)
+        for _ in range(40):
+            node.sim.step()
+        s = node.sim.state()
+        topics = {'robot_state': 'pub_robot_state', 'joints': 'pub_joints', 'odom': 'pub_odom',
+                  'clock': 'pub_clock', 'imu': 'pub_imu', 'object': 'pub_object',
+                  'contacts': 'pub_contacts'}
+        captured = {key: _Capture() for key in topics}
+        for key, attr in topics.items():
+            setattr(node, attr, captured[key])
+        node.pub_ft = {name: _Capture() for name in node.pub_ft}
+        node.publish_state(s)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+    def one(capture, msg_type):
+        assert len(capture.sent) == 1 and isinstance(capture.sent[0], bytes)
+        return deserialize_message(capture.sent[0], msg_type)
+    stamp = (int(math.floor(s.time)), int(round((s.time - math.floor(s.time)) * 1e9)))
+    rs = one(captured['robot_state'], RobotState)
+    assert (rs.header.stamp.sec, rs.header.stamp.nanosec) == stamp
+    assert np.array_equal(rs.joint_positions, s.joint_positions)
+    assert np.array_equal(rs.joint_velocities, s.joint_velocities)
+    p, o = rs.base_pose.position, rs.base_pose.orientation
+    assert np.array_equal([p.x, p.y, p.z, o.x, o.y, o.z, o.w],
+                          np.concatenate((s.base_position, s.base_quat_xyzw)))
+    assert list(rs.wrench_frames) == list(s.wrenches)
+    for w, (name, expected) in zip(rs.wrenches, s.wrenches.items()):
+        assert np.array_equal([w.force.x, w.force.y, w.force.z], expected.force)
+        assert np.array_equal([w.torque.x, w.torque.y, w.torque.z], expected.torque)
+        ft = one(node.pub_ft[name], WrenchStamped)
+        assert ft.header.frame_id == name and ft.wrench == w
+    js = one(captured['joints'], JointState)
+    assert np.array_equal(js.effort, s.joint_efforts) and np.array_equal(js.position,
+                                                                        s.joint_positions)
+    od = one(captured['odom'], Odometry)
+    assert od.pose.pose == rs.base_pose and od.child_frame_id == 'base_link'
+    linear = quat_xyzw_to_matrix(s.base_quat_xyzw).T @ s.base_linear_velocity
+    t = od.twist.twist
+    assert np.allclose([t.linear.x, t.linear.y, t.linear.z], linear, rtol=0, atol=1e-15)
+    assert np.array_equal([t.angular.x, t.angular.y, t.angular.z], s.base_angular_velocity)
+    clock = one(captured['clock'], Clock)
+    assert (clock.clock.sec, clock.clock.nanosec) == stamp
+    imu = one(captured['imu'], Imu)
+    assert np.array_equal([imu.angular_velocity.x, imu.angular_velocity.y,
+                           imu.angular_velocity.z], s.imu_gyro)
+    box = one(captured['object'], PoseStamped).pose
+    assert np.array_equal([box.position.x, box.position.y, box.position.z],
+                          s.object_pose[0])
+    contacts = one(captured['contacts'], ContactArray).contacts
+    assert len(contacts) == len(s.contacts) > 0
+    for got, c in zip(contacts, s.contacts):
+        assert (got.geom1, got.geom2, got.body1, got.body2, got.kind) == (
+            c.geom1, c.geom2, c.body1, c.body2, c.kind)
+        assert got.normal_force == c.normal_force and got.position.z == c.position[2]
