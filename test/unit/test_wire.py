@@ -19,7 +19,7 @@ from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from hrp2_sim_bridge.wire import (
+from hrp2_description.wire import (
     FixedLayout, LayoutError, contact_array_bytes, set_array, set_point, set_pose)
 
 
@@ -158,3 +158,42 @@ def test_the_bridge_publishes_the_simulation_numbers():
         assert (got.geom1, got.geom2, got.body1, got.body2, got.kind) == (
             c.geom1, c.geom2, c.body1, c.body2, c.kind)
         assert got.normal_force == c.normal_force and got.position.z == c.position[2]
+
+
+@pytest.mark.parametrize('names', [('a',), ('ab', 'abc', 'abcd', 'abcde'), tuple(
+    f'joint_{i}' for i in range(30)), ()])
+def test_robot_state_reader_matches_rclpy(names):
+    """Every name length modulo 4 and the empty arrays shift the alignment of what follows."""
+    from geometry_msgs.msg import Wrench
+    from hrp2_description.wire import read_robot_state
+    rng = np.random.default_rng(len(names))
+    frames = ('l_ankle', 'r_ankle', 'l_wrist', 'rr')[:len(names) % 5]
+    msg = RobotState(joint_names=list(names), joint_positions=rng.normal(size=len(names)).tolist(),
+                     joint_velocities=rng.normal(size=len(names)).tolist(),
+                     wrench_frames=list(frames), wrenches=[Wrench() for _ in frames])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 42, 5_000_000
+    msg.header.frame_id = 'wor'
+    pose = rng.normal(size=7)
+    set_pose('base_pose')(msg, pose)
+    wrenches = rng.normal(size=(len(frames), 6))
+    for w, v in zip(msg.wrenches, wrenches):
+        set_point('force')(w, v[:3])
+        set_point('torque')(w, v[3:])
+    view = read_robot_state(serialize_message(msg))
+    assert (view.sec, view.nanosec) == (42, 5_000_000)
+    assert view.joint_names == names and view.wrench_frames == frames
+    assert np.array_equal(view.joint_positions, msg.joint_positions)
+    assert np.array_equal(view.joint_velocities, msg.joint_velocities)
+    assert np.array_equal(view.base_pose, pose)
+    assert np.array_equal(view.wrenches, wrenches.reshape(-1, 6))
+
+
+def test_robot_state_reader_refuses_bad_bytes():
+    from hrp2_description.wire import read_robot_state
+    blob = serialize_message(RobotState(joint_names=['a', 'b'], joint_positions=[1.0, 2.0],
+                                        joint_velocities=[0.0, 0.0]))
+    for cut in (10, len(blob) // 2, len(blob) - 1):
+        with pytest.raises(ValueError, match='truncated'):
+            read_robot_state(blob[:cut])
+    with pytest.raises(ValueError, match='little-endian'):
+        read_robot_state(b'\x00\x00\x00\x00' + blob[4:])

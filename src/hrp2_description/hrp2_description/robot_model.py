@@ -89,12 +89,26 @@ def frame_id(model, name: str) -> int:
 def configuration(model, joint_positions, base_position=(0.0, 0.0, 0.0),
                   base_quat_xyzw=(0.0, 0.0, 0.0, 1.0)) -> np.ndarray:
     """Pinocchio ``q`` from base pose and joint angles in :data:`JOINT_NAMES` order."""
-    import pinocchio as pin
-    q = pin.neutral(model)
+    neutral, q_index = _configuration_layout(model)
+    q = neutral.copy()
     q[0:3] = base_position
     q[3:7] = base_quat_xyzw
-    q[joint_q_indices(model)] = joint_positions
+    q[q_index] = joint_positions
     return q
+
+
+# id(model) -> (model, neutral q, joint_q_indices); the model is kept so that its id is not
+# reused while cached. The controller calls configuration() every tick: the lookups by name
+# cost 36 µs of its 0.8 ms.
+_LAYOUTS: dict[int, tuple[object, np.ndarray, np.ndarray]] = {}
+
+
+def _configuration_layout(model) -> tuple[np.ndarray, np.ndarray]:
+    hit = _LAYOUTS.get(id(model))
+    if hit is None:
+        import pinocchio as pin
+        hit = _LAYOUTS[id(model)] = (model, pin.neutral(model), joint_q_indices(model))
+    return hit[1], hit[2]
 
 
 def half_sitting_q(model) -> np.ndarray:

@@ -51,7 +51,7 @@ from hrp2_description.quaternion import (
 from hrp2_description.robot_model import urdf_text
 from hrp2_tasks.stamps import header_seconds, seconds_to_stamp
 from hrp2_sim_bridge.simulation import FT_SITES, CommandError, Simulation, SimulationDiverged
-from hrp2_sim_bridge.wire import (
+from hrp2_description.wire import (
     FixedLayout, contact_array_bytes, set_array, set_point, set_pose, set_quaternion)
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,

@@ -16,6 +16,7 @@ and the recorder, so that the bag holds every command from t = 0).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import threading
 
 import numpy as np
@@ -32,10 +33,10 @@ from sensor_msgs.msg import JointState
 from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.parameters import Param, declare
+from hrp2_description.wire import FixedLayout, RobotStateView, read_robot_state, set_array
 from hrp2_description.world_constants import CONTROL_PERIOD_S
 from rmc_controller.controller import ControllerConfig, ControllerCore
 from hrp2_tasks.plan import PROBE_TASK_ID, PlanError, plan_from_msg
-from hrp2_tasks.stamps import header_seconds
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # 100 deep (0.5 s of sim time): a reliable writer drops what a lagging reader (the recorder
@@ -73,6 +74,20 @@ class NodeConfig:
     command_subscribers: int   # matched /joint_commands subscribers before the first command
 
 
+@functools.lru_cache(maxsize=8)
+def _input_order(joint_names: tuple[str, ...], wrench_frames: tuple[str, ...]
+             ) -> tuple[np.ndarray, dict[str, int]]:
+    """Where each of JOINT_NAMES and FT_FRAMES is in a state's arrays (cached: the sim
+    sends the same names every tick)."""
+    index = {n: i for i, n in enumerate(joint_names)}
+    frames = {n: i for i, n in enumerate(wrench_frames)}
+    missing = [n for n in JOINT_NAMES if n not in index] + \
+        [n for n in FT_FRAMES if n not in frames]
+    if missing:
+        raise ValueError(f'missing {missing}')
+    return np.array([index[n] for n in JOINT_NAMES]), {n: frames[n] for n in FT_FRAMES}
+
+
 def _point(v) -> Point:
     return Point(x=float(v[0]), y=float(v[1]), z=float(v[2]) if len(v) > 2 else 0.0)
 
@@ -88,7 +103,11 @@ class RmcControllerNode(Node):
         self._last_state_wall = self._wall.now()
         self.pub_command = self.create_publisher(JointState, '/joint_commands', PUBLISHER_QOS)
         self.pub_state = self.create_publisher(WbcState, '/wbc/state', PUBLISHER_QOS)
-        self.create_subscription(RobotState, '/sim/robot_state', self._on_state, QOS)
+        # raw: read by hrp2_description.wire without message objects (45 µs per message)
+        self.create_subscription(RobotState, '/sim/robot_state', self._on_state, QOS, raw=True)
+        # the command goes out as serialized bytes too: names fixed, the numbers written in
+        self._command = FixedLayout(JointState(name=list(JOINT_NAMES)), {
+            'position': (len(JOINT_NAMES), set_array('position'))})
         # a callback group of its own: while a request awaits its plan check, the state
         # subscription (default group) goes on ticking
         self.create_service(ExecutePlan, '/wbc/execute', service_guard(
@@ -105,12 +124,17 @@ class RmcControllerNode(Node):
             static_balancing=self.config.static_balancing,
             sideways_compliance=self.config.sideways_compliance))
         self._last_tick = -1.0
-        self._last_command: JointState | None = None
+        self._commanded = False      # a command went out since the (re)start
         self._waiting_logged = False
 
     # -- input ----------------------------------------------------------------------------
-    def _on_state(self, msg: RobotState) -> None:
-        stamp = header_seconds(msg)
+    def _on_state(self, blob: bytes) -> None:
+        try:
+            msg = read_robot_state(blob)
+        except ValueError as exc:
+            self.get_logger().error(f'/sim/robot_state ignored: {exc}', throttle_duration_sec=1.0)
+            return
+        stamp = msg.sec + 1e-9 * msg.nanosec
         if stamp < self._last_tick - 0.5 * CONTROL_PERIOD_S:
             # the sim's clock went back: it was reset (/sim/reset) and stands in half-sitting
             # again; what the controller held (plan, stamps, last command) belongs to before
@@ -121,11 +145,11 @@ class RmcControllerNode(Node):
                 + (f'; plan {running!r} dropped' if running else ''))
             self._restart()
         self._last_state_wall = self._wall.now()
-        if self._last_command is None and not self._command_subscribers_matched():
+        if not self._commanded and not self._command_subscribers_matched():
             return      # the sim repeats t = 0 until it has a command: nothing is lost
-        if stamp <= self._last_tick and self._last_command is not None:
-            self._last_command.header.stamp = msg.header.stamp  # the sim repeats t = 0
-            self.pub_command.publish(self._last_command)
+        if stamp <= self._last_tick and self._commanded:
+            self._command.set_stamp(msg.sec, msg.nanosec)  # the sim repeats t = 0
+            self.pub_command.publish(self._command.bytes())
             return
         self._last_tick = stamp
         self.tick(stamp, msg)
@@ -149,8 +173,8 @@ class RmcControllerNode(Node):
         return False
 
     # -- control --------------------------------------------------------------------------
-    def _inputs(self, state: RobotState) -> tuple[np.ndarray, dict]:
-        """Measured configuration and wrist/ankle forces of a robot state message.
+    def _inputs(self, state: RobotStateView) -> tuple[np.ndarray, dict]:
+        """Measured configuration and wrist/ankle forces of a robot state.
 
         Raises:
             ValueError: a joint or F/T frame is missing, or the arrays do not match.
@@ -161,19 +185,12 @@ class RmcControllerNode(Node):
                              f'{len(state.joint_positions)} positions, '
                              f'{len(state.wrench_frames)} wrench frames for '
                              f'{len(state.wrenches)} wrenches')
-        index = {n: i for i, n in enumerate(state.joint_names)}
-        forces = {name: w.force for name, w in zip(state.wrench_frames, state.wrenches)}
-        missing = [n for n in JOINT_NAMES if n not in index] + \
-            [n for n in FT_FRAMES if n not in forces]
-        if missing:
-            raise ValueError(f'missing {missing}')
-        q_joints = np.array([state.joint_positions[index[n]] for n in JOINT_NAMES])
-        p, o = state.base_pose.position, state.base_pose.orientation
-        q = self.core.measured_configuration(q_joints, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
-        return q, {name: np.array([forces[name].x, forces[name].y, forces[name].z])
-                   for name in FT_FRAMES}
+        joints, wrenches = _input_order(state.joint_names, state.wrench_frames)
+        base = state.base_pose
+        q = self.core.measured_configuration(state.joint_positions[joints], base[:3], base[3:])
+        return q, {name: state.wrenches[i, :3] for name, i in wrenches.items()}
 
-    def tick(self, now: float, state: RobotState) -> None:
+    def tick(self, now: float, state: RobotStateView) -> None:
         """One control period on the robot state stamped ``now``."""
         try:
             q, wrenches = self._inputs(state)
@@ -192,10 +209,10 @@ class RmcControllerNode(Node):
             out = self.core.tick(now, q, wrenches)   # holding what the reference has now
         if out.event:
             self.get_logger().info(out.event)
-        command = JointState(name=list(JOINT_NAMES), position=out.command.tolist())
-        command.header.stamp = state.header.stamp
-        self.pub_command.publish(command)
-        self._last_command = command
+        self._command.set_stamp(state.sec, state.nanosec)
+        self._command.set('position', out.command)
+        self.pub_command.publish(self._command.bytes())
+        self._commanded = True
         wbc = WbcState(com=_point(out.com), com_reference=_point(out.com_reference),
                          static_balancing_point=_point(out.balancing_point),
                          balancing_point_reference=_point(out.balancing_point_reference),
@@ -208,7 +225,7 @@ class RmcControllerNode(Node):
                          hand_forces=[float(v) for v in out.hand_forces], phase=out.phase,
                          task_id=self.core.plan.task_id if self.core.plan else '',
                          plan_progress=float(out.progress))
-        wbc.header.stamp = state.header.stamp
+        wbc.header.stamp.sec, wbc.header.stamp.nanosec = state.sec, state.nanosec
         wbc.header.frame_id = 'world'
         self.pub_state.publish(wbc)
 

@@ -1,4 +1,4 @@
-"""Per-tick messages published as ready serialized bytes (the CDR that rclpy would write).
+"""Per-tick messages as serialized bytes (the CDR rclpy would write), written and read directly.
 
 Publishing a message object makes rclpy convert it field by field into C and serialize it:
 10–35 µs per message here, 0.18 ms of each 5 ms tick for the bridge's ten state topics. Two
@@ -12,11 +12,15 @@ middleware as they are (≈1.3 µs):
 - :func:`contact_array_bytes`: ``hrp2_interfaces/ContactArray``, whose length and strings
   change every tick, written by a small CDR writer for that one layout.
 
-Both are tested byte for byte against ``rclpy.serialization.serialize_message``.
+And one reader: :func:`read_robot_state` decodes ``/sim/robot_state`` (the controller's
+input) from the bytes of a ``raw=True`` subscription, without message objects.
+
+All are tested against ``rclpy.serialization`` (``test/unit/test_wire.py``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import struct
 from typing import Callable, Sequence
@@ -182,3 +186,81 @@ def contact_array_bytes(sec: int, nanosec: int, frame_id: str,
         parts += (block, b'\x00' * pad, _CONTACT_NUMBERS.pack(*numbers))
         size += len(block) + pad + _CONTACT_NUMBERS.size
     return b''.join(parts)
+
+
+# -- /sim/robot_state, read ----------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class RobotStateView:
+    """The numbers of one serialized ``hrp2_interfaces/RobotState`` (see :func:`read_robot_state`)."""
+
+    sec: int
+    nanosec: int
+    joint_names: tuple[str, ...]
+    joint_positions: np.ndarray     # (n,)
+    joint_velocities: np.ndarray    # (n,)
+    base_pose: np.ndarray           # (7,) position x y z, orientation x y z w
+    wrench_frames: tuple[str, ...]
+    wrenches: np.ndarray            # (m, 6) force x y z, torque x y z
+
+
+class _Reader:
+    """Little-endian CDR, alignment counted from the end of the encapsulation header."""
+
+    def __init__(self, blob: bytes) -> None:
+        if blob[:4] != CDR_LE_HEADER:
+            raise ValueError(f'not little-endian CDR (encapsulation {blob[:4]!r})')
+        self.blob, self.at = blob, 4
+
+    def _take(self, size: int, alignment: int) -> int:
+        self.at += -(self.at - 4) % alignment
+        start = self.at
+        self.at += size
+        if self.at > len(self.blob):
+            raise ValueError(f'truncated message: {len(self.blob)} bytes, needs {self.at}')
+        return start
+
+    def uint32(self) -> int:
+        return struct.unpack_from('<I', self.blob, self._take(4, 4))[0]
+
+    def strings(self) -> tuple[str, ...]:
+        """A string[]; decoded once per distinct byte block (the names rarely change)."""
+        self.at += -(self.at - 4) % 4
+        start, n = self.at, self.uint32()
+        for _ in range(n):
+            self._take(self.uint32(), 1)
+        return _decode_strings(self.blob[start:self.at])
+
+    def doubles(self, n: int) -> np.ndarray:
+        return np.frombuffer(self.blob, dtype='<f8', count=n, offset=self._take(8 * n, 8))
+
+
+@functools.lru_cache(maxsize=64)
+def _decode_strings(block: bytes) -> tuple[str, ...]:
+    # block: the uint32 count, then per string its uint32 length, bytes and NUL (4-aligned
+    # at the block's start: the block starts 4-aligned, so offsets within it are the same)
+    n, at, out = struct.unpack_from('<I', block)[0], 4, []
+    for _ in range(n):
+        at += -at % 4
+        length = struct.unpack_from('<I', block, at)[0]
+        out.append(block[at + 4:at + 4 + length - 1].decode())
+        at += 4 + length
+    return tuple(out)
+
+
+def read_robot_state(blob: bytes) -> RobotStateView:
+    """Decode a serialized ``hrp2_interfaces/RobotState`` (what a ``raw=True`` subscription
+    delivers) without building message objects: 45 µs per message with rclpy here.
+
+    Raises:
+        ValueError: truncated or not little-endian CDR.
+    """
+    r = _Reader(blob)
+    sec, nanosec = struct.unpack_from('<iI', blob, r._take(8, 4))
+    r._take(r.uint32(), 1)                       # header.frame_id
+    names = r.strings()
+    positions = r.doubles(r.uint32())
+    velocities = r.doubles(r.uint32())
+    base = r.doubles(7)
+    frames = r.strings()
+    wrenches = r.doubles(6 * r.uint32()).reshape(-1, 6)
+    return RobotStateView(sec, nanosec, names, positions, velocities, base, frames, wrenches)
