@@ -1,12 +1,13 @@
-"""The bridge's ready-serialized messages are what rclpy serializes.
+"""The messages the bridge and the controller serialize and read themselves are rclpy's.
 
-``hrp2_sim_bridge.wire`` writes the CDR of the per-tick state topics itself; a wrong offset
+``hrp2_description.wire`` writes the CDR of the per-tick state topics itself (and reads
+``/sim/robot_state`` in the controller); a wrong offset
 or alignment would hand every subscriber garbage (or a message that does not decode), so
 each layout is compared with ``rclpy.serialization.serialize_message`` of the same message
 built field by field: the same length, and decoded, the same message (not the same bytes:
 rclpy leaves its alignment padding uninitialised, 'odom_frame' came out padded with an
 's'). The bridge's own publishing is checked against the simulation's numbers topic by
-topic.
+topic, and the reader against messages rclpy serialized.
 """
 
 import math

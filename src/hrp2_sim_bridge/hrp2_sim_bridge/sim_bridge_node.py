@@ -49,10 +49,10 @@ from hrp2_description.parameters import Param, ParameterError, declare
 from hrp2_description.quaternion import (
     level_yaw, quat_xyzw_to_matrix, wxyz_to_xyzw, yaw_quat_xyzw)
 from hrp2_description.robot_model import urdf_text
-from hrp2_tasks.stamps import header_seconds, seconds_to_stamp
-from hrp2_sim_bridge.simulation import FT_SITES, CommandError, Simulation, SimulationDiverged
 from hrp2_description.wire import (
     FixedLayout, contact_array_bytes, set_array, set_point, set_pose, set_quaternion)
+from hrp2_tasks.stamps import header_seconds, seconds_to_stamp
+from hrp2_sim_bridge.simulation import FT_SITES, CommandError, Simulation, SimulationDiverged
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
@@ -373,7 +373,7 @@ class SimBridge(Node):
 
     # -- publishing ---------------------------------------------------------------------
     def _prepare_messages(self) -> None:
-        """The per-tick messages as serialized templates (:mod:`hrp2_sim_bridge.wire`):
+        """The per-tick messages as serialized templates (:mod:`hrp2_description.wire`):
         each tick only writes their numbers and stamps."""
         n = len(JOINT_NAMES)
         robot_state = RobotState(joint_names=list(JOINT_NAMES), wrench_frames=list(FT_SITES),
