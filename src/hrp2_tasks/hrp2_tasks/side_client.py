@@ -1,8 +1,10 @@
-"""Service calls and one-off reads made from inside a task node's callbacks (rclpy).
+"""Service calls and reads of a task node that its own executor does not handle (rclpy).
 
 A task node runs a single-threaded executor, which is busy while it runs a service
-callback; calls made there go through a private helper node with its own executor. The only
-module of this package that needs rclpy (imported when a node creates one).
+callback; calls made there go through a private helper node with its own executor
+(:class:`SideClient`). The per-tick topics a task node only samples are read from a node
+that no executor spins (:class:`SampledTopics`). The only module of this package that needs
+rclpy (imported when a node creates one).
 """
 
 from __future__ import annotations
@@ -112,3 +114,39 @@ class SideClient:
             for sub in subs:
                 self.node.destroy_subscription(sub)
         return got
+
+
+class SampledTopics:
+    """Per-tick topics (200 Hz) that a task node only samples, read without its executor.
+
+    They are subscribed raw, best effort, one deep, on a node of their own that no executor
+    spins; :meth:`latest` takes what arrived. As subscriptions of the task node itself,
+    ``/wbc/state`` and ``/clock`` woke its executor 400 times a second, a process that
+    shares two cores with the lockstep graph (measured: the paper step-over ran at 0.55
+    wall seconds per simulated second, 0.50 with ``/wbc/state`` unsubscribed).
+
+    Args:
+        name: node name of the helper (e.g. ``pivot_manager_sampled``).
+        topics: key -> (message class, topic name).
+    """
+
+    def __init__(self, name: str, topics: dict[str, tuple[type, str]]) -> None:
+        from rclpy.node import Node
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        self.node = Node(name, start_parameter_services=False)
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self._subscriptions = {
+            key: self.node.create_subscription(cls, topic, lambda _: None, qos, raw=True)
+            for key, (cls, topic) in topics.items()}
+
+    def latest(self, key: str) -> bytes | None:
+        """The newest message of that topic since the last call (serialized), None if none
+        came."""
+        subscription = self._subscriptions[key]
+        newest = None
+        with subscription.handle:
+            while True:
+                got = subscription.handle.take_message(subscription.msg_type, True)
+                if got is None:
+                    return newest
+                newest = got[0]

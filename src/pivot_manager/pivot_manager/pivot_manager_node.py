@@ -45,7 +45,7 @@ from hrp2_description.parameters import Param, declare
 from hrp2_description.quaternion import quat_xyzw_to_matrix
 from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
-from hrp2_tasks.side_client import SideClient, SideClientError, execute_probe
+from hrp2_tasks.side_client import SampledTopics, SideClient, SideClientError, execute_probe
 from hrp2_tasks.start_state import start_state_from_configuration
 from hrp2_tasks.stamps import header_seconds
 from hrp2_tasks.task_action import TaskAction
@@ -53,7 +53,7 @@ from hrp2_tasks.task_tracker import FAILED, TaskTracker
 from pivot_manager.pivot_geometry import Box, displacement
 from pivot_manager.pivot_plan import PivotError, PivotParameters, PivotPlanner, hold_start
 
-WBC_DECIMATION = 10     # decode every 10th /wbc/state (20 Hz)
+SAMPLE_PERIOD_S = 0.05  # /wbc/state and /clock sampled at 20 Hz (they come at 200 Hz)
 HOLD_MARGIN_S = 0.2     # the next piece is sent this long into the running piece's hold [s]
 
 
@@ -76,15 +76,14 @@ class PivotManagerNode(Node):
         self.model = load_pinocchio_model()
         self.tracker = TaskTracker('pivot')
         self._ids = itertools.count(1)
-        self._wbc_count = 0
         self._task: dict | None = None   # the running task's pieces and builder state
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        # /wbc/state arrives at 200 Hz: raw, every WBC_DECIMATION-th decoded; /scene/object
-        # (200 Hz too) is read only when a request or the next piece needs the box
-        self.create_subscription(WbcState, '/wbc/state', self._on_wbc_raw, 10, raw=True)
-        self.create_subscription(ClockMsg, '/clock', self._on_clock_raw, 10, raw=True)
+        # /wbc/state and /clock come at 200 Hz and are sampled at 20 Hz; /scene/object (200 Hz
+        # too) is read only when a request or the next piece needs the box
+        self.sampled = SampledTopics('pivot_manager_sampled', {
+            'wbc': (WbcState, '/wbc/state'), 'clock': (ClockMsg, '/clock')})
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
-        self.create_timer(0.1, self._check_controller,
+        self.create_timer(SAMPLE_PERIOD_S, self._sample,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/pivot_plan',
                                                  latched)
@@ -123,15 +122,6 @@ class PivotManagerNode(Node):
         q = configuration(self.model, joints, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
         return start_state_from_configuration(q)
 
-    def _on_clock_raw(self, _: bytes) -> None:
-        self.tracker.heard_sim(time.monotonic())
-
-    def _on_wbc_raw(self, data: bytes) -> None:
-        self.tracker.heard(time.monotonic())
-        self._wbc_count += 1
-        if self._wbc_count % WBC_DECIMATION == 0 and self.tracker.running:
-            self._on_wbc(deserialize_message(data, WbcState))
-
     def _on_wbc(self, msg: WbcState) -> None:
         task = self._task
         if task is not None and msg.task_id == task['plan'].task_id and msg.phase == 'hold':
@@ -149,9 +139,18 @@ class PivotManagerNode(Node):
             if not self.tracker.running:
                 self._task = None
 
-    def _check_controller(self) -> None:
-        """Fail a running task whose controller went silent (see TaskTracker)."""
-        status = self.tracker.check_silence(time.monotonic())
+    def _sample(self) -> None:
+        """The newest /wbc/state and /clock: the task's progress, and a running task whose
+        controller or sim went silent fails (see TaskTracker)."""
+        now = time.monotonic()
+        if self.sampled.latest('clock') is not None:
+            self.tracker.heard_sim(now)
+        wbc = self.sampled.latest('wbc')
+        if wbc is not None:
+            self.tracker.heard(now)
+            if self.tracker.running:
+                self._on_wbc(deserialize_message(wbc, WbcState))
+        status = self.tracker.check_silence(now)
         if status is not None:
             self.get_logger().error(status.message)
             self._publish(status)

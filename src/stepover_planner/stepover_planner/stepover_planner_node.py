@@ -57,7 +57,7 @@ from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.quaternion import level_yaw
 from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
-from hrp2_tasks.side_client import SideClient, SideClientError, execute_probe
+from hrp2_tasks.side_client import SampledTopics, SideClient, SideClientError, execute_probe
 from hrp2_tasks.stamps import header_seconds
 from hrp2_tasks.task_action import TaskAction
 from hrp2_tasks.task_tracker import RUNNING, Status, TaskTracker
@@ -71,7 +71,7 @@ SCENE_SIZE_TOLERANCE_M = 0.005      # a requested obstacle within these of the p
 SCENE_POSITION_TOLERANCE_M = 0.01   # is that one
 SCENE_YAW_TOLERANCE_RAD = math.radians(2.0)
 FLOOR_TOLERANCE_M = 0.005           # an obstacle pose this far off the floor is refused
-WBC_DECIMATION = 10     # decode every 10th /wbc/state (20 Hz)
+SAMPLE_PERIOD_S = 0.05  # /wbc/state and /clock sampled at 20 Hz (they come at 200 Hz)
 
 
 class StepOverPlannerNode(Node):
@@ -91,13 +91,12 @@ class StepOverPlannerNode(Node):
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(ObstacleMsg, '/scene/obstacle', self._on_obstacle, latched)
         # /joint_states and /odom are read only when a request comes (see _fresh_state), and
-        # /wbc/state (200 Hz) arrives raw and is decoded every WBC_DECIMATION-th message:
+        # /wbc/state and /clock (200 Hz) are sampled at 20 Hz, not handled per message:
         # decoding all three at 200 Hz cost this node a third of a core
-        self.create_subscription(WbcState, '/wbc/state', self._on_wbc_raw, 10, raw=True)
-        self.create_subscription(ClockMsg, '/clock', self._on_clock_raw, 10, raw=True)
-        self._wbc_count = 0
+        self.sampled = SampledTopics('stepover_planner_sampled', {
+            'wbc': (WbcState, '/wbc/state'), 'clock': (ClockMsg, '/clock')})
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
-        self.create_timer(0.1, self._check_controller,
+        self.create_timer(SAMPLE_PERIOD_S, self._sample,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/stepover_plan',
                                                  latched)
@@ -123,15 +122,6 @@ class StepOverPlannerNode(Node):
     def _on_obstacle(self, msg: ObstacleMsg) -> None:
         self.obstacle = msg
 
-    def _on_clock_raw(self, _: bytes) -> None:
-        self.tracker.heard_sim(time.monotonic())
-
-    def _on_wbc_raw(self, data: bytes) -> None:
-        self.tracker.heard(time.monotonic())
-        self._wbc_count += 1
-        if self._wbc_count % WBC_DECIMATION == 0:
-            self._on_wbc(deserialize_message(data, WbcState))
-
     def _fresh_state(self) -> None:
         """The latest /joint_states and /odom, read through the side client."""
         got = self.side.latest({'joints': (JointState, '/joint_states'),
@@ -148,9 +138,17 @@ class StepOverPlannerNode(Node):
         if status is not None:
             self._publish(status)
 
-    def _check_controller(self) -> None:
-        """Fail a running task whose controller went silent (see TaskTracker)."""
-        status = self.tracker.check_silence(time.monotonic())
+    def _sample(self) -> None:
+        """The newest /wbc/state and /clock: the task's progress, and a running task whose
+        controller or sim went silent fails (see TaskTracker)."""
+        now = time.monotonic()
+        if self.sampled.latest('clock') is not None:
+            self.tracker.heard_sim(now)
+        wbc = self.sampled.latest('wbc')
+        if wbc is not None:
+            self.tracker.heard(now)
+            self._on_wbc(deserialize_message(wbc, WbcState))
+        status = self.tracker.check_silence(now)
         if status is not None:
             self.get_logger().error(status.message)
             self._publish(status)
