@@ -121,9 +121,9 @@ class SampledTopics:
 
     They are subscribed raw, best effort, one deep, on a node of their own that no executor
     spins; :meth:`latest` takes what arrived. As subscriptions of the task node itself,
-    ``/wbc/state`` and ``/clock`` woke its executor 400 times a second, a process that
-    shares two cores with the lockstep graph (measured: the paper step-over ran at 0.55
-    wall seconds per simulated second, 0.50 with ``/wbc/state`` unsubscribed).
+    ``/wbc/state`` and ``/clock`` woke its executor 400 times a second, in a process that
+    shares two cores with the lockstep graph: sampled, the paper step-over went from
+    0.55–0.57 to 0.49–0.50 wall seconds per simulated second (three runs each, measured).
 
     Args:
         name: node name of the helper (e.g. ``pivot_manager_sampled``).
