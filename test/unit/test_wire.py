@@ -4,9 +4,9 @@
 ``/sim/robot_state`` in the controller); a wrong offset
 or alignment would hand every subscriber garbage (or a message that does not decode), so
 each layout is compared with ``rclpy.serialization.serialize_message`` of the same message
-built field by field: the same length, and decoded, the same message (not the same bytes:
-rclpy leaves its alignment padding uninitialised, 'odom_frame' came out padded with an
-'s'). The bridge's own publishing is checked against the simulation's numbers topic by
+built field by field: decoded, the same message (not the same bytes: rclpy leaves its
+alignment padding uninitialised, 'odom_frame' came out padded with an 's', and may end its
+buffer with unused bytes). The bridge's own publishing is checked against the simulation's numbers topic by
 topic, and the reader against messages rclpy serialized.
 """
 
@@ -25,8 +25,13 @@ from hrp2_description.wire import (
 
 
 def _assert_same_message(ours: bytes, msg) -> None:
-    assert len(ours) == len(serialize_message(msg))
+    theirs = serialize_message(msg)
+    # rclpy's buffer may end in a few unused bytes: its size estimate counts the alignment
+    # of empty float64[] that the serializer then does not write (8 bytes for a WbcState
+    # with two empty ones)
+    assert len(theirs) - 8 <= len(ours) <= len(theirs)
     assert deserialize_message(ours, type(msg)) == msg
+    assert deserialize_message(theirs, type(msg)) == msg
 
 
 def _contact(rng, names):
@@ -198,3 +203,32 @@ def test_robot_state_reader_refuses_bad_bytes():
             read_robot_state(blob[:cut])
     with pytest.raises(ValueError, match='little-endian'):
         read_robot_state(b'\x00\x00\x00\x00' + blob[4:])
+
+
+@pytest.mark.parametrize('n_polygon, tasks, hands, status', [
+    (4, ('com', 'l_sole', 'r_sole', 'waist', 'posture'), 2, 'solved'),
+    (8, ('com',), 0, 'solved inaccurate'),
+    (0, (), 0, ''),
+    (3, ('a', 'bb', 'ccc', 'dddd', 'eeeee'), 1, 'x')])
+def test_wbc_state_writer_matches_rclpy(n_polygon, tasks, hands, status):
+    """Empty and odd-length arrays and strings shift the alignment of what follows."""
+    from geometry_msgs.msg import Point
+    from hrp2_description.wire import wbc_state_bytes
+    from hrp2_interfaces.msg import WbcState
+    rng = np.random.default_rng(n_polygon)
+    points = rng.normal(size=(5, 3))
+    polygon = rng.normal(size=(n_polygon, 2))
+    errors, forces = rng.normal(size=len(tasks)), rng.normal(size=hands)
+    p = [Point(x=float(v[0]), y=float(v[1]), z=float(v[2])) for v in points]
+    msg = WbcState(com=p[0], com_reference=p[1], static_balancing_point=p[2],
+                   balancing_point_reference=p[3], balance_shift=p[4],
+                   support_polygon=[Point(x=float(x), y=float(y)) for x, y in polygon],
+                   com_margin=0.031, qp_solve_time=2.5e-4, qp_iterations=-7, qp_status=status,
+                   task_names=list(tasks), task_errors=errors.tolist(),
+                   hand_forces=forces.tolist(), phase='swing' * n_polygon, task_id='so-1',
+                   plan_progress=0.25)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 3, 5
+    msg.header.frame_id = 'world'
+    ours = wbc_state_bytes(3, 5, 'world', points, polygon, 0.031, 2.5e-4, -7, status, tasks,
+                           errors, forces, 'swing' * n_polygon, 'so-1', 0.25)
+    _assert_same_message(ours, msg)

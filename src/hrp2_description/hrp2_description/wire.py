@@ -264,3 +264,71 @@ def read_robot_state(blob: bytes) -> RobotStateView:
     frames = r.strings()
     wrenches = r.doubles(6 * r.uint32()).reshape(-1, 6)
     return RobotStateView(sec, nanosec, names, positions, velocities, base, frames, wrenches)
+
+
+# -- /wbc/state ----------------------------------------------------------------------------
+class _Writer:
+    """Little-endian CDR of one message, alignment counted after the encapsulation header."""
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = [CDR_LE_HEADER]
+        self.size = 0
+
+    def _put(self, blob: bytes, alignment: int) -> None:
+        pad = -self.size % alignment
+        if pad:
+            self.parts.append(b'\x00' * pad)
+        self.parts.append(blob)
+        self.size += pad + len(blob)
+
+    def pack(self, fmt: str, *values, alignment: int) -> None:
+        self._put(struct.pack('<' + fmt, *values), alignment)
+
+    def string(self, text: str) -> None:
+        self._put(cdr_string(text), 4)
+
+    def strings(self, texts) -> None:
+        self.pack('I', len(texts), alignment=4)
+        for text in texts:
+            self.string(text)
+
+    def doubles(self, values) -> None:
+        """A float64[]: its length, then the numbers."""
+        values = np.asarray(values, dtype='<f8').ravel()
+        self.pack('I', len(values), alignment=4)
+        if len(values):
+            self._put(values.tobytes(), 8)
+
+    def getvalue(self) -> bytes:
+        return b''.join(self.parts)
+
+
+def wbc_state_bytes(sec: int, nanosec: int, frame_id: str, points, polygon_xy,
+                    com_margin: float, qp_solve_time: float, qp_iterations: int,
+                    qp_status: str, task_names, task_errors, hand_forces, phase: str,
+                    task_id: str, plan_progress: float) -> bytes:
+    """Serialized ``hrp2_interfaces/WbcState``.
+
+    Args:
+        points: (5, 3) com, com_reference, static_balancing_point,
+            balancing_point_reference, balance_shift [m].
+        polygon_xy: (n, 2) support polygon (z = 0).
+    """
+    w = _Writer()
+    w.pack('iI', sec, nanosec, alignment=4)
+    w.string(frame_id)
+    w._put(np.asarray(points, dtype='<f8').reshape(15).tobytes(), 8)
+    polygon = np.asarray(polygon_xy, dtype=float).reshape(-1, 2)
+    w.pack('I', len(polygon), alignment=4)
+    if len(polygon):
+        w._put(np.column_stack((polygon, np.zeros(len(polygon)))).astype('<f8').tobytes(), 8)
+    w.pack('dd', com_margin, qp_solve_time, alignment=8)
+    w.pack('i', qp_iterations, alignment=4)
+    w.string(qp_status)
+    w.strings(task_names)
+    w.doubles(task_errors)
+    w.doubles(hand_forces)
+    w.string(phase)
+    w.string(task_id)
+    w.pack('d', plan_progress, alignment=8)
+    return w.getvalue()

@@ -20,7 +20,6 @@ import functools
 import threading
 
 import numpy as np
-from geometry_msgs.msg import Point
 from hrp2_interfaces.msg import RobotState, WbcState
 from hrp2_interfaces.srv import ExecutePlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -30,10 +29,11 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
-from hrp2_description.joint_names import JOINT_NAMES
+from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
 from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.parameters import Param, declare
-from hrp2_description.wire import FixedLayout, RobotStateView, read_robot_state, set_array
+from hrp2_description.wire import (
+    FixedLayout, RobotStateView, read_robot_state, set_array, wbc_state_bytes)
 from hrp2_description.world_constants import CONTROL_PERIOD_S
 from rmc_controller.controller import ControllerConfig, ControllerCore
 from hrp2_tasks.plan import PROBE_TASK_ID, PlanError, plan_from_msg
@@ -86,10 +86,6 @@ def _input_order(joint_names: tuple[str, ...], wrench_frames: tuple[str, ...]
     if missing:
         raise ValueError(f'missing {missing}')
     return np.array([index[n] for n in JOINT_NAMES]), {n: frames[n] for n in FT_FRAMES}
-
-
-def _point(v) -> Point:
-    return Point(x=float(v[0]), y=float(v[1]), z=float(v[2]) if len(v) > 2 else 0.0)
 
 
 class RmcControllerNode(Node):
@@ -213,21 +209,16 @@ class RmcControllerNode(Node):
         self._command.set('position', out.command)
         self.pub_command.publish(self._command.bytes())
         self._commanded = True
-        wbc = WbcState(com=_point(out.com), com_reference=_point(out.com_reference),
-                         static_balancing_point=_point(out.balancing_point),
-                         balancing_point_reference=_point(out.balancing_point_reference),
-                         balance_shift=_point(out.balance_shift),
-                         support_polygon=[_point(v) for v in out.support_polygon],
-                         com_margin=float(out.com_margin), qp_solve_time=out.qp.solve_time_s,
-                         qp_iterations=out.qp.iterations, qp_status=out.qp.status,
-                         task_names=list(out.task_errors),
-                         task_errors=[float(v) for v in out.task_errors.values()],
-                         hand_forces=[float(v) for v in out.hand_forces], phase=out.phase,
-                         task_id=self.core.plan.task_id if self.core.plan else '',
-                         plan_progress=float(out.progress))
-        wbc.header.stamp.sec, wbc.header.stamp.nanosec = state.sec, state.nanosec
-        wbc.header.frame_id = 'world'
-        self.pub_state.publish(wbc)
+        # serialized here (hrp2_description.wire): building the message and rclpy's
+        # conversion of it cost the controller ~30 µs per tick
+        self.pub_state.publish(wbc_state_bytes(
+            state.sec, state.nanosec, WORLD_FRAME,
+            (out.com, out.com_reference, (*out.balancing_point, 0.0),
+             (*out.balancing_point_reference, 0.0), (*out.balance_shift, 0.0)),
+            out.support_polygon, float(out.com_margin), float(out.qp.solve_time_s),
+            int(out.qp.iterations), out.qp.status, list(out.task_errors),
+            list(out.task_errors.values()), out.hand_forces, out.phase,
+            self.core.plan.task_id if self.core.plan else '', float(out.progress)))
 
     async def _on_execute(self, request: ExecutePlan.Request,
                           response: ExecutePlan.Response) -> ExecutePlan.Response:
