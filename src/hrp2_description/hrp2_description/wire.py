@@ -9,8 +9,9 @@ middleware as they are (≈1.3 µs):
   strings: joint states, odometry, wrenches, IMU, clock, the box pose, the robot state).
   Its template is serialized once by rclpy itself, with sentinel numbers in every slot;
   the sentinels' byte offsets are where each tick's numbers are written.
-- :func:`contact_array_bytes`: ``hrp2_interfaces/ContactArray``, whose length and strings
-  change every tick, written by a small CDR writer for that one layout.
+- :func:`contact_array_bytes` and :func:`wbc_state_bytes`: ``hrp2_interfaces/ContactArray``
+  and ``WbcState``, whose lengths and strings change every tick, written by small CDR
+  writers for those layouts.
 
 And one reader: :func:`read_robot_state` decodes ``/sim/robot_state`` (the controller's
 input) from the bytes of a ``raw=True`` subscription, without message objects.
@@ -177,15 +178,51 @@ def contact_array_bytes(sec: int, nanosec: int, frame_id: str,
         contacts: per contact its names (geom1, geom2, body1, body2, kind) and its 5 numbers
             (position x, y, z, distance, normal_force).
     """
-    parts = [CDR_LE_HEADER, struct.pack('<iI', sec, nanosec), cdr_string(frame_id),
-             struct.pack('<I', len(contacts))]
-    size = 8 + len(parts[2]) + 4
+    w = _Writer()
+    w.pack('iI', sec, nanosec, alignment=4)
+    w.string(frame_id)
+    w.pack('I', len(contacts), alignment=4)
     for names, numbers in contacts:
-        block = _contact_names(names)
-        pad = -(size + len(block)) % 8
-        parts += (block, b'\x00' * pad, _CONTACT_NUMBERS.pack(*numbers))
-        size += len(block) + pad + _CONTACT_NUMBERS.size
-    return b''.join(parts)
+        w.put(_contact_names(names), 4)
+        w.put(_CONTACT_NUMBERS.pack(*numbers), 8)
+    return w.getvalue()
+
+
+class _Writer:
+    """Little-endian CDR of one message, alignment counted after the encapsulation header."""
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = [CDR_LE_HEADER]
+        self.size = 0
+
+    def put(self, blob: bytes, alignment: int) -> None:
+        """Bytes already serialized, after the padding their first field needs."""
+        pad = -self.size % alignment
+        if pad:
+            self.parts.append(b'\x00' * pad)
+        self.parts.append(blob)
+        self.size += pad + len(blob)
+
+    def pack(self, fmt: str, *values, alignment: int) -> None:
+        self.put(struct.pack('<' + fmt, *values), alignment)
+
+    def string(self, text: str) -> None:
+        self.put(cdr_string(text), 4)
+
+    def strings(self, texts) -> None:
+        self.pack('I', len(texts), alignment=4)
+        for text in texts:
+            self.string(text)
+
+    def doubles(self, values) -> None:
+        """A float64[]: its length, then the numbers (no padding when it is empty)."""
+        values = np.asarray(values, dtype='<f8').ravel()
+        self.pack('I', len(values), alignment=4)
+        if len(values):
+            self.put(values.tobytes(), 8)
+
+    def getvalue(self) -> bytes:
+        return b''.join(self.parts)
 
 
 # -- /sim/robot_state, read ----------------------------------------------------------------
@@ -267,42 +304,6 @@ def read_robot_state(blob: bytes) -> RobotStateView:
 
 
 # -- /wbc/state ----------------------------------------------------------------------------
-class _Writer:
-    """Little-endian CDR of one message, alignment counted after the encapsulation header."""
-
-    def __init__(self) -> None:
-        self.parts: list[bytes] = [CDR_LE_HEADER]
-        self.size = 0
-
-    def _put(self, blob: bytes, alignment: int) -> None:
-        pad = -self.size % alignment
-        if pad:
-            self.parts.append(b'\x00' * pad)
-        self.parts.append(blob)
-        self.size += pad + len(blob)
-
-    def pack(self, fmt: str, *values, alignment: int) -> None:
-        self._put(struct.pack('<' + fmt, *values), alignment)
-
-    def string(self, text: str) -> None:
-        self._put(cdr_string(text), 4)
-
-    def strings(self, texts) -> None:
-        self.pack('I', len(texts), alignment=4)
-        for text in texts:
-            self.string(text)
-
-    def doubles(self, values) -> None:
-        """A float64[]: its length, then the numbers."""
-        values = np.asarray(values, dtype='<f8').ravel()
-        self.pack('I', len(values), alignment=4)
-        if len(values):
-            self._put(values.tobytes(), 8)
-
-    def getvalue(self) -> bytes:
-        return b''.join(self.parts)
-
-
 def wbc_state_bytes(sec: int, nanosec: int, frame_id: str, points, polygon_xy,
                     com_margin: float, qp_solve_time: float, qp_iterations: int,
                     qp_status: str, task_names, task_errors, hand_forces, phase: str,
@@ -317,11 +318,11 @@ def wbc_state_bytes(sec: int, nanosec: int, frame_id: str, points, polygon_xy,
     w = _Writer()
     w.pack('iI', sec, nanosec, alignment=4)
     w.string(frame_id)
-    w._put(np.asarray(points, dtype='<f8').reshape(15).tobytes(), 8)
+    w.put(np.asarray(points, dtype='<f8').reshape(15).tobytes(), 8)
     polygon = np.asarray(polygon_xy, dtype=float).reshape(-1, 2)
     w.pack('I', len(polygon), alignment=4)
     if len(polygon):
-        w._put(np.column_stack((polygon, np.zeros(len(polygon)))).astype('<f8').tobytes(), 8)
+        w.put(np.column_stack((polygon, np.zeros(len(polygon)))).astype('<f8').tobytes(), 8)
     w.pack('dd', com_margin, qp_solve_time, alignment=8)
     w.pack('i', qp_iterations, alignment=4)
     w.string(qp_status)
