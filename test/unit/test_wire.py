@@ -70,15 +70,18 @@ def test_fixed_layout_matches_rclpy_after_every_write():
     template.header.frame_id = 'world'
     wire = FixedLayout(template, {'position': (3, set_array('position')),
                                   'velocity': (3, set_array('velocity'))})
-    for _ in range(5):
-        p, v = rng.normal(size=3), rng.normal(size=3)
-        wire.set('position', p)
-        wire.set('velocity', v)
-        wire.set_stamp(7, 999_999_999)
+    v = np.zeros(3)
+    for i in range(6):
+        p = rng.normal(size=3)
+        if i % 2:          # every other write leaves the velocity as it was
+            blob = wire.filled(7, 999_999_999 - i, position=p)
+        else:
+            v = rng.normal(size=3)
+            blob = wire.filled(7, 999_999_999 - i, position=p, velocity=v)
         expected = JointState(name=['a', 'bb', 'ccc'], position=p.tolist(), velocity=v.tolist())
         expected.header.frame_id = 'world'
-        expected.header.stamp.sec, expected.header.stamp.nanosec = 7, 999_999_999
-        _assert_same_message(wire.bytes(), expected)
+        expected.header.stamp.sec, expected.header.stamp.nanosec = 7, 999_999_999 - i
+        _assert_same_message(blob, expected)
 
 
 def test_fixed_layout_refuses_a_slot_it_cannot_find():

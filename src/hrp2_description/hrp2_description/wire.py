@@ -65,18 +65,16 @@ class FixedLayout:
         template: a message with every array and string at its final length and value.
         slots: name -> (number of float64 values, setter(msg, values)) writing them into a
             message object the usual way; used once, to find where they are serialized.
-        stamped: the message has a ``builtin_interfaces/Time`` (a header stamp, or
-            ``Clock.clock``, or one per element) that :meth:`set_stamp` writes.
-        stamp_setter: how to put a (sec, nanosec) into the template (everywhere it goes),
-            when ``stamped``; default: ``msg.header.stamp``.
+        stamp_setter: how to put a (sec, nanosec) into the template everywhere a
+            ``builtin_interfaces/Time`` goes (``Clock.clock``, one per marker); default:
+            ``msg.header.stamp``.
     """
 
     def __init__(self, template, slots: dict[str, tuple[int, Callable]],
-                 stamped: bool = True, stamp_setter: Callable | None = None) -> None:
+                 stamp_setter: Callable | None = None) -> None:
         for i, (name, (n, setter)) in enumerate(slots.items()):
             setter(template, _sentinels(i, n))
-        if stamped:
-            (stamp_setter or _set_header_stamp)(template, *_STAMP_SENTINEL)
+        (stamp_setter or _set_header_stamp)(template, *_STAMP_SENTINEL)
         blob = serialize_message(template)
         if not blob.startswith(CDR_LE_HEADER):
             raise LayoutError(f'unexpected encapsulation {blob[:4]!r}')
@@ -85,22 +83,18 @@ class FixedLayout:
         for i, (name, (n, _)) in enumerate(slots.items()):
             at = _find_once(blob, _sentinels(i, n).astype('<f8').tobytes(), name)
             self._views[name] = np.frombuffer(self._buffer, dtype='<f8', count=n, offset=at)
-        self._stamps_at = _find_all(blob, struct.pack('<iI', *_STAMP_SENTINEL)) \
-            if stamped else []
-        if stamped and not self._stamps_at:
+        self._stamps_at = _find_all(blob, struct.pack('<iI', *_STAMP_SENTINEL))
+        if not self._stamps_at:
             raise LayoutError('stamp: its sentinel is missing in the serialized template')
 
-    def set(self, name: str, values) -> None:
-        """Write a slot's numbers (as many as it was declared with)."""
-        self._views[name][:] = values
-
-    def set_stamp(self, sec: int, nanosec: int) -> None:
-        """Write the stamp (every one of them: a MarkerArray has one per marker)."""
+    def filled(self, sec: int, nanosec: int, **values) -> bytes:
+        """The serialized message with this stamp (every one of them: a MarkerArray has one
+        per marker) and these slots' numbers (as many as each was declared with; a slot not
+        named keeps what it had)."""
         for at in self._stamps_at:
             struct.pack_into('<iI', self._buffer, at, sec, nanosec)
-
-    def bytes(self) -> bytes:
-        """The serialized message as it stands."""
+        for name, v in values.items():
+            self._views[name][:] = v
         return bytes(self._buffer)
 
 

@@ -425,46 +425,28 @@ class SimBridge(Node):
                                    for w in s.wrenches.values()])
         base = np.concatenate((s.base_position, s.base_quat_xyzw))
         # the controller's one message first: it starts while the standard topics go out
-        wire = self._wire_robot_state
-        wire.set_stamp(sec, nanosec)
-        wire.set('positions', s.joint_positions)
-        wire.set('velocities', s.joint_velocities)
-        wire.set('base', base)
-        wire.set('wrenches', wrenches)
-        self.pub_robot_state.publish(wire.bytes())
-        wire = self._wire_joints
-        wire.set_stamp(sec, nanosec)
-        wire.set('position', s.joint_positions)
-        wire.set('velocity', s.joint_velocities)
-        wire.set('effort', s.joint_efforts)
-        self.pub_joints.publish(wire.bytes())
-        wire = self._wire_odom
-        wire.set_stamp(sec, nanosec)
-        wire.set('pose', base)
+        self.pub_robot_state.publish(self._wire_robot_state.filled(
+            sec, nanosec, positions=s.joint_positions, velocities=s.joint_velocities,
+            base=base, wrenches=wrenches))
+        self.pub_joints.publish(self._wire_joints.filled(
+            sec, nanosec, position=s.joint_positions, velocity=s.joint_velocities,
+            effort=s.joint_efforts))
         rotation = quat_xyzw_to_matrix(s.base_quat_xyzw)
-        wire.set('linear', rotation.T @ s.base_linear_velocity)  # REP 105: in the child frame
-        wire.set('angular', s.base_angular_velocity)
-        self.pub_odom.publish(wire.bytes())
+        self.pub_odom.publish(self._wire_odom.filled(
+            sec, nanosec, pose=base,
+            linear=rotation.T @ s.base_linear_velocity,   # REP 105: in the child frame
+            angular=s.base_angular_velocity))
         for i, name in enumerate(s.wrenches):
-            wire = self._wire_ft[name]
-            wire.set_stamp(sec, nanosec)
-            wire.set('force', wrenches[6 * i:6 * i + 3])
-            wire.set('torque', wrenches[6 * i + 3:6 * i + 6])
-            self.pub_ft[name].publish(wire.bytes())
+            self.pub_ft[name].publish(self._wire_ft[name].filled(
+                sec, nanosec, force=wrenches[6 * i:6 * i + 3],
+                torque=wrenches[6 * i + 3:6 * i + 6]))
         # /clock after the state topics: nothing in the lockstep waits for it
-        self._wire_clock.set_stamp(sec, nanosec)
-        self.pub_clock.publish(self._wire_clock.bytes())
-        wire = self._wire_imu
-        wire.set_stamp(sec, nanosec)
-        wire.set('orientation', s.base_quat_xyzw)
-        wire.set('gyro', s.imu_gyro)
-        wire.set('accel', s.imu_accel)
-        self.pub_imu.publish(wire.bytes())
+        self.pub_clock.publish(self._wire_clock.filled(sec, nanosec))
+        self.pub_imu.publish(self._wire_imu.filled(
+            sec, nanosec, orientation=s.base_quat_xyzw, gyro=s.imu_gyro, accel=s.imu_accel))
         if s.object_pose is not None:
-            wire = self._wire_object
-            wire.set_stamp(sec, nanosec)
-            wire.set('pose', np.concatenate(s.object_pose))
-            self.pub_object.publish(wire.bytes())
+            self.pub_object.publish(self._wire_object.filled(
+                sec, nanosec, pose=np.concatenate(s.object_pose)))
         if s.contacts or not self._contacts_were_empty:
             self.pub_contacts.publish(contact_array_bytes(sec, nanosec, WORLD_FRAME, [
                 ((c.geom1, c.geom2, c.body1, c.body2, c.kind),
@@ -506,12 +488,12 @@ class SimBridge(Node):
         if self._markers is None or self._marker_shapes != shapes:   # once per scene
             self._markers = _marker_layout(boxes)
             self._marker_shapes = shapes
-        quat = np.zeros(4)
+        poses = {}
         for i, (_, pos, rot, _) in enumerate(boxes):
+            quat = np.zeros(4)
             mujoco.mju_mat2Quat(quat, rot.reshape(9))
-            self._markers.set(f'pose{i}', (*pos, *wxyz_to_xyzw(quat)))
-        self._markers.set_stamp(stamp.sec, stamp.nanosec)
-        self.pub_markers.publish(self._markers.bytes())
+            poses[f'pose{i}'] = (*pos, *wxyz_to_xyzw(quat))
+        self.pub_markers.publish(self._markers.filled(stamp.sec, stamp.nanosec, **poses))
 
     def close(self) -> None:
         """Stop the simulation thread."""

@@ -3,7 +3,8 @@
 A task node runs a single-threaded executor, which is busy while it runs a service
 callback; calls made there go through a private helper node with its own executor
 (:class:`SideClient`). The per-tick topics a task node only samples are read from a node
-that no executor spins (:class:`SampledTopics`). The only module of this package that needs
+that no executor spins (:class:`SampledTopics`, and :class:`TaskSamples` for ``/wbc/state``
+and ``/clock``, which feed a task's progress and watchdog). The only module of this package that needs
 rclpy (imported when a node creates one).
 """
 
@@ -150,3 +151,40 @@ class SampledTopics:
                 if got is None:
                     return newest
                 newest = got[0]
+
+
+class TaskSamples:
+    """``/wbc/state`` and ``/clock`` of a task node, sampled every :attr:`PERIOD_S`: they
+    come at 200 Hz and carry the running task's progress and its watchdog (a
+    :class:`~hrp2_tasks.task_tracker.TaskTracker`).
+
+    Args:
+        name: node name of the helper (e.g. ``pivot_manager_sampled``).
+    """
+
+    PERIOD_S = 0.05       # 20 Hz of wall time
+
+    def __init__(self, name: str) -> None:
+        from hrp2_interfaces.msg import WbcState
+        from rosgraph_msgs.msg import Clock
+        self.topics = SampledTopics(name, {'wbc': (WbcState, '/wbc/state'),
+                                           'clock': (Clock, '/clock')})
+
+    def sample(self, tracker, wall_s: float):
+        """Tell ``tracker`` what was heard since the last call.
+
+        Returns:
+            (the newest controller state while a task runs, else None; the FAILED status of a
+            task whose controller or sim went silent, else None).
+        """
+        from hrp2_interfaces.msg import WbcState
+        from rclpy.serialization import deserialize_message
+        if self.topics.latest('clock') is not None:
+            tracker.heard_sim(wall_s)
+        state = None
+        raw = self.topics.latest('wbc')
+        if raw is not None:
+            tracker.heard(wall_s)
+            if tracker.running:
+                state = deserialize_message(raw, WbcState)
+        return state, tracker.check_silence(wall_s)

@@ -31,9 +31,7 @@ from hrp2_interfaces.srv import ExecutePlan, RequestPivot
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock as ClockMsg
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -45,7 +43,7 @@ from hrp2_description.parameters import Param, declare
 from hrp2_description.quaternion import quat_xyzw_to_matrix
 from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
-from hrp2_tasks.side_client import SampledTopics, SideClient, SideClientError, execute_probe
+from hrp2_tasks.side_client import SideClient, SideClientError, TaskSamples, execute_probe
 from hrp2_tasks.start_state import start_state_from_configuration
 from hrp2_tasks.stamps import header_seconds
 from hrp2_tasks.task_action import TaskAction
@@ -53,7 +51,6 @@ from hrp2_tasks.task_tracker import FAILED, TaskTracker
 from pivot_manager.pivot_geometry import Box, displacement
 from pivot_manager.pivot_plan import PivotError, PivotParameters, PivotPlanner, hold_start
 
-SAMPLE_PERIOD_S = 0.05  # /wbc/state and /clock sampled at 20 Hz (they come at 200 Hz)
 HOLD_MARGIN_S = 0.2     # the next piece is sent this long into the running piece's hold [s]
 
 
@@ -80,10 +77,9 @@ class PivotManagerNode(Node):
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         # /wbc/state and /clock come at 200 Hz and are sampled at 20 Hz; /scene/object (200 Hz
         # too) is read only when a request or the next piece needs the box
-        self.sampled = SampledTopics('pivot_manager_sampled', {
-            'wbc': (WbcState, '/wbc/state'), 'clock': (ClockMsg, '/clock')})
+        self.sampled = TaskSamples('pivot_manager_sampled')
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
-        self.create_timer(SAMPLE_PERIOD_S, self._sample,
+        self.create_timer(TaskSamples.PERIOD_S, self._sample,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/pivot_plan',
                                                  latched)
@@ -140,20 +136,14 @@ class PivotManagerNode(Node):
                 self._task = None
 
     def _sample(self) -> None:
-        """The newest /wbc/state and /clock: the task's progress, and a running task whose
-        controller or sim went silent fails (see TaskTracker)."""
-        now = time.monotonic()
-        if self.sampled.latest('clock') is not None:
-            self.tracker.heard_sim(now)
-        wbc = self.sampled.latest('wbc')
-        if wbc is not None:
-            self.tracker.heard(now)
-            if self.tracker.running:
-                self._on_wbc(deserialize_message(wbc, WbcState))
-        status = self.tracker.check_silence(now)
-        if status is not None:
-            self.get_logger().error(status.message)
-            self._publish(status)
+        """The running task's progress, and its failure when its controller or sim went
+        silent (see TaskTracker)."""
+        state, silent = self.sampled.sample(self.tracker, time.monotonic())
+        if state is not None:
+            self._on_wbc(state)
+        if silent is not None:
+            self.get_logger().error(silent.message)
+            self._publish(silent)
             self._task = None
 
     def _publish(self, status) -> None:

@@ -144,8 +144,8 @@ class RmcControllerNode(Node):
         if not self._commanded and not self._command_subscribers_matched():
             return      # the sim repeats t = 0 until it has a command: nothing is lost
         if stamp <= self._last_tick and self._commanded:
-            self._command.set_stamp(msg.sec, msg.nanosec)  # the sim repeats t = 0
-            self.pub_command.publish(self._command.bytes())
+            # the sim repeats t = 0: the same command again
+            self.pub_command.publish(self._command.filled(msg.sec, msg.nanosec))
             return
         self._last_tick = stamp
         self.tick(stamp, msg)
@@ -205,9 +205,8 @@ class RmcControllerNode(Node):
             out = self.core.tick(now, q, wrenches)   # holding what the reference has now
         if out.event:
             self.get_logger().info(out.event)
-        self._command.set_stamp(state.sec, state.nanosec)
-        self._command.set('position', out.command)
-        self.pub_command.publish(self._command.bytes())
+        self.pub_command.publish(self._command.filled(state.sec, state.nanosec,
+                                                      position=out.command))
         self._commanded = True
         # serialized here (hrp2_description.wire): building the message and rclpy's
         # conversion of it cost the controller ~30 µs per tick

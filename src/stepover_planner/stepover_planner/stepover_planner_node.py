@@ -44,9 +44,7 @@ from hrp2_interfaces.srv import CheckFeasibility, ExecutePlan, RequestStepOver
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock as ClockMsg
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -57,7 +55,7 @@ from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.quaternion import level_yaw
 from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
-from hrp2_tasks.side_client import SampledTopics, SideClient, SideClientError, execute_probe
+from hrp2_tasks.side_client import SideClient, SideClientError, TaskSamples, execute_probe
 from hrp2_tasks.stamps import header_seconds
 from hrp2_tasks.task_action import TaskAction
 from hrp2_tasks.task_tracker import RUNNING, Status, TaskTracker
@@ -71,7 +69,6 @@ SCENE_SIZE_TOLERANCE_M = 0.005      # a requested obstacle within these of the p
 SCENE_POSITION_TOLERANCE_M = 0.01   # is that one
 SCENE_YAW_TOLERANCE_RAD = math.radians(2.0)
 FLOOR_TOLERANCE_M = 0.005           # an obstacle pose this far off the floor is refused
-SAMPLE_PERIOD_S = 0.05  # /wbc/state and /clock sampled at 20 Hz (they come at 200 Hz)
 
 
 class StepOverPlannerNode(Node):
@@ -93,10 +90,9 @@ class StepOverPlannerNode(Node):
         # /joint_states and /odom are read only when a request comes (see _fresh_state), and
         # /wbc/state and /clock (200 Hz) are sampled at 20 Hz, not handled per message:
         # decoding all three at 200 Hz cost this node a third of a core
-        self.sampled = SampledTopics('stepover_planner_sampled', {
-            'wbc': (WbcState, '/wbc/state'), 'clock': (ClockMsg, '/clock')})
+        self.sampled = TaskSamples('stepover_planner_sampled')
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
-        self.create_timer(SAMPLE_PERIOD_S, self._sample,
+        self.create_timer(TaskSamples.PERIOD_S, self._sample,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/stepover_plan',
                                                  latched)
@@ -139,19 +135,14 @@ class StepOverPlannerNode(Node):
             self._publish(status)
 
     def _sample(self) -> None:
-        """The newest /wbc/state and /clock: the task's progress, and a running task whose
-        controller or sim went silent fails (see TaskTracker)."""
-        now = time.monotonic()
-        if self.sampled.latest('clock') is not None:
-            self.tracker.heard_sim(now)
-        wbc = self.sampled.latest('wbc')
-        if wbc is not None:
-            self.tracker.heard(now)
-            self._on_wbc(deserialize_message(wbc, WbcState))
-        status = self.tracker.check_silence(now)
-        if status is not None:
-            self.get_logger().error(status.message)
-            self._publish(status)
+        """The running task's progress, and its failure when its controller or sim went
+        silent (see TaskTracker)."""
+        state, silent = self.sampled.sample(self.tracker, time.monotonic())
+        if state is not None:
+            self._on_wbc(state)
+        if silent is not None:
+            self.get_logger().error(silent.message)
+            self._publish(silent)
 
     def _publish(self, status) -> None:
         msg = TaskStatus(task_id=status.task_id, task='stepover', state=status.state,
