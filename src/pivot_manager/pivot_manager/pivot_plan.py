@@ -157,9 +157,13 @@ class PivotTiming:
     reach: float = 2.0
     approach: float = 1.0
     squeeze: float = 2.0
-    incline: float = 1.5
+    # the box lifting off and landing shift its weight between the floor and the palms;
+    # the CoM follows that shift with a lag, so both go slowly (paper run, balancing point
+    # against its reference, max over the held phases: incline 1.5 s, lower 1.5 s: 21.8 mm;
+    # lower 3.0 s: 15.2 mm; lower 5.0 s: 13.2 mm; and incline 2.5 s: 14.2 mm, p95 7.9 mm)
+    incline: float = 2.5
     rotate: float = 2.5
-    lower: float = 1.5
+    lower: float = 5.0
     settle: float = 0.5
     shift: float = 1.5
     step_shift: float = 2.5    # CoM shifts under the hands on the box: slow, the arms follow
