@@ -3,6 +3,7 @@ how a run ends on Ctrl-C."""
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
 from pathlib import Path
@@ -28,10 +29,26 @@ def run_dir(out: str | None, task: str) -> tuple[Path, str]:
 
 def exit_status(main: Callable[[], int], name: str) -> int:
     """``main()``'s exit status; on Ctrl-C (SIGINT) 130, once the ``with Graph`` inside it
-    has stopped every node (the recorder last, so the bag is closed)."""
+    has stopped every node (the recorder last, so the bag is closed).
+
+    A SIGINT that lands while rclpy's C++ layer converts a message comes out of it as a
+    ``RuntimeError`` ('Unable to convert call argument ...', seen here in one run of the
+    Ctrl-C test), not as ``KeyboardInterrupt``: any exception after a SIGINT counts as it.
+    """
+    interrupted = []
+
+    def on_sigint(signum, frame):
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
     try:
         return main()
     except KeyboardInterrupt:
-        print(f'{name}: interrupted; every node of the graph was stopped', file=sys.stderr,
-              flush=True)
-        return 130
+        pass
+    except Exception:
+        if not interrupted:
+            raise
+    print(f'{name}: interrupted; every node of the graph was stopped', file=sys.stderr,
+          flush=True)
+    return 130
