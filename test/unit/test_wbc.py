@@ -275,6 +275,48 @@ def test_a_running_plan_is_replaced_where_it_is():
     assert core.plan.task_id == 'rest'
 
 
+def test_a_plan_that_ends_holding_an_object_keeps_holding_it_for_the_next():
+    """A plan whose last sample has the hands on an object is not over at its end: its last
+    sample stays the reference (hands tracked, impedance on) until a replacement comes,
+    which then starts from its own beginning; after end_hold_s it does finish."""
+    import copy
+    import dataclasses
+
+    from hrp2_description.robot_model import half_sitting_joint_positions
+    from rmc_controller.controller import ControllerCore
+    from hrp2_tasks.plan_builder import grasp_poses, reach_and_squeeze
+    core = ControllerCore()
+    core.wbc.update_kinematics()
+    pose = {n: pin.SE3ToXYZQUAT(core.wbc.frame_pose(n)) for n in
+            ('l_sole', 'r_sole', 'base_link', 'l_gripper', 'r_gripper')}
+    left, right = grasp_poses(0.42, 0.35, 0.62)
+    plan = reach_and_squeeze(core.wbc.com, pose['l_sole'], pose['r_sole'], pose['base_link'],
+                             pose['l_gripper'], pose['r_gripper'], left, right)
+    assert plan.hands_active[-1]
+    core.start_plan(plan, 0.0)
+    q = core.measured_configuration(half_sitting_joint_positions(), (0.0, 0.0, 0.6487),
+                                    (0.0, 0.0, 0.0, 1.0))
+    wrenches = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
+    late = plan.duration + 5.0                       # the next plan is 5 s late
+    out = core.tick(late, q, wrenches)
+    assert core.mode == 'executing' and core.plan is plan and not out.event
+    assert out.phase == plan.phase[-1] and 'l_gripper' in out.task_errors
+    # the next plan: the last 2 s of this one, handed over from 1 s before its end
+    k = plan.sample(plan.duration - 2.0)
+    nxt = copy.deepcopy(plan)
+    for field in dataclasses.fields(plan):
+        value = getattr(plan, field.name)
+        if isinstance(value, np.ndarray) and len(value) == plan.n:
+            setattr(nxt, field.name, value[k:])
+    nxt.phase, nxt.task_id = plan.phase[k:], 'next'
+    assert 'replacing' in core.start_plan(nxt, late, replace=True,
+                                          replace_from=plan.duration - 1.0)
+    assert core.plan_start == pytest.approx(late)    # from its first sample, not 6 s in
+    # held for end_hold_s at most, then over
+    out = core.tick(late + nxt.duration + core.config.end_hold_s + 0.01, q, wrenches)
+    assert core.mode == 'idle' and "plan 'next' finished" in out.event
+
+
 def test_hands_out_of_reach_are_refused():
     """Issue #12 item 1: a hand reference beyond the arm's reach of the chest joint (the
     shoulder's distance plus the stretched arm, read from the URDF) is refused naming the

@@ -177,14 +177,18 @@ class TaskSamples:
             (the newest controller state while a task runs, else None; the FAILED status of a
             task whose controller or sim went silent, else None).
         """
-        from hrp2_interfaces.msg import WbcState
-        from rclpy.serialization import deserialize_message
         if self.topics.latest('clock') is not None:
             tracker.heard_sim(wall_s)
-        state = None
-        raw = self.topics.latest('wbc')
-        if raw is not None:
-            tracker.heard(wall_s)
-            if tracker.running:
-                state = deserialize_message(raw, WbcState)
+        state = self.newest_state(tracker, wall_s) if tracker.running else None
         return state, tracker.check_silence(wall_s)
+
+    def newest_state(self, tracker, wall_s: float):
+        """The newest controller state since the last read (None if none came), told to
+        ``tracker`` as heard."""
+        from hrp2_interfaces.msg import WbcState
+        from rclpy.serialization import deserialize_message
+        raw = self.topics.latest('wbc')
+        if raw is None:
+            return None
+        tracker.heard(wall_s)
+        return deserialize_message(raw, WbcState)

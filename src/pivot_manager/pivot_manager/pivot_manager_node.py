@@ -205,7 +205,7 @@ class PivotManagerNode(Node):
             else:
                 piece = self.planner.finish(builder, f'{task["id"]}-release')
                 task['sequences_left'] = -1
-            answer = self._execute(piece, hold_start(running))
+            answer = self._execute(piece, self._takeover_time(running))
         except (PivotError, SideClientError) as exc:
             answer = None
             reason = str(exc)
@@ -224,12 +224,25 @@ class PivotManagerNode(Node):
         self.get_logger().info(f'{piece.task_id}: {piece.duration:.1f} s, planned and sent in '
                                f'{time.monotonic() - t0:.2f} s')
 
+    def _takeover_time(self, running) -> float:
+        """Where in the running piece the next one takes over (``replace_from``): anywhere
+        in its final hold matches (the references stand still there), so where the
+        controller last said it was, and the next piece's lead-in is entered at its start
+        however long the planning took. From the hold's start, a piece planned in 6.7 s (a
+        loaded machine, seen) would have been entered 6.5 s in: past its lead-in, in its
+        motion."""
+        state = self.sampled.newest_state(self.tracker, time.monotonic())
+        start = hold_start(running)
+        if state is None or state.task_id != running.task_id:
+            return start
+        return max(start, state.plan_progress * running.duration)
+
     def _wind_down(self, task: dict, running, reason: str) -> bool:
         """After a failed sequence piece: release the box where it stands and end in a
         balanced stance (the task then ends FAILED with ``reason``). True if it was sent."""
         try:
             piece = self.planner.finish(task['builder'], f'{task["id"]}-release')
-            answer = self._execute(piece, hold_start(running))
+            answer = self._execute(piece, self._takeover_time(running))
         except (PivotError, SideClientError):
             return False
         if not answer.accepted:

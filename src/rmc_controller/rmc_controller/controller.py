@@ -51,6 +51,9 @@ class ControllerConfig:
     sideways_stiffness: float = 2000.0    # [N/m] its spring back to the planned hand poses
     max_sideways_m: float = 0.003         # how far it may yield (more lets the box slide
                                           # sideways instead of turning about its vertex)
+    end_hold_s: float = 30.0              # a plan that ends with the hands on an object
+                                          # holds its last sample this long for the next
+                                          # plan (see ControllerCore.holds_its_end)
 
 
 @dataclasses.dataclass
@@ -152,6 +155,20 @@ class ControllerCore:
             _refuse_beyond(plan, np.linalg.norm(arr[:, :3] - chest, axis=1), arm,
                            f'the {side} hand', "from the chest joint, beyond the arm's reach")
 
+    def holds_its_end(self, now: float) -> bool:
+        """Whether the running plan is over but still held: it ends with the hands on an
+        object (the pivot's pieces end holding the box still while the next is planned), so
+        its last sample (hands tracked, grip impedance on, the CoM where it leans) stays the
+        reference for up to ``end_hold_s``, until a replacement comes. Going idle instead
+        would let go of the box: the arms would leave it to their posture, the CoM to the
+        feet centre (seen: a piece planned in 6.7 s on a loaded machine came after its
+        predecessor's 3 s hold had ended, and was refused 53 mm from the idle CoM)."""
+        plan = self.plan
+        if plan is None or now - self.plan_start <= plan.duration + 1e-9:
+            return False
+        return (plan.uses_hands and bool(plan.hands_active[-1])
+                and now - self.plan_start <= plan.duration + self.config.end_hold_s)
+
     def start_plan(self, plan: Plan, now: float, replace: bool = False,
                    replace_from: float = 0.0, checked: bool = False) -> str:
         """Accept a plan if it starts where the robot is and stays reachable
@@ -172,7 +189,9 @@ class ControllerCore:
         offset = 0.0
         if self.mode == 'executing':
             t_old = now - self.plan_start
-            offset = max(0.0, t_old - replace_from)
+            # a plan held at its end: the replacement starts from its beginning, which must
+            # match that end (its own hold, like the running plan's, stands still)
+            offset = 0.0 if self.holds_its_end(now) else max(0.0, t_old - replace_from)
             if offset > plan.duration:
                 raise PlanError(f'the replacement ends {offset - plan.duration:.2f} s before '
                                 f'where the running plan is')
@@ -358,7 +377,8 @@ class ControllerCore:
     def tick(self, now: float, q_meas: np.ndarray, wrenches: dict) -> TickOutput:
         """One control period: returns the joint commands (JOINT_NAMES order)."""
         event = ''
-        if self.plan is not None and now - self.plan_start > self.plan.duration + 1e-9:
+        if (self.plan is not None and now - self.plan_start > self.plan.duration + 1e-9
+                and not self.holds_its_end(now)):
             event = f'plan {self.plan.task_id!r} finished'
             self._hold_reference()
             self.plan, self.mode = None, 'idle'
