@@ -25,7 +25,15 @@ def graph(tmp_path):
 
 
 @pytest.fixture(scope='session')
-def paper_stepover_run(tmp_path_factory):
-    """The paper's 50 x 150 mm step-over, run once: (process, report, run dir)."""
-    from task_runs import PAPER_BOX, run_stepover
-    return run_stepover(tmp_path_factory.mktemp('paper_stepover') / 'run', *PAPER_BOX)
+def task_runs(tmp_path_factory):
+    """Every e2e task run, started together the first time a test asks (see task_runs):
+    key -> (completed process, report, run dir)."""
+    from task_runs import run_all
+    return run_all(tmp_path_factory.mktemp('task_runs'))
+
+
+@pytest.fixture(scope='session')
+def paper_stepover_run(task_runs):
+    """The paper's 50 x 150 mm step-over: (completed process, report, run dir)."""
+    from task_runs import PAPER_BOX, stepover_key
+    return task_runs[stepover_key(*PAPER_BOX)]

@@ -7,22 +7,17 @@ issue #10 with the sim's own measurements: the box pose, the wrist F/T sensors, 
 recorded robot state.
 """
 
-import json
 import math
 import subprocess
 import sys
 
 from conftest import REPO_ROOT
+from task_runs import PIVOT_KEY
 
-SCRIPT = REPO_ROOT / 'scripts' / 'pivot.py'
 
-
-def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(tmp_path):
-    out = tmp_path / 'run'
-    proc = subprocess.run([sys.executable, str(SCRIPT), '--sequences', '4', '--out', str(out)],
-                          capture_output=True, text=True, timeout=900)
-    print(proc.stdout[-3000:], proc.stderr[-3000:])
-    r = json.loads((out / 'report.json').read_text())
+def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(task_runs,
+                                                                            tmp_path):
+    proc, r, out = task_runs[PIVOT_KEY]
     assert r['success'], r['reason']
     assert proc.returncode == 0
     # the box's footprint (bottom-face centre, sim pose) within 20 % of the rigid-body

@@ -16,9 +16,8 @@ import sys
 
 import pytest
 
-from task_runs import PAPER_BOX, STEPOVER, run_stepover
+from task_runs import EDGE_BOXES, PAPER_BOX, STEPOVER, run_stepover, stepover_key
 
-SIZES = [(0.02, 0.16), (0.11, 0.11), (0.13, 0.09)]   # besides the paper's (conftest)
 # Executed clearance may fall short of the planned one by the tracking of the feet: measured
 # here, the swing sole follows its plan within 2.6 mm while it crosses the box (/wbc/state
 # sole task errors) and a landed sole stands up to 3.9 mm closer to the box than planned
@@ -53,9 +52,9 @@ def test_steps_over_the_papers_box(paper_stepover_run):
     _assert_stepped_over(*paper_stepover_run, PAPER_BOX[0])
 
 
-@pytest.mark.parametrize('depth, height', SIZES)
-def test_steps_over(tmp_path, depth, height):
-    _assert_stepped_over(*run_stepover(tmp_path / 'run', depth, height), depth)
+@pytest.mark.parametrize('depth, height', EDGE_BOXES)
+def test_steps_over(task_runs, depth, height):
+    _assert_stepped_over(*task_runs[stepover_key(depth, height)], depth)
 
 
 def test_infeasible_is_refused_and_nothing_moves(tmp_path):

@@ -1,21 +1,65 @@
-"""Task script runs for the e2e tests (the session fixture ``paper_stepover_run`` in
-conftest runs the paper's step-over once: the step-over e2e checks it, the replay tests read
-its bag back)."""
+"""Task script runs for the e2e tests, all started at once (session fixture ``task_runs`` in
+conftest): the paper's step-over (the step-over e2e checks it, the replay tests read its bag
+back), the step-overs at the envelope's edge, and the pivot.
+
+One lockstep graph keeps about 1.3 of the 2 cores busy (its sim, controller and recorder
+wait on each other); three at a time fill them. Every check runs after all of them are
+done, so nothing else shares the machine with a graph a test is timing.
+"""
 
 import json
 import subprocess
 import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-STEPOVER = Path(__file__).resolve().parents[2] / 'scripts' / 'stepover.py'
+SCRIPTS = Path(__file__).resolve().parents[2] / 'scripts'
+STEPOVER = SCRIPTS / 'stepover.py'
+PIVOT = SCRIPTS / 'pivot.py'
 PAPER_BOX = (0.05, 0.15)    # depth, height [m]
+EDGE_BOXES = [(0.02, 0.16), (0.11, 0.11), (0.13, 0.09)]   # besides the paper's
+PIVOT_SEQUENCES = 4         # the paper's two, the robot motion phase, two more
+AT_ONCE = 3                 # graphs running at the same time
+
+
+def stepover_key(depth: float, height: float) -> str:
+    return f'stepover {depth} x {height}'
+
+
+PIVOT_KEY = f'pivot {PIVOT_SEQUENCES} sequences'
+
+
+def _commands() -> dict:
+    """key -> the script's arguments (longest first: the pool ends sooner)."""
+    out = {PIVOT_KEY: [str(PIVOT), '--sequences', str(PIVOT_SEQUENCES)]}
+    for depth, height in [PAPER_BOX] + EDGE_BOXES:
+        out[stepover_key(depth, height)] = [str(STEPOVER), '--depth', str(depth),
+                                            '--height', str(height)]
+    return out
+
+
+def run_script(args: list[str], out: Path, timeout_s: float = 900.0):
+    """One task script into ``out``; (completed process, report, run dir)."""
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, *args, '--out', str(out)], capture_output=True,
+                          text=True, timeout=timeout_s)
+    print(f'--- {" ".join(Path(a).name for a in args)}: {time.monotonic() - t0:.0f} s\n',
+          proc.stdout[-3000:], proc.stderr[-3000:])
+    report = json.loads((out / 'report.json').read_text())
+    return proc, report, out
 
 
 def run_stepover(out, depth, height):
     """scripts/stepover.py for one box; (completed process, report, run dir)."""
-    proc = subprocess.run([sys.executable, str(STEPOVER), '--depth', str(depth), '--height',
-                           str(height), '--out', str(out)], capture_output=True, text=True,
-                          timeout=900)
-    print(proc.stdout[-3000:], proc.stderr[-3000:])
-    report = json.loads((out / 'report.json').read_text())
-    return proc, report, out
+    return run_script([str(STEPOVER), '--depth', str(depth), '--height', str(height)], out)
+
+
+def run_all(base: Path) -> dict:
+    """Every run of :func:`_commands`, :data:`AT_ONCE` at a time; key -> (completed process,
+    report, run dir)."""
+    commands = _commands()
+    with ThreadPoolExecutor(max_workers=AT_ONCE) as pool:
+        futures = {key: pool.submit(run_script, args, base / key.replace(' ', '_'))
+                   for key, args in commands.items()}
+        return {key: future.result() for key, future in futures.items()}
