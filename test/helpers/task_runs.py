@@ -2,9 +2,11 @@
 conftest): the paper's step-over (the step-over e2e checks it, the replay tests read its bag
 back), the step-overs at the envelope's edge, and the pivot.
 
-One lockstep graph keeps about 1.3 of the 2 cores busy (its sim, controller and recorder
-wait on each other); three at a time fill them. Every check runs after all of them are
-done, so nothing else shares the machine with a graph a test is timing.
+One lockstep graph leaves part of the 2 cores idle (its sim, controller and recorder wait on
+each other); three at a time fill them: measured in one window, the five runs took 271 s
+three at a time against 321 s one after another (in another, 172 s against 272 s). Every
+check runs after all of them are done, so no other graph shares the machine with one that a
+test is timing.
 """
 
 import json
