@@ -4,8 +4,8 @@ A task node runs a single-threaded executor, which is busy while it runs a servi
 callback; calls made there go through a private helper node with its own executor
 (:class:`SideClient`). The per-tick topics a task node only samples are read from a node
 that no executor spins (:class:`SampledTopics`, and :class:`TaskSamples` for ``/wbc/state``
-and ``/clock``, which feed a task's progress and watchdog). The only module of this package that needs
-rclpy (imported when a node creates one).
+and ``/clock``, which feed a task's progress and watchdog). The only module of this package
+that needs rclpy (imported when a node creates one).
 """
 
 from __future__ import annotations
