@@ -154,41 +154,53 @@ class SampledTopics:
 
 
 class TaskSamples:
-    """``/wbc/state`` and ``/clock`` of a task node, sampled every :attr:`PERIOD_S`: they
-    come at 200 Hz and carry the running task's progress and its watchdog (a
-    :class:`~hrp2_tasks.task_tracker.TaskTracker`).
+    """``/wbc/state`` and ``/clock`` of a task node, sampled every :attr:`PERIOD_S` on a
+    timer of that node: they come at 200 Hz and carry the running task's progress and its
+    watchdog (a :class:`~hrp2_tasks.task_tracker.TaskTracker`).
 
     Args:
+        owner: the task node (its executor runs the timer).
         name: node name of the helper (e.g. ``pivot_manager_sampled``).
+        tracker: the task node's tracker, told what was heard.
+        on_state: called with the newest controller state while a task runs.
+        on_failed: called with the FAILED status of a task whose controller or sim went
+            silent (after it is logged as an error).
     """
 
     PERIOD_S = 0.05       # 20 Hz of wall time
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, owner, name: str, tracker, on_state, on_failed) -> None:
         from hrp2_interfaces.msg import WbcState
+        from rclpy.clock import Clock as WallClock, ClockType
         from rosgraph_msgs.msg import Clock
         self.topics = SampledTopics(name, {'wbc': (WbcState, '/wbc/state'),
                                            'clock': (Clock, '/clock')})
+        self._owner, self._tracker = owner, tracker
+        self._on_state, self._on_failed = on_state, on_failed
+        owner.create_timer(self.PERIOD_S, self._sample,
+                           clock=WallClock(clock_type=ClockType.STEADY_TIME))
 
-    def sample(self, tracker, wall_s: float):
-        """Tell ``tracker`` what was heard since the last call.
-
-        Returns:
-            (the newest controller state while a task runs, else None; the FAILED status of a
-            task whose controller or sim went silent, else None).
-        """
+    def _sample(self) -> None:
+        """What was heard since the last period: the newest state while a task runs, and a
+        failure when the controller or the sim went silent."""
+        now = time.monotonic()
         if self.topics.latest('clock') is not None:
-            tracker.heard_sim(wall_s)
-        state = self.newest_state(tracker, wall_s) if tracker.running else None
-        return state, tracker.check_silence(wall_s)
+            self._tracker.heard_sim(now)
+        state = self.newest_state(now) if self._tracker.running else None
+        silent = self._tracker.check_silence(now)
+        if state is not None:
+            self._on_state(state)
+        if silent is not None:
+            self._owner.get_logger().error(silent.message)
+            self._on_failed(silent)
 
-    def newest_state(self, tracker, wall_s: float):
+    def newest_state(self, wall_s: float):
         """The newest controller state since the last read (None if none came), told to
-        ``tracker`` as heard."""
+        the tracker as heard."""
         from hrp2_interfaces.msg import WbcState
         from rclpy.serialization import deserialize_message
         raw = self.topics.latest('wbc')
         if raw is None:
             return None
-        tracker.heard(wall_s)
+        self._tracker.heard(wall_s)
         return deserialize_message(raw, WbcState)

@@ -29,7 +29,6 @@ from hrp2_interfaces.action import Pivot as PivotAction
 from hrp2_interfaces.msg import TaskStatus, WbcState
 from hrp2_interfaces.srv import ExecutePlan, RequestPivot
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
@@ -77,10 +76,9 @@ class PivotManagerNode(Node):
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         # /wbc/state and /clock come at 200 Hz and are sampled at 20 Hz; /scene/object (200 Hz
         # too) is read only when a request or the next piece needs the box
-        self.sampled = TaskSamples('pivot_manager_sampled')
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
-        self.create_timer(TaskSamples.PERIOD_S, self._sample,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.sampled = TaskSamples(self, 'pivot_manager_sampled', self.tracker, self._on_wbc,
+                                   self._failed)
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/pivot_plan',
                                                  latched)
         self.pub_summary = self.create_publisher(String, '/pivot/plan_summary', latched)
@@ -135,16 +133,10 @@ class PivotManagerNode(Node):
             if not self.tracker.running:
                 self._task = None
 
-    def _sample(self) -> None:
-        """The running task's progress, and its failure when its controller or sim went
-        silent (see TaskTracker)."""
-        state, silent = self.sampled.sample(self.tracker, time.monotonic())
-        if state is not None:
-            self._on_wbc(state)
-        if silent is not None:
-            self.get_logger().error(silent.message)
-            self._publish(silent)
-            self._task = None
+    def _failed(self, status) -> None:
+        """The task failed on its own (its controller or sim went silent)."""
+        self._publish(status)
+        self._task = None
 
     def _publish(self, status) -> None:
         msg = TaskStatus(task_id=status.task_id, task='pivot', state=status.state,
@@ -231,7 +223,7 @@ class PivotManagerNode(Node):
         however long the planning took. From the hold's start, a piece planned in 6.7 s (a
         loaded machine, seen) would have been entered 6.5 s in: past its lead-in, in its
         motion."""
-        state = self.sampled.newest_state(self.tracker, time.monotonic())
+        state = self.sampled.newest_state(time.monotonic())
         start = hold_start(running)
         if state is None or state.task_id != running.task_id:
             return start

@@ -33,7 +33,6 @@ import dataclasses
 import itertools
 import json
 import math
-import time
 
 import numpy as np
 from geometry_msgs.msg import Point
@@ -42,7 +41,6 @@ from hrp2_interfaces.msg import Obstacle as ObstacleMsg
 from hrp2_interfaces.msg import TaskStatus, WbcState, WholeBodyPlan
 from hrp2_interfaces.srv import CheckFeasibility, ExecutePlan, RequestStepOver
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
@@ -90,10 +88,9 @@ class StepOverPlannerNode(Node):
         # /joint_states and /odom are read only when a request comes (see _fresh_state), and
         # /wbc/state and /clock (200 Hz) are sampled at 20 Hz, not handled per message:
         # decoding all three at 200 Hz cost this node a third of a core
-        self.sampled = TaskSamples('stepover_planner_sampled')
         self.pub_status = self.create_publisher(TaskStatus, '/task/status', 10)
-        self.create_timer(TaskSamples.PERIOD_S, self._sample,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.sampled = TaskSamples(self, 'stepover_planner_sampled', self.tracker, self._on_wbc,
+                                   self._publish)
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/stepover_plan',
                                                  latched)
         # the last plan and its numbers (JSON: control points, phases, clearance) for bags,
@@ -133,16 +130,6 @@ class StepOverPlannerNode(Node):
         status = self.tracker.observe(msg.task_id, msg.phase, progress, header_seconds(msg))
         if status is not None:
             self._publish(status)
-
-    def _sample(self) -> None:
-        """The running task's progress, and its failure when its controller or sim went
-        silent (see TaskTracker)."""
-        state, silent = self.sampled.sample(self.tracker, time.monotonic())
-        if state is not None:
-            self._on_wbc(state)
-        if silent is not None:
-            self.get_logger().error(silent.message)
-            self._publish(silent)
 
     def _publish(self, status) -> None:
         msg = TaskStatus(task_id=status.task_id, task='stepover', state=status.state,
