@@ -275,14 +275,9 @@ def test_a_running_plan_is_replaced_where_it_is():
     assert core.plan.task_id == 'rest'
 
 
-def test_a_plan_that_ends_holding_an_object_keeps_holding_it_for_the_next():
-    """A plan whose last sample has the hands on an object is not over at its end: its last
-    sample stays the reference (hands tracked, impedance on) until a replacement comes,
-    which then starts from its own beginning; after end_hold_s it does finish."""
-    import copy
-    import dataclasses
-
-    from hrp2_description.robot_model import half_sitting_joint_positions
+def _core_and_a_grasp_of_the_pivot_box():
+    """A ControllerCore at half-sitting, its frames' poses, the palms' contact poses on the
+    pivot's box and a reach-and-squeeze plan onto them."""
     from rmc_controller.controller import ControllerCore
     from hrp2_tasks.plan_builder import grasp_poses, reach_and_squeeze
     core = ControllerCore()
@@ -292,6 +287,18 @@ def test_a_plan_that_ends_holding_an_object_keeps_holding_it_for_the_next():
     left, right = grasp_poses(0.42, 0.35, 0.62)
     plan = reach_and_squeeze(core.wbc.com, pose['l_sole'], pose['r_sole'], pose['base_link'],
                              pose['l_gripper'], pose['r_gripper'], left, right)
+    return core, pose, left, right, plan
+
+
+def test_a_plan_that_ends_holding_an_object_keeps_holding_it_for_the_next():
+    """A plan whose last sample has the hands on an object is not over at its end: its last
+    sample stays the reference (hands tracked, impedance on) until a replacement comes,
+    which then starts from its own beginning; after end_hold_s it does finish."""
+    import copy
+    import dataclasses
+
+    from hrp2_description.robot_model import half_sitting_joint_positions
+    core, _, _, _, plan = _core_and_a_grasp_of_the_pivot_box()
     assert plan.hands_active[-1]
     core.start_plan(plan, 0.0)
     q = core.measured_configuration(half_sitting_joint_positions(), (0.0, 0.0, 0.6487),
@@ -321,15 +328,8 @@ def test_hands_out_of_reach_are_refused():
     """Issue #12 item 1: a hand reference beyond the arm's reach of the chest joint (the
     shoulder's distance plus the stretched arm, read from the URDF) is refused naming the
     sample; the grasp of the pivot's box, at the side faces, is accepted."""
-    from rmc_controller.controller import ControllerCore
-    from hrp2_tasks.plan_builder import grasp_poses, reach_and_squeeze
-    core = ControllerCore()
-    core.wbc.update_kinematics()
-    pose = {n: pin.SE3ToXYZQUAT(core.wbc.frame_pose(n)) for n in
-            ('l_sole', 'r_sole', 'base_link', 'l_gripper', 'r_gripper')}
-    left, right = grasp_poses(0.42, 0.35, 0.62)
-    plan = reach_and_squeeze(core.wbc.com, pose['l_sole'], pose['r_sole'], pose['base_link'],
-                             pose['l_gripper'], pose['r_gripper'], left, right)
+    from hrp2_tasks.plan_builder import reach_and_squeeze
+    core, pose, left, right, plan = _core_and_a_grasp_of_the_pivot_box()
     core.check_plan(plan)
     g = core.geometry
     assert 0.9 < g.chest_to_shoulder + g.arm_reach < 0.95   # 0.309 + 0.25 + 0.25 + 0.121 m
