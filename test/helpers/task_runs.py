@@ -2,11 +2,10 @@
 conftest): the paper's step-over (the step-over e2e checks it, the replay tests read its bag
 back), the step-overs at the envelope's edge, and the pivot.
 
-One lockstep graph leaves part of the 2 cores idle (its sim, controller and recorder wait on
-each other); three at a time fill them: measured in one window, the five runs took 271 s
-three at a time against 321 s one after another (in another, 172 s against 272 s). Every
-check runs after all of them are done, so no other graph shares the machine with one that a
-test is timing.
+They run one after another (AT_ONCE = 1). Three at a time was faster (271 s against 321 s
+in one window) but not safe: in one clean-clone run the pivot had a lockstep miss (the sim
+waited more than 0.5 s for a command) and the paper step-over's bag no longer re-simulated
+bit-identically (first difference at 45.15 s).
 """
 
 import json
@@ -22,7 +21,7 @@ PIVOT = SCRIPTS / 'pivot.py'
 PAPER_BOX = (0.05, 0.15)    # depth, height [m]
 EDGE_BOXES = [(0.02, 0.16), (0.11, 0.11), (0.13, 0.09)]   # besides the paper's
 PIVOT_SEQUENCES = 4         # the paper's two, the robot motion phase, two more
-AT_ONCE = 3                 # graphs running at the same time
+AT_ONCE = 1                 # graphs running at the same time (see above)
 
 
 def stepover_key(depth: float, height: float) -> str:
