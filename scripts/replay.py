@@ -51,6 +51,7 @@ CHECKS = {
         'object_max_tilt_deg', 'object_final_tilt_deg', 'grasp_force.l.mean_n',
         'grasp_force.r.mean_n', 'grasp_force.l.rms_error_n', 'grasp_force.r.rms_error_n',
         'grasp_force_min_n', 'grasp_force_min_motion_phase_n', 'sbp_error_max_m',
+        'sbp_error_max_sequences_m', 'sbp_error_max_stepping_m',
         'steps_taken', 'predicted_displacement_m.x'],
 }
 RESIM_TOPICS = ('/sim/scene', '/joint_commands', '/joint_states', '/odom', '/scene/object',

@@ -45,8 +45,10 @@ def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(task
     # only the palms touch the box (MuJoCo's contacts, every tick): the forearms stay off it
     assert r['collisions'] == 0, r['collision_geoms']
     # the static balancing point (from the measured CoM and wrist forces) stays on its
-    # reference within 10 mm on average while the box is held (its peaks are not: README)
+    # reference within 10 mm on average and 95 % of the time the box is held (its peaks do
+    # not: README), sequences and steps together
     assert r['sbp_error_mean_m'] <= 0.010, r['sbp_error_mean_m']
+    assert r['sbp_error_p95_m'] <= 0.010, r['sbp_error_p95_m']
     assert r['lockstep_misses'] == 0
     for name in ('pivot_footprints.png', 'pivot_grasp_forces.png', 'pivot_balance.png'):
         assert (out / name).stat().st_size > 10_000

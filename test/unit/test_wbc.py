@@ -340,3 +340,39 @@ def test_hands_out_of_reach_are_refused():
     with pytest.raises(PlanError, match=r'sample \d+ .*left hand is 0\.9\d+ m from the chest '
                                         r"joint, beyond the arm's reach 0\.93\d m"):
         core.check_plan(far)
+
+
+def test_the_balance_shift_follows_sideways_hand_forces_three_times_faster_than_forward():
+    """The CoM shift that puts the static balancing point back on its reference is a
+    first-order lag of what the hand forces ask for: 0.03 per tick sideways on both feet (a
+    landing box swings the wrist forces within 0.45 s) and 0.01 forward (leaning into a
+    held object pushes it). Checked against the closed-form response to a constant push,
+    the asked-for shift computed here from the palms' poses and Harada's formula."""
+    from hrp2_description.robot_model import half_sitting_joint_positions
+    from hrp2_tasks.balance import GRAVITY, com_for_balancing_point
+    core, _, _, _, plan = _core_and_a_grasp_of_the_pivot_box()
+    core.start_plan(plan, 0.0)
+    q = core.measured_configuration(half_sitting_joint_positions(), (0.0, 0.0, 0.6487),
+                                    (0.0, 0.0, 0.0, 1.0))
+    data = core.model.createData()
+    pin.framesForwardKinematics(core.model, data, q)
+    pin.centerOfMass(core.model, data, q)
+    push = np.array([-6.0, 5.0, -3.0])          # the box on each hand, world [N]
+    wrenches = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle')}
+    points = []
+    for side in 'lr':
+        hand = data.oMf[core.model.getFrameId(f'{side}_hand_link')]
+        weight = np.array([0.0, 0.0, core.hand_mass[side] * GRAVITY])
+        wrenches[f'{side}_wrist'] = hand.rotation.T @ (push - weight)   # the sensor's reading
+        points.append(data.oMf[core.model.getFrameId(f'{side}_gripper')].translation)
+    t0 = plan.duration                          # its last sample holds the box
+    reference = plan.com[-1, :2]
+    wanted = com_for_balancing_point(core.wbc.mass, reference, np.array(points),
+                                     np.array([push, push])) - reference
+    assert np.all(np.abs(wanted) > 0.005)       # a push that asks for a shift on both axes
+    shifts = [core.tick(t0 + k * core.config.gains.dt, q, wrenches).balance_shift
+              for k in range(1, 61)]
+    for k in (10, 30, 60):
+        response = wanted * (1.0 - (1.0 - np.array([0.01, 0.03])) ** k)
+        assert np.allclose(shifts[k - 1], response, rtol=0.02, atol=2e-5), (k, shifts[k - 1],
+                                                                             response)

@@ -130,20 +130,27 @@ def grasp_forces(bag: dict, set_point: float) -> dict:
 
 
 def balancing_point_errors(bag: dict) -> dict:
-    """The controller's static balancing point against its reference while the box is held,
-    and how far the hand forces shifted the CoM reference."""
+    """The controller's static balancing point against its reference while the box is held
+    (all held phases; and apart: the sequences, and the robot motion phase's steps), and how
+    far the hand forces shifted the CoM reference."""
     _, phases = phase_at(bag)
-    sbp_err, shifts = [], []
+    errors: dict[str, list[float]] = {'': [], '_sequences': [], '_stepping': []}
+    shifts = []
     for s, ph in zip(bag['/wbc/state'], phases):
         if ph in HELD_PHASES:
             ref = s.balancing_point_reference
-            sbp_err.append(math.hypot(s.static_balancing_point.x - ref.x,
-                                      s.static_balancing_point.y - ref.y))
+            e = math.hypot(s.static_balancing_point.x - ref.x,
+                           s.static_balancing_point.y - ref.y)
+            errors[''].append(e)
+            errors['_stepping' if ph == 'step' else '_sequences'].append(e)
             shifts.append(math.hypot(s.balance_shift.x, s.balance_shift.y))
-    return {'sbp_error_max_m': float(max(sbp_err)) if sbp_err else None,
-            'sbp_error_mean_m': float(np.mean(sbp_err)) if sbp_err else None,
-            'sbp_error_p95_m': float(np.percentile(sbp_err, 95)) if sbp_err else None,
-            'balance_shift_max_m': float(max(shifts)) if shifts else None}
+    out = {}
+    for part, e in errors.items():
+        out[f'sbp_error_max{part}_m'] = float(max(e)) if e else None
+    out['sbp_error_mean_m'] = float(np.mean(errors[''])) if errors[''] else None
+    out['sbp_error_p95_m'] = float(np.percentile(errors[''], 95)) if errors[''] else None
+    out['balance_shift_max_m'] = float(max(shifts)) if shifts else None
+    return out
 
 
 def steps_taken(bag: dict) -> int:

@@ -41,7 +41,14 @@ class ControllerConfig:
     servo_kv: float = SERVO_KV            # [N*m*s/rad] damping whose lag is fed forward
     static_balancing: bool = True         # shift the CoM for the hand forces (Harada's static
                                           # balancing point); off only for comparisons
-    balance_filter: float = 0.01          # low-pass factor per tick of the SBP CoM shift
+    # low-pass factors per tick of the SBP CoM shift (its rate is fed forward to the CoM).
+    # Forward (x) it stays slow: leaning into a held object pushes it, which asks for more
+    # lean (squeezing a fixed box, 0.02 oscillated by 35 mm). Sideways the grip impedance
+    # yields, so on both feet it is 3x faster: the box's landing swings the wrist forces
+    # within 0.45 s (0.1 oscillated in a pivot). In a step the hand forces swing with the
+    # feet; followed that fast, they took the CoM to 19 mm from the sole's edge.
+    balance_filter: float = 0.01
+    balance_filter_lateral: float = 0.03
     swing_feedback: float = 0.08          # per-tick integral gain on the measured swing-foot
                                           # position error (servo compliance compensation)
     max_swing_correction_m: float = 0.02
@@ -402,14 +409,19 @@ class ControllerCore:
         sbp = static_balancing_point(mass, com_meas, hp, hf)
         targets.com = targets.com.copy()
         sbp_reference = targets.com[:2].copy()
+        a = np.array([self.config.balance_filter, self.config.balance_filter_lateral
+                      if support == 0 else self.config.balance_filter])
+        previous_shift = self.balance_shift
         if use_hands and self.config.static_balancing:
             wanted = com_for_balancing_point(mass, sbp_reference, hp, hf) - sbp_reference
-            a = self.config.balance_filter
             self.balance_shift = (1 - a) * self.balance_shift + a * np.clip(
                 wanted, -self.config.max_balance_shift_m, self.config.max_balance_shift_m)
         else:
-            self.balance_shift *= 1.0 - self.config.balance_filter
+            self.balance_shift = (1 - a) * self.balance_shift
+        # the shifted reference and its rate: without the rate the CoM trails the shift
         targets.com[:2] += self.balance_shift
+        targets.com_velocity = targets.com_velocity.copy()
+        targets.com_velocity[:2] += (self.balance_shift - previous_shift) / self.config.gains.dt
         # grip impedance (eq. 4) on the internal force: x_H inward on both palms
         if self._grip_on(hands):
             k = hands['l']
