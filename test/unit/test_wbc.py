@@ -324,6 +324,22 @@ def test_a_plan_that_ends_holding_an_object_keeps_holding_it_for_the_next():
     assert core.mode == 'idle' and "plan 'next' finished" in out.event
 
 
+def test_a_plan_that_ends_with_the_hands_off_the_object_finishes_at_its_end():
+    """A release ends with the hands tracked but the grip impedance off: nothing to hold
+    for a next plan, so it is over at its end (held 30 s, a pivot's end waited that long)."""
+    from hrp2_description.robot_model import half_sitting_joint_positions
+    core, _, _, _, plan = _core_and_a_grasp_of_the_pivot_box()
+    plan.impedance_enabled = plan.impedance_enabled.copy()
+    plan.impedance_enabled[-200:] = False          # the last second: let go, hands tracked
+    assert plan.hands_active[-1]
+    core.start_plan(plan, 0.0)
+    q = core.measured_configuration(half_sitting_joint_positions(), (0.0, 0.0, 0.6487),
+                                    (0.0, 0.0, 0.0, 1.0))
+    wrenches = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
+    out = core.tick(plan.duration + 0.01, q, wrenches)
+    assert core.mode == 'idle' and f"plan {plan.task_id!r} finished" in out.event
+
+
 def test_hands_out_of_reach_are_refused():
     """Issue #12 item 1: a hand reference beyond the arm's reach of the chest joint (the
     shoulder's distance plus the stretched arm, read from the URDF) is refused naming the

@@ -163,8 +163,9 @@ class ControllerCore:
                            f'the {side} hand', "from the chest joint, beyond the arm's reach")
 
     def holds_its_end(self, now: float) -> bool:
-        """Whether the running plan is over but still held: it ends with the hands on an
-        object (the pivot's pieces end holding the box still while the next is planned), so
+        """Whether the running plan is over but still held: it ends with the hands pressing
+        an object under the grip impedance (the pivot's pieces end holding the box still
+        while the next is planned; a release ends with the impedance off and is over), so
         its last sample (hands tracked, grip impedance on, the CoM where it leans) stays the
         reference for up to ``end_hold_s``, until a replacement comes. Going idle instead
         would let go of the box: the arms would leave it to their posture, the CoM to the
@@ -173,8 +174,9 @@ class ControllerCore:
         plan = self.plan
         if plan is None or now - self.plan_start <= plan.duration + 1e-9:
             return False
-        return (plan.uses_hands and bool(plan.hands_active[-1])
-                and now - self.plan_start <= plan.duration + self.config.end_hold_s)
+        holding = (plan.uses_hands and bool(plan.hands_active[-1])
+                   and plan.impedance_enabled.size and bool(plan.impedance_enabled[-1]))
+        return holding and now - self.plan_start <= plan.duration + self.config.end_hold_s
 
     def start_plan(self, plan: Plan, now: float, replace: bool = False,
                    replace_from: float = 0.0, checked: bool = False) -> str:
