@@ -235,8 +235,11 @@ def run_republish(files, info, args) -> int:
     node = rclpy.create_node('bag_replay')
     pubs = {}
     for t in topics:
+        # the recorded reliability and durability; the history at least 400 deep, as the
+        # graph's own state publishers (at the recorded 100 a subscriber in a busy process
+        # lost 7 of 1526 /joint_states once)
         qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=t.depth,
+            history=HistoryPolicy.KEEP_LAST, depth=max(t.depth, 400),
             reliability=(ReliabilityPolicy.BEST_EFFORT if t.best_effort
                          else ReliabilityPolicy.RELIABLE),
             durability=(DurabilityPolicy.TRANSIENT_LOCAL if t.latched

@@ -56,9 +56,10 @@ from hrp2_sim_bridge.simulation import FT_SITES, CommandError, Simulation, Simul
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
-# 100 deep (0.5 s of sim time): a reliable writer drops what a lagging reader (the recorder
-# on a loaded machine) has not acknowledged once its history is full
-STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# 400 deep (2 s of sim time): a reliable writer drops what a lagging reader (the recorder
+# on a loaded machine) has not acknowledged once its history is full; at 100 (0.5 s) the
+# recorder lost 4 commands of a step-over once (its bag then did not re-simulate)
+STATE_QOS = QoSProfile(depth=400, reliability=ReliabilityPolicy.RELIABLE)
 
 
 PARAMETERS = (

@@ -39,9 +39,10 @@ from rmc_controller.controller import ControllerConfig, ControllerCore
 from hrp2_tasks.plan import PROBE_TASK_ID, PlanError, plan_from_msg
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-# 100 deep (0.5 s of sim time): a reliable writer drops what a lagging reader (the recorder
-# on a loaded machine) has not acknowledged once its history is full
-PUBLISHER_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# 400 deep (2 s of sim time): a reliable writer drops what a lagging reader (the recorder
+# on a loaded machine) has not acknowledged once its history is full; at 100 (0.5 s) the
+# recorder lost 4 commands of a step-over once (its bag then did not re-simulate)
+PUBLISHER_QOS = QoSProfile(depth=400, reliability=ReliabilityPolicy.RELIABLE)
 FT_FRAMES = ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')
 
 
