@@ -6,6 +6,7 @@ cd "$(dirname "$0")/.."
 REPO="$(pwd)"
 PY="${PYTHON:-python3.11}"
 STAMP=.venv/.requirements.stamp
+UV_VERSION=0.13.8   # the installer only; the packages are pinned in requirements.txt
 
 log() { printf '[bootstrap %(%H:%M:%S)T] %s\n' -1 "$*"; }
 
@@ -19,8 +20,16 @@ if [ ! -x .venv/bin/python3 ]; then
   "$PY" -m venv .venv
 fi
 if [ ! -f "$STAMP" ] || [ requirements.txt -nt "$STAMP" ]; then
-  log "installing pinned requirements (first time: about 2 minutes)"
-  .venv/bin/python3 -m pip install --quiet --disable-pip-version-check -r requirements.txt
+  # uv installs the same pinned wheels (with a warm cache 4 s against pip's 49 s here);
+  # pip stays the fallback when uv cannot be had
+  log "installing pinned requirements"
+  if .venv/bin/python3 -m pip install --quiet --disable-pip-version-check "uv==$UV_VERSION" \
+      && .venv/bin/uv pip install --quiet --python .venv/bin/python3 -r requirements.txt; then
+    :
+  else
+    log "uv failed; installing with pip instead (first time: about 2 minutes)"
+    .venv/bin/python3 -m pip install --quiet --disable-pip-version-check -r requirements.txt
+  fi
   touch "$STAMP"
 else
   log "requirements already installed"
