@@ -222,6 +222,7 @@ def run_republish(files, info, args) -> int:
 
     from hrp2_bringup.bag_replay import raw_messages
     from hrp2_bringup.recorder_node import message_class
+    from hrp2_description.world_constants import STATE_HISTORY_DEPTH
     wanted = [t.strip() for t in args.topics.split(',') if t.strip()]
     unknown = [t for t in wanted if info.topic(t) is None]
     if unknown:
@@ -235,11 +236,10 @@ def run_republish(files, info, args) -> int:
     node = rclpy.create_node('bag_replay')
     pubs = {}
     for t in topics:
-        # the recorded reliability and durability; the history at least 400 deep, as the
-        # graph's own state publishers (at the recorded 100 a subscriber in a busy process
-        # lost 7 of 1526 /joint_states once)
+        # the recorded reliability and durability; the history at least as deep as the
+        # graph's own state streams (bags recorded before were 100 deep)
         qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=max(t.depth, 400),
+            history=HistoryPolicy.KEEP_LAST, depth=max(t.depth, STATE_HISTORY_DEPTH),
             reliability=(ReliabilityPolicy.BEST_EFFORT if t.best_effort
                          else ReliabilityPolicy.RELIABLE),
             durability=(DurabilityPolicy.TRANSIENT_LOCAL if t.latched

@@ -51,15 +51,13 @@ from hrp2_description.quaternion import (
 from hrp2_description.robot_model import urdf_text
 from hrp2_description.wire import (
     FixedLayout, contact_array_bytes, set_array, set_point, set_pose, set_quaternion)
+from hrp2_description.world_constants import STATE_HISTORY_DEPTH
 from hrp2_tasks.stamps import header_seconds, seconds_to_stamp
 from hrp2_sim_bridge.simulation import FT_SITES, CommandError, Simulation, SimulationDiverged
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
-# 400 deep (2 s of sim time): a reliable writer drops what a lagging reader (the recorder
-# on a loaded machine) has not acknowledged once its history is full; at 100 (0.5 s) the
-# recorder lost 4 commands of a step-over once (its bag then did not re-simulate)
-STATE_QOS = QoSProfile(depth=400, reliability=ReliabilityPolicy.RELIABLE)
+STATE_QOS = QoSProfile(depth=STATE_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 
 
 PARAMETERS = (

@@ -46,7 +46,7 @@ class ControllerConfig:
     # lean (squeezing a fixed box, 0.02 oscillated by 35 mm). Sideways the grip impedance
     # yields, so on both feet it is 3x faster: the box's landing swings the wrist forces
     # within 0.45 s (0.1 oscillated in a pivot). In a step the hand forces swing with the
-    # feet; followed that fast, they took the CoM to 19 mm from the sole's edge.
+    # feet; followed that fast, they took the CoM to 18 mm from the sole's edge.
     balance_filter: float = 0.01
     balance_filter_lateral: float = 0.03
     swing_feedback: float = 0.08          # per-tick integral gain on the measured swing-foot
@@ -174,8 +174,8 @@ class ControllerCore:
         plan = self.plan
         if plan is None or now - self.plan_start <= plan.duration + 1e-9:
             return False
-        holding = (plan.uses_hands and bool(plan.hands_active[-1])
-                   and plan.impedance_enabled.size and bool(plan.impedance_enabled[-1]))
+        holding = bool(plan.uses_hands and plan.hands_active[-1]
+                       and plan.impedance_enabled.size and plan.impedance_enabled[-1])
         return holding and now - self.plan_start <= plan.duration + self.config.end_hold_s
 
     def start_plan(self, plan: Plan, now: float, replace: bool = False,

@@ -34,15 +34,12 @@ from hrp2_description.node_main import run_node, service_guard
 from hrp2_description.parameters import Param, declare
 from hrp2_description.wire import (
     FixedLayout, RobotStateView, read_robot_state, set_array, wbc_state_bytes)
-from hrp2_description.world_constants import CONTROL_PERIOD_S
+from hrp2_description.world_constants import CONTROL_PERIOD_S, STATE_HISTORY_DEPTH
 from rmc_controller.controller import ControllerConfig, ControllerCore
 from hrp2_tasks.plan import PROBE_TASK_ID, PlanError, plan_from_msg
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-# 400 deep (2 s of sim time): a reliable writer drops what a lagging reader (the recorder
-# on a loaded machine) has not acknowledged once its history is full; at 100 (0.5 s) the
-# recorder lost 4 commands of a step-over once (its bag then did not re-simulate)
-PUBLISHER_QOS = QoSProfile(depth=400, reliability=ReliabilityPolicy.RELIABLE)
+PUBLISHER_QOS = QoSProfile(depth=STATE_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 FT_FRAMES = ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')
 
 
