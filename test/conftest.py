@@ -26,7 +26,7 @@ def graph(tmp_path):
 
 @pytest.fixture(scope='session')
 def task_runs(tmp_path_factory):
-    """Every e2e task run, started together the first time a test asks (see task_runs):
+    """Every e2e task run, made the first time a test asks (see task_runs):
     key -> (completed process, report, run dir)."""
     from task_runs import run_all
     return run_all(tmp_path_factory.mktemp('task_runs'))

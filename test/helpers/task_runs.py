@@ -1,5 +1,5 @@
-"""Task script runs for the e2e tests, all started at once (session fixture ``task_runs`` in
-conftest): the paper's step-over (the step-over e2e checks it, the replay tests read its bag
+"""Task script runs for the e2e tests, all made the first time a test asks (session fixture
+``task_runs`` in conftest): the paper's step-over (the step-over e2e checks it, the replay tests read its bag
 back), the step-overs at the envelope's edge, and the pivot.
 
 They run one after another (AT_ONCE = 1). Three at a time was faster (271 s against 321 s
@@ -31,12 +31,15 @@ def stepover_key(depth: float, height: float) -> str:
 PIVOT_KEY = f'pivot {PIVOT_SEQUENCES} sequences'
 
 
+def _stepover_args(depth: float, height: float) -> list[str]:
+    return [str(STEPOVER), '--depth', str(depth), '--height', str(height)]
+
+
 def _commands() -> dict:
     """key -> the script's arguments (longest first: the pool ends sooner)."""
     out = {PIVOT_KEY: [str(PIVOT), '--sequences', str(PIVOT_SEQUENCES)]}
     for depth, height in [PAPER_BOX] + EDGE_BOXES:
-        out[stepover_key(depth, height)] = [str(STEPOVER), '--depth', str(depth),
-                                            '--height', str(height)]
+        out[stepover_key(depth, height)] = _stepover_args(depth, height)
     return out
 
 
@@ -53,7 +56,7 @@ def run_script(args: list[str], out: Path, timeout_s: float = 900.0):
 
 def run_stepover(out, depth, height):
     """scripts/stepover.py for one box; (completed process, report, run dir)."""
-    return run_script([str(STEPOVER), '--depth', str(depth), '--height', str(height)], out)
+    return run_script(_stepover_args(depth, height), out)
 
 
 def run_all(base: Path) -> dict:

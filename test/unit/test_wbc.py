@@ -290,6 +290,15 @@ def _core_and_a_grasp_of_the_pivot_box():
     return core, pose, left, right, plan
 
 
+def _standing_still(core):
+    """The measured configuration of the robot in half-sitting on the spot, and wrist and
+    ankle sensors that read nothing."""
+    from hrp2_description.robot_model import half_sitting_joint_positions
+    q = core.measured_configuration(half_sitting_joint_positions(), (0.0, 0.0, 0.6487),
+                                    (0.0, 0.0, 0.0, 1.0))
+    return q, {n: np.zeros(3) for n in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
+
+
 def test_a_plan_that_ends_holding_an_object_keeps_holding_it_for_the_next():
     """A plan whose last sample has the hands on an object is not over at its end: its last
     sample stays the reference (hands tracked, impedance on) until a replacement comes,
@@ -297,13 +306,10 @@ def test_a_plan_that_ends_holding_an_object_keeps_holding_it_for_the_next():
     import copy
     import dataclasses
 
-    from hrp2_description.robot_model import half_sitting_joint_positions
     core, _, _, _, plan = _core_and_a_grasp_of_the_pivot_box()
     assert plan.hands_active[-1]
     core.start_plan(plan, 0.0)
-    q = core.measured_configuration(half_sitting_joint_positions(), (0.0, 0.0, 0.6487),
-                                    (0.0, 0.0, 0.0, 1.0))
-    wrenches = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
+    q, wrenches = _standing_still(core)
     late = plan.duration + 5.0                       # the next plan is 5 s late
     out = core.tick(late, q, wrenches)
     assert core.mode == 'executing' and core.plan is plan and not out.event
@@ -327,15 +333,12 @@ def test_a_plan_that_ends_holding_an_object_keeps_holding_it_for_the_next():
 def test_a_plan_that_ends_with_the_hands_off_the_object_finishes_at_its_end():
     """A release ends with the hands tracked but the grip impedance off: nothing to hold
     for a next plan, so it is over at its end (held 30 s, a pivot's end waited that long)."""
-    from hrp2_description.robot_model import half_sitting_joint_positions
     core, _, _, _, plan = _core_and_a_grasp_of_the_pivot_box()
     plan.impedance_enabled = plan.impedance_enabled.copy()
     plan.impedance_enabled[-200:] = False          # the last second: let go, hands tracked
     assert plan.hands_active[-1]
     core.start_plan(plan, 0.0)
-    q = core.measured_configuration(half_sitting_joint_positions(), (0.0, 0.0, 0.6487),
-                                    (0.0, 0.0, 0.0, 1.0))
-    wrenches = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
+    q, wrenches = _standing_still(core)
     out = core.tick(plan.duration + 0.01, q, wrenches)
     assert core.mode == 'idle' and f"plan {plan.task_id!r} finished" in out.event
 
@@ -364,17 +367,13 @@ def test_the_balance_shift_follows_sideways_hand_forces_three_times_faster_than_
     landing box swings the wrist forces within 0.45 s) and 0.01 forward (leaning into a
     held object pushes it). Checked against the closed-form response to a constant push,
     the asked-for shift computed here from the palms' poses and Harada's formula."""
-    from hrp2_description.robot_model import half_sitting_joint_positions
     from hrp2_tasks.balance import GRAVITY, com_for_balancing_point
     core, _, _, _, plan = _core_and_a_grasp_of_the_pivot_box()
     core.start_plan(plan, 0.0)
-    q = core.measured_configuration(half_sitting_joint_positions(), (0.0, 0.0, 0.6487),
-                                    (0.0, 0.0, 0.0, 1.0))
+    q, wrenches = _standing_still(core)
     data = core.model.createData()
     pin.framesForwardKinematics(core.model, data, q)
-    pin.centerOfMass(core.model, data, q)
     push = np.array([-6.0, 5.0, -3.0])          # the box on each hand, world [N]
-    wrenches = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle')}
     points = []
     for side in 'lr':
         hand = data.oMf[core.model.getFrameId(f'{side}_hand_link')]

@@ -134,23 +134,21 @@ def balancing_point_errors(bag: dict) -> dict:
     (all held phases; and apart: the sequences, and the robot motion phase's steps), and how
     far the hand forces shifted the CoM reference."""
     _, phases = phase_at(bag)
-    errors: dict[str, list[float]] = {'': [], '_sequences': [], '_stepping': []}
-    shifts = []
+    sequences, stepping, shifts = [], [], []
     for s, ph in zip(bag['/wbc/state'], phases):
         if ph in HELD_PHASES:
             ref = s.balancing_point_reference
-            e = math.hypot(s.static_balancing_point.x - ref.x,
-                           s.static_balancing_point.y - ref.y)
-            errors[''].append(e)
-            errors['_stepping' if ph == 'step' else '_sequences'].append(e)
+            error = math.hypot(s.static_balancing_point.x - ref.x,
+                               s.static_balancing_point.y - ref.y)
+            (stepping if ph == 'step' else sequences).append(error)
             shifts.append(math.hypot(s.balance_shift.x, s.balance_shift.y))
-    out = {}
-    for part, e in errors.items():
-        out[f'sbp_error_max{part}_m'] = float(max(e)) if e else None
-    out['sbp_error_mean_m'] = float(np.mean(errors[''])) if errors[''] else None
-    out['sbp_error_p95_m'] = float(np.percentile(errors[''], 95)) if errors[''] else None
-    out['balance_shift_max_m'] = float(max(shifts)) if shifts else None
-    return out
+    held = sequences + stepping
+    return {'sbp_error_max_m': max(held, default=None),
+            'sbp_error_max_sequences_m': max(sequences, default=None),
+            'sbp_error_max_stepping_m': max(stepping, default=None),
+            'sbp_error_mean_m': float(np.mean(held)) if held else None,
+            'sbp_error_p95_m': float(np.percentile(held, 95)) if held else None,
+            'balance_shift_max_m': max(shifts, default=None)}
 
 
 def steps_taken(bag: dict) -> int:
