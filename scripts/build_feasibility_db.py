@@ -133,6 +133,9 @@ def ablation(depth: float, starts: int) -> list[tuple[str, float | None]]:
     solve('as built (every choice below)', {}, None)
     for label, (changes, model) in undo.items():
         solve(f'without {label}', changes, model)
+    # a freedom rather than a restriction: undone alone, and kept in the row below
+    solve('without the upper body leaning forward in phase 3 (instead: upright)',
+          {'lean_phase3': 0.0}, None)
     every = {k: v for changes, _ in undo.values() for k, v in changes.items()}
     every['moments'] = tuple(n for n in MOMENTS if n in 'ADB')
     solve('without all of them (the critical postures A, B, D alone)', every,

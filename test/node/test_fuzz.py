@@ -57,7 +57,8 @@ def test_feasibility_check_answers_every_input(graph):
 
 def _plan_strategy():
     """WholeBodyPlans of random, mostly inconsistent, contents: sample counts, array lengths
-    that disagree, NaN/inf/huge values, unknown support codes, flags without hands."""
+    that disagree, NaN/inf/huge values, unknown support codes, flags without hands, posture
+    joints that are unknown or legs with postures of any length."""
     n = st.integers(0, 40)
     floats = st.lists(ANY_FLOAT, max_size=300)
 
@@ -80,6 +81,12 @@ def _plan_strategy():
         for name in ('impedance_force', 'impedance_mass', 'impedance_damping'):
             setattr(msg, name, draw(st.lists(ANY_FLOAT, max_size=60)))
         msg.phase = draw(st.lists(st.text(max_size=8), max_size=60))
+        msg.posture_joints = draw(st.lists(st.one_of(
+            st.sampled_from(('chest_pitch', 'l_shoulder_pitch', 'l_knee')),
+            st.text(max_size=8)), max_size=3))
+        msg.posture = draw(st.one_of(floats, st.lists(
+            ANY_FLOAT, min_size=k * len(msg.posture_joints),
+            max_size=k * len(msg.posture_joints))))
         return msg
     return plan()
 

@@ -8,9 +8,10 @@ import pytest
 
 from feasibility_service.database import FeasibilityDatabase, DatabaseModelMismatch, QueryError
 from feasibility_service.optimisation import (
-    SolverSettings, postures_from, solve_multistart)
+    SolverSettings, moment_lean, postures_from, solve_multistart)
 from feasibility_service.sagittal_model import (
-    build_sagittal_model, com, leg_ik_flat, leg_polygons, support_leg)
+    LEAN_BACK, LEAN_FORWARD, LEAN_JOINTS, build_sagittal_model, com, lean_angles, leg_ik_flat,
+    leg_polygons, support_leg)
 from feasibility_service.signed_area import polygon_separation, rectangle
 from hrp2_description.robot_model import (
     configuration, half_sitting_joint_positions, half_sitting_q, load_pinocchio_model)
@@ -59,6 +60,33 @@ def test_sagittal_model_matches_pinocchio():
     assert (ik.hip_pitch, ik.knee) == pytest.approx((math.radians(-26), math.radians(50)))
 
 
+@pytest.mark.parametrize('lean', [-1.0, -0.4, 0.5, 1.0])
+def test_the_upper_body_lean_moves_the_com_as_pinocchio_says(lean):
+    """The sagittal model's CoM with the upper body leaning equals the full 3-D model's with
+    those joint angles (waist and legs fixed at half-sitting); the full leans are the
+    named postures, and they move the CoM back (-1) and forward (+1) by at least 30 mm."""
+    m = build_sagittal_model()
+    model = load_pinocchio_model()
+    data = model.createData()
+    names = {n: i for i, n in enumerate(JOINT_NAMES)}
+    joints = half_sitting_joint_positions()
+    angles = lean_angles(lean)[0]
+    if abs(lean) == 1.0:
+        named = LEAN_BACK if lean < 0 else LEAN_FORWARD
+        assert dict(zip(LEAN_JOINTS, angles)) == pytest.approx(named)
+    for joint, value in zip(LEAN_JOINTS, angles):
+        joints[names[joint]] = value
+    q0 = half_sitting_q(model)
+    shift3 = (pin.centerOfMass(model, data, configuration(model, joints, q0[:3]))
+              - pin.centerOfMass(model, data, q0).copy())
+    leg = support_leg(m, 0.0, math.radians(-26), math.radians(50))
+    shift2 = np.subtract(com(m, (leg, leg), lean), com(m, (leg, leg)))
+    assert shift2[0] == pytest.approx(shift3[0], abs=2e-4)
+    assert shift2[1] == pytest.approx(shift3[2], abs=2e-4)
+    if abs(lean) == 1.0:
+        assert shift3[0] * lean > 0.03
+
+
 def test_paper_figure(db):
     """The database models the motion the planner executes (quasi-static landing and
     take-off, the control points' gaps, the thigh at most horizontal): it allows less than
@@ -80,8 +108,8 @@ def _independent_check(row, settings):
     """Re-check an optimum without the optimiser's own constraint code.
 
     Clearance: dense samples of every link outline vs the obstacle rectangle (numpy).
-    CoM: the full 3-D Pinocchio model in each posture (waist upright, legs set by name),
-    where the planner holds it: com_bias ahead of the rear sole centre while the rear foot
+    CoM: the full 3-D Pinocchio model in each posture (waist upright, legs set by name, the
+    upper body's joints at the phase's lean), where the planner holds it: com_bias ahead of the rear sole centre while the rear foot
     supports, behind the front one's while the front foot does, midway in double support.
     Limits: the URDF limits of the Pinocchio model; the thigh at most horizontal.
     """
@@ -112,8 +140,11 @@ def _independent_check(row, settings):
     rear, front = centre + settings['com_bias'], s + centre - settings['com_bias']
     target = {'F2': rear, 'A': rear, 'F3': rear, 'L': rear, 'D': 0.5 * (rear + front),
               'T': front, 'G2': front, 'B': front, 'G3': front}
+    full = SolverSettings(**settings)
     for name, posture in postures.items():
         joints = half_sitting_joint_positions()
+        for joint, value in zip(LEAN_JOINTS, lean_angles(moment_lean(name, full))[0]):
+            joints[names[joint]] = value
         for side, leg in (('l', posture.support), ('r', posture.swing)):
             assert leg.hip_pitch >= -math.pi / 2 - 1e-6, (row['depth'], name)  # thigh
             for joint, value in (('hip_pitch', leg.hip_pitch), ('knee', leg.knee),
@@ -198,8 +229,9 @@ def test_vectorised_legs_match_the_scalar_model():
     ({'L_waist_z': -0.09}, 'L_waist_not_too_low'),      # squatting below 0.46 m
     ({'T_waist_z': +0.10}, 'T_waist_not_above_crossing'),
     ({'s': +0.05}, 'reach'),                            # a step longer than the legs span
-    ({'x_o': -0.05}, 'rear_toe_gap'),                   # the rear toe closer than x' to the box
+    ({'x_o': -0.10}, 'rear_toe_gap'),                   # the rear toe closer than x' to the box
     ({'F3_waist_x': -0.08}, 'F3_'),                     # f3 out of reach / CoM off the sole
+    ({'B_swing_knee': +0.30}, 'B_arch'),                # the rear foot below its path's arch
 ])
 def test_each_kind_of_constraint_catches_its_violation(db, change, violated):
     """The optimum at 50 mm depth satisfies every constraint; moving one variable the way

@@ -89,6 +89,45 @@ def test_swept_clearance_recomputed_independently(paper_plan, planner):
     assert worst > 0.0
 
 
+def test_the_plan_leans_the_upper_body_and_puts_the_waist_for_it(paper_plan, planner):
+    """Phase 1 leans the upper body back, phase 3 forward (the database's leans); and at
+    every 20th sample of the crossing phases the full 3-D model, rebuilt from the plan's
+    waist, feet (leg IK) and posture, has its CoM on the plan's CoM reference (3 mm): the
+    waist is where the lean needs it."""
+    import pinocchio as pin
+    from feasibility_service.sagittal_model import LEAN_BACK, LEAN_FORWARD, LEAN_JOINTS
+    from hrp2_description.joint_names import JOINT_NAMES
+    from hrp2_description.robot_model import configuration, half_sitting_joint_positions
+    plan, m = paper_plan.plan, planner.m
+    assert tuple(plan.posture_joints) == LEAN_JOINTS
+    phase = np.array(plan.phase)
+    for name, lean in (('phase1_front_foot', LEAN_BACK), ('phase3_rear_foot', LEAN_FORWARD)):
+        assert np.allclose(plan.posture[phase == name], [lean[j] for j in LEAN_JOINTS])
+    assert np.allclose(plan.posture[-1], plan.posture[0])   # back to half-sitting
+    model = load_pinocchio_model()
+    data = model.createData()
+    names = {n: i for i, n in enumerate(JOINT_NAMES)}
+    worst = 0.0
+    for k in range(0, plan.n, 20):
+        if not plan.phase[k].startswith('phase'):
+            continue
+        joints = half_sitting_joint_positions()
+        hip = (plan.waist[k, 0], plan.waist[k, 2])
+        for side, foot in (('l', plan.left_foot), ('r', plan.right_foot)):
+            alpha = 2.0 * math.atan2(foot[k, 4], foot[k, 6])
+            ankle = (foot[k, 0] + math.sin(alpha) * m.ankle_to_sole,
+                     foot[k, 2] + math.cos(alpha) * m.ankle_to_sole)
+            leg = leg_ik(m, hip, ankle, alpha)
+            for joint in ('hip_pitch', 'knee', 'ankle_pitch'):
+                joints[names[f'{side}_{joint}']] = getattr(leg, joint)
+        for j, value in zip(plan.posture_joints, plan.posture[k]):
+            joints[names[j]] = value
+        q = configuration(model, joints, plan.waist[k, :3], plan.waist[k, 3:])
+        c = pin.centerOfMass(model, data, q)
+        worst = max(worst, abs(c[0] - plan.com[k, 0]))
+    assert worst < 0.003, worst
+
+
 def test_swing_paths_rise_above_the_obstacle(paper_plan):
     for swing in paper_plan.swings:
         t = np.linspace(swing.times[1], swing.times[2], 50)

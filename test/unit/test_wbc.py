@@ -195,6 +195,73 @@ def test_plan_round_trip_and_validation():
         plan_from_msg(msg)
 
 
+def test_a_plan_posture_round_trips_and_bad_ones_are_refused():
+    """posture_joints and posture travel with the plan; unknown or leg joints, a wrong length,
+    NaN, angles past the URDF limits and jumps are refused naming what is wrong."""
+    pose = np.array([0, 0, 0, 0, 0, 0, 1.0])
+    plan = weight_shift_and_lift(np.array([0.02, 0.0, 0.8]), pose, pose, pose)
+    n = plan.n
+    plan.posture_joints = ('chest_pitch', 'l_shoulder_pitch')
+    plan.posture = np.column_stack([np.linspace(0.0, 0.3, n), np.linspace(0.26, -0.5, n)])
+    back = plan_from_msg(plan_to_msg(plan))
+    assert back.posture_joints == plan.posture_joints
+    assert np.array_equal(back.posture, plan.posture)
+    cases = (
+        ({'posture_joints': ('l_knee', 'chest_pitch')}, r"\['l_knee'\] are not upper-body"),
+        ({'posture_joints': ('chest_pitch', 'chest_pitch')}, 'names a joint twice'),
+        ({'posture': plan.posture[:-1]}, f'it must hold 2 per sample for {n} samples'),
+        ({'posture': np.where(np.arange(n)[:, None] == 7, np.nan, plan.posture)}, 'NaN'),
+        ({'posture': plan.posture + [[1.0, 0.0]]}, r'chest_pitch is 1\.\d+ rad at sample \d+; '
+                                                    r'its limits are -0\.087\.\.1\.047'),
+        ({'posture': np.where(np.arange(n)[:, None] >= 50, [0.0, 0.8], [0.0, 0.0])},
+         r'l_shoulder_pitch moves 160\.0 rad/s between samples 49 and 50'))
+    for change, words in cases:
+        bad = copy.deepcopy(plan)
+        for field, value in change.items():
+            setattr(bad, field, value)
+        with pytest.raises(PlanError, match=words):
+            bad.validate()
+    msg = plan_to_msg(plan)
+    msg.posture = msg.posture[:-1]
+    with pytest.raises(PlanError, match='it must hold 2 per sample'):
+        plan_from_msg(msg)
+    msg = plan_to_msg(plan)
+    msg.posture_joints = []
+    with pytest.raises(PlanError, match='but no posture_joints'):
+        plan_from_msg(msg)
+
+
+def test_the_controller_follows_the_plan_posture():
+    """A plan that raises both arms forward and pitches the chest: after it the reference
+    joints are there (within 0.02 rad) while the CoM stays on its reference (2 mm)."""
+    from rmc_controller.controller import ControllerCore
+    from hrp2_description.joint_names import JOINT_NAMES
+    core = ControllerCore()
+    core.wbc.update_kinematics()
+    pose = {k: pin.SE3ToXYZQUAT(core.wbc.frame_pose(k)) for k in ('l_sole', 'r_sole',
+                                                                   'base_link')}
+    plan = weight_shift_and_lift(core.wbc.com, pose['l_sole'], pose['r_sole'],
+                                 pose['base_link'], shift_s=0.5, lift_s=0.5, hold_s=0.5)
+    n = plan.n
+    plan.support[:] = 0
+    plan.left_foot[:], plan.right_foot[:] = plan.left_foot[0], plan.right_foot[0]
+    plan.com[:] = plan.com[0]
+    ramp = np.clip(np.arange(n) / (0.6 * n), 0.0, 1.0)
+    goal = {'chest_pitch': 0.3, 'l_shoulder_pitch': -0.9, 'r_shoulder_pitch': -0.9}
+    rest = core.posture
+    plan.posture_joints = tuple(goal)
+    plan.posture = np.column_stack([rest[JOINT_NAMES.index(j)] + ramp * (v - rest[
+        JOINT_NAMES.index(j)]) for j, v in goal.items()])
+    core.start_plan(plan, 0.0)
+    for k in range(n):
+        out = core.tick(k * plan.dt, core.wbc.q.copy(), {})
+        assert out.qp.ok
+    joints = core.wbc.joint_positions()
+    for j, v in goal.items():
+        assert abs(joints[JOINT_NAMES.index(j)] - v) < 0.02, j
+    assert np.linalg.norm(core.wbc.com[:2] - plan.com[-1, :2]) < 0.002
+
+
 def test_plans_that_jump_are_refused_naming_the_sample():
     """A reference that moves faster than the robot can follow between two samples (a jump)
     is refused; the same motion spread over time is accepted."""

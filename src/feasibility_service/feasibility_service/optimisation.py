@@ -36,7 +36,7 @@ from scipy.optimize import minimize
 
 from feasibility_service.sagittal_model import (
     Leg, SagittalModel, build_sagittal_model, com, foot_extent, leg_from_hip, leg_ik,
-    leg_polygons, sole_points, support_leg)
+    leg_polygons, support_leg)
 from feasibility_service.signed_area import Point, polygon_separation, rectangle
 
 DEG = math.pi / 180.0
@@ -68,8 +68,18 @@ class SolverSettings:
                                      # towards the swing foot's landing
     com_tolerance: float = 0.003     # [m] ... within this
     reach_ratio: float = 0.96        # legs never stretch beyond this part of their length
+    # the upper body moves the CoM (sagittal_model.LEAN_BACK / LEAN_FORWARD), midway in
+    # phase 2. Forward while the front foot supports: the waist stays further back, towards
+    # the rising rear foot (h_max(50 mm) 161 -> 210 mm). Back while the rear foot supports:
+    # the waist goes forward, over the rising thigh (h_max +1.5 mm; the planner's swept
+    # path keeps the thigh below the horizontal 5 mm higher).
+    lean_phase1: float = -1.0
+    lean_phase3: float = 1.0
     gap_x: float = 0.03              # [m] x', x'': foot outline to the faces at f2 / f3
     gap_z: float = 0.04              # [m] z', z'': foot outline above the top at f2 / f3
+    arch_height: float = 0.02        # [m] the swing path's arch above f2, f3 (A, B): the
+                                     # least the planner's eq. (2) path makes at its speed
+                                     # limit (StepOverPlanner._swing)
     max_waist_height: float = 0.65   # [m] waist above the floor at most (half-sitting's 0.649)
     min_waist_height: float = 0.46   # [m] ... and at least (the deepest squat)
     reach_reserve: float = 0.03      # [m] landing and take-off legs span this much more
@@ -194,6 +204,13 @@ def com_targets(m: SagittalModel, s: float, settings: SolverSettings) -> dict[st
             'T': front, 'G2': front, 'G3': front, 'B': front}
 
 
+def moment_lean(name: str, settings: SolverSettings) -> float:
+    """The upper body's lean in a critical moment (phase 1, 3, or midway in phase 2)."""
+    if name == 'D':
+        return 0.5 * (settings.lean_phase1 + settings.lean_phase3)
+    return settings.lean_phase1 if name in ('F2', 'A', 'F3', 'L') else settings.lean_phase3
+
+
 def constraint_values(x: Sequence[float], depth: float, m: SagittalModel,
                       settings: SolverSettings) -> dict[str, float]:
     """Every constraint as a named value that must be >= 0."""
@@ -222,16 +239,23 @@ def constraint_values(x: Sequence[float], depth: float, m: SagittalModel,
                 values[f'{key}_{joint}_upper'] = hi - getattr(leg, joint)
         # the CoM where the planner holds it (the support's margin follows from the bias)
         target = com_targets(m, s, settings)[name]
-        cx = com(m, (posture.support, posture.swing))[0]
+        cx = com(m, (posture.support, posture.swing), moment_lean(name, settings))[0]
         values[f'{name}_com_lo'] = cx - target + settings.com_tolerance
         values[f'{name}_com_hi'] = target - cx + settings.com_tolerance
-    # the swing feet of A and B over the middle of the obstacle
-    centre = x_o + depth / 2.0
-    for name in 'AB':
-        heel, toe = sole_points(m, postures[name].swing)
-        mid = 0.5 * (heel[0] + toe[0])
-        values[f'{name}_swing_over_obstacle_lo'] = mid - centre + 1e-4
-        values[f'{name}_swing_over_obstacle_hi'] = centre - mid + 1e-4
+    # the swing feet of A and B at the top of the arch that the planner's path (eq. 2)
+    # makes between f2 and f3: midway between them in x, ``arch_height`` above the higher,
+    # the sole turned midway between their angles
+    for name, (first, second) in (('A', ('F2', 'F3')), ('B', ('G2', 'G3'))):
+        a2, a3 = postures[first].swing, postures[second].swing
+        swing = postures[name].swing
+        mid = 0.5 * (a2.ankle[0] + a3.ankle[0])
+        values[f'{name}_arch_x_lo'] = swing.ankle[0] - mid + 1e-3
+        values[f'{name}_arch_x_hi'] = mid - swing.ankle[0] + 1e-3
+        values[f'{name}_arch_height'] = (swing.ankle[1] - max(a2.ankle[1], a3.ankle[1])
+                                         - settings.arch_height)
+        turn = swing.foot_angle - 0.5 * (a2.foot_angle + a3.foot_angle)
+        values[f'{name}_arch_sole_lo'] = turn + 0.02
+        values[f'{name}_arch_sole_hi'] = 0.02 - turn
     # the feet on the floor keep x', x'' from the faces (the planner's f1 and f4)
     values['rear_toe_gap'] = x_o - m.foot_front - settings.gap_x
     values['front_heel_gap'] = s - m.foot_back - settings.gap_x - (x_o + depth)

@@ -43,6 +43,19 @@ MAX_HIP_FLEXION = math.pi / 2.0
 # that cover the knee and the ankle.
 LEG_BOXES = ('thigh', 'knee', 'knee_45', 'shank', 'ankle', 'ankle_45', 'foot', 'sole')
 
+# The upper body is free to move the CoM (paper §III): a lean of -1 is LEAN_BACK (chest
+# upright at its limit, both arms swung back, elbows straight), +1 LEAN_FORWARD (chest pitched
+# forward, both arms raised forward), 0 half-sitting; between them every joint angle blends
+# linearly. Angles stay 0.04 rad or more inside the URDF limits (the controller keeps 0.01
+# rad off them). With the URDF's masses, -1 moves the whole CoM 36 mm back and +1 66 mm
+# forward (waist fixed).
+LEAN_BACK = {'chest_pitch': -0.04, 'l_shoulder_pitch': 1.0, 'r_shoulder_pitch': 1.0,
+             'l_elbow': -0.01, 'r_elbow': -0.01}
+LEAN_FORWARD = {'chest_pitch': 0.35, 'l_shoulder_pitch': -1.0, 'r_shoulder_pitch': -1.0,
+                'l_elbow': -0.524, 'r_elbow': -0.524}
+LEAN_JOINTS = tuple(LEAN_BACK)
+LEAN_GRID = np.linspace(-1.0, 1.0, 41)   # leans at which the upper body's CoM is tabulated
+
 
 @dataclasses.dataclass(frozen=True)
 class PointMass:
@@ -67,6 +80,7 @@ class SagittalModel:
     knee_limits: tuple[float, float]
     ankle_limits: tuple[float, float]
     upper_body: PointMass        # everything but the legs, in the waist frame
+    upper_body_lean: np.ndarray  # (len(LEAN_GRID), 2) its CoM (x, z) at each lean
     leg_masses: dict[str, PointMass]   # 'hip' (waist frame at the hip), 'thigh', 'shank', 'foot'
     total_mass: float            # [kg]
 
@@ -126,17 +140,20 @@ def build_sagittal_model() -> SagittalModel:
                   'shank': point_mass('l_knee'), 'foot': point_mass('l_ankle_pitch',
                                                                      'l_ankle_roll')}
     data = model.createData()
-    q = half_sitting_q(model)
-    q[:3] = 0.0
-    pin.centerOfMass(model, data, q, True)  # True: subtree CoMs in data.com[j] too
-    total = data.mass[0]
-    moment = total * data.com[0]
-    legs_mass = 0.0
-    for side in 'lr':
-        j = model.getJointId(f'{side}_hip_yaw')
-        moment = moment - data.mass[j] * data.com[j]
-        legs_mass += data.mass[j]
-    upper = moment / (total - legs_mass)
+    q0 = half_sitting_q(model)
+    q0[:3] = 0.0
+
+    def upper_body_com(q):
+        pin.centerOfMass(model, data, q, True)  # True: subtree CoMs in data.com[j] too
+        moment, legs = data.mass[0] * data.com[0], 0.0
+        for side in 'lr':
+            j = model.getJointId(f'{side}_hip_yaw')
+            moment = moment - data.mass[j] * data.com[j]
+            legs += data.mass[j]
+        return moment / (data.mass[0] - legs), float(data.mass[0]), legs
+    upper, total, legs_mass = upper_body_com(q0)
+    lean_table = np.array([upper_body_com(lean_configuration(model, q0, lean))[0][[0, 2]]
+                           for lean in LEAN_GRID])
     hip_lo, hip_hi = joint_limits('l_hip_pitch')
     return SagittalModel(
         thigh=g.thigh_length, shank=g.shank_length, ankle_to_sole=g.ankle_to_sole,
@@ -144,7 +161,37 @@ def build_sagittal_model() -> SagittalModel:
         hip_limits=(max(hip_lo, -MAX_HIP_FLEXION), hip_hi), knee_limits=joint_limits('l_knee'),
         ankle_limits=joint_limits('l_ankle_pitch'),
         upper_body=PointMass(total - legs_mass, float(upper[0]), float(upper[2])),
-        leg_masses=leg_masses, total_mass=float(total))
+        upper_body_lean=lean_table, leg_masses=leg_masses, total_mass=float(total))
+
+
+def lean_angles(lean) -> np.ndarray:
+    """(N, len(LEAN_JOINTS)) joint angles [rad] of the upper body at each lean in [-1, 1]."""
+    from hrp2_description.robot_model import half_sitting_joint_positions
+    from hrp2_description.joint_names import JOINT_NAMES
+    rest = half_sitting_joint_positions()
+    neutral = np.array([rest[JOINT_NAMES.index(j)] for j in LEAN_JOINTS])
+    back = np.array([LEAN_BACK[j] for j in LEAN_JOINTS])
+    forward = np.array([LEAN_FORWARD[j] for j in LEAN_JOINTS])
+    lean = np.clip(np.atleast_1d(np.asarray(lean, float)), -1.0, 1.0)[:, None]
+    return neutral + np.where(lean < 0.0, -lean * (back - neutral), lean * (forward - neutral))
+
+
+def lean_configuration(model, q, lean: float) -> np.ndarray:
+    """Pinocchio configuration ``q`` with the upper body at ``lean``."""
+    from hrp2_description.joint_names import JOINT_NAMES
+    from hrp2_description.robot_model import joint_q_indices
+    q = q.copy()
+    index = joint_q_indices(model)
+    for name, angle in zip(LEAN_JOINTS, lean_angles(lean)[0]):
+        q[index[JOINT_NAMES.index(name)]] = angle
+    return q
+
+
+def upper_body_at(m: SagittalModel, lean) -> np.ndarray:
+    """(N, 2) CoM (x, z) of the upper body in the waist frame at each lean [m]."""
+    lean = np.clip(np.atleast_1d(np.asarray(lean, float)), -1.0, 1.0)
+    return np.column_stack([np.interp(lean, LEAN_GRID, m.upper_body_lean[:, i])
+                            for i in (0, 1)])
 
 
 def leg_from_hip(m: SagittalModel, hip: Point, hip_pitch: float, knee: float,
@@ -236,11 +283,13 @@ def sole_points(m: SagittalModel, leg: Leg) -> tuple[Point, Point]:
             (leg.ankle[0] + toe[0], leg.ankle[1] + toe[1]))
 
 
-def com(m: SagittalModel, legs: tuple[Leg, Leg]) -> Point:
-    """Quasi-static whole-body CoM (x, z) [m] for two legs sharing the hip point."""
+def com(m: SagittalModel, legs: tuple[Leg, Leg], lean: float = 0.0) -> Point:
+    """Quasi-static whole-body CoM (x, z) [m] for two legs sharing the hip point, the upper
+    body at ``lean`` (see LEAN_BACK)."""
     hip = legs[0].hip
     u = m.upper_body
-    mx, mz = u.mass * (hip[0] + u.x), u.mass * (hip[1] + u.z)
+    ux, uz = upper_body_at(m, lean)[0] if lean else (u.x, u.z)
+    mx, mz = u.mass * (hip[0] + ux), u.mass * (hip[1] + uz)
     for leg in legs:
         parts = (('hip', leg.hip, 0.0), ('thigh', leg.hip, leg.hip_pitch),
                  ('shank', leg.knee_point, leg.hip_pitch + leg.knee),
@@ -301,10 +350,11 @@ def legs_within_limits(m: SagittalModel, legs: Legs) -> np.ndarray:
             & (legs.ankle_pitch >= m.ankle_limits[0]) & (legs.ankle_pitch <= m.ankle_limits[1]))
 
 
-def legs_com(m: SagittalModel, a: Legs, b: Legs) -> np.ndarray:
-    """:func:`com` for N pairs of legs sharing their hip points, (N, 2)."""
+def legs_com(m: SagittalModel, a: Legs, b: Legs, lean=0.0) -> np.ndarray:
+    """:func:`com` for N pairs of legs sharing their hip points, (N, 2); ``lean`` one
+    value or (N,)."""
     u = m.upper_body
-    moment = u.mass * (a.hip + np.array([u.x, u.z]))
+    moment = u.mass * (a.hip + upper_body_at(m, np.broadcast_to(lean, (len(a.hip),))))
     for leg in (a, b):
         for name, origin, angle in (('hip', leg.hip, np.zeros(len(leg.hip))),
                                     ('thigh', leg.hip, leg.hip_pitch),

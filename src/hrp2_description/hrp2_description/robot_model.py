@@ -208,6 +208,7 @@ def link_collision_box(link: str) -> tuple[np.ndarray, np.ndarray]:
     return size, centre
 
 
+@functools.lru_cache(maxsize=None)
 def joint_limits(name: str) -> tuple[float, float]:
     """(lower, upper) limit of a joint from the URDF [rad]."""
     root = ET.fromstring(urdf_text())

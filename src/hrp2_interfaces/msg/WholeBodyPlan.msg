@@ -24,3 +24,8 @@ float64[] impedance_force               # desired internal force f_xd [N]
 float64[] impedance_mass                # m [kg]
 float64[] impedance_damping             # c [N*s/m]
 string[] phase                          # phase name per sample
+# Posture references of some upper-body joints (chest, head, arms): k joint names and k values
+# per sample (k N, sample after sample) [rad]; the joints not named keep the controller's
+# half-sitting posture. Both empty: all of them.
+string[] posture_joints
+float64[] posture

@@ -22,6 +22,7 @@ POSE_FIELDS = ('waist', 'left_foot', 'right_foot', 'left_hand', 'right_hand')
 MAX_COM_SPEED = 1.0              # [m/s]
 MAX_LINK_SPEED = 1.5             # [m/s] feet and hands
 MAX_ANGULAR_SPEED = 4.0          # [rad/s] waist, feet and hands
+MAX_POSTURE_SPEED = 3.0          # [rad/s] posture joints (the controller's joint speed limit)
 # Reserved task id: an empty plan with it is a connection probe, answered (refused) at once
 # without a log line (hrp2_tasks.side_client sends one before its first real /wbc/execute)
 PROBE_TASK_ID = 'connection-probe'
@@ -54,6 +55,10 @@ class Plan:
     impedance_mass: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
     impedance_damping: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
     phase: list[str] = dataclasses.field(default_factory=list)
+    # posture references of some upper-body joints (chest, head, arms) per sample, (N, k);
+    # the joints not named keep the controller's half-sitting posture. Empty: all of them.
+    posture_joints: tuple[str, ...] = ()
+    posture: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def n(self) -> int:
@@ -118,12 +123,49 @@ class Plan:
             arr = getattr(self, name)
             if len(arr) and np.any(np.abs(np.linalg.norm(arr[:, 3:], axis=1) - 1.0) > 1e-3):
                 raise PlanError(f'{name} has quaternions that are not unit length')
+        self._check_posture()
         self._check_speeds()
         if len(self.impedance_enabled) and np.any(self.impedance_enabled):
             on = np.asarray(self.impedance_enabled, bool)
             if np.any(np.asarray(self.impedance_mass)[on] <= 0) or np.any(
                     np.asarray(self.impedance_damping)[on] <= 0):
                 raise PlanError('impedance mass and damping must be > 0 where enabled')
+
+    def _check_posture(self) -> None:
+        """Posture joints: known upper-body joints, once each, (N, k) finite angles within
+        the URDF limits that do not jump."""
+        from hrp2_description.joint_names import JOINT_NAMES
+        joints = tuple(self.posture_joints)
+        posture = np.asarray(self.posture, float)
+        if not joints:
+            if posture.size:
+                raise PlanError(f'posture has {posture.size} values but no posture_joints')
+            return
+        legs = [j for j in joints if j not in JOINT_NAMES or
+                any(k in j for k in ('hip', 'knee', 'ankle'))]
+        if legs:
+            raise PlanError(f'posture_joints {legs} are not upper-body joints (valid: the '
+                            f'chest, head, arm and hand joints of the robot)')
+        if len(set(joints)) != len(joints):
+            raise PlanError(f'posture_joints names a joint twice: {list(joints)}')
+        if posture.shape != (self.n, len(joints)):
+            raise PlanError(f'posture has {posture.size} values; it must hold '
+                            f'{len(joints)} per sample for {self.n} samples')
+        if not np.all(np.isfinite(posture)):
+            raise PlanError('posture contains NaN or infinite values')
+        from hrp2_description.robot_model import joint_limits
+        for i, name in enumerate(joints):
+            lo, hi = joint_limits(name)
+            outside = (posture[:, i] < lo) | (posture[:, i] > hi)
+            if outside.any():
+                k = int(np.argmax(outside))
+                raise PlanError(f'posture of {name} is {posture[k, i]:.3f} rad at sample {k}; '
+                                f'its limits are {lo:.3f}..{hi:.3f} rad')
+        speed = np.abs(np.diff(posture, axis=0)) / self.dt
+        if speed.size and np.any(speed > MAX_POSTURE_SPEED):
+            k, i = np.unravel_index(int(np.argmax(speed)), speed.shape)
+            raise PlanError(f'posture of {joints[i]} moves {speed[k, i]:.1f} rad/s between '
+                            f'samples {k} and {k + 1}; at most {MAX_POSTURE_SPEED:.1f} rad/s')
 
     def _check_speeds(self) -> None:
         """Refuse references that jump between samples (see MAX_*_SPEED)."""
@@ -169,6 +211,8 @@ def plan_to_msg(plan: Plan):
     msg.impedance_mass = _flat(plan.impedance_mass)
     msg.impedance_damping = _flat(plan.impedance_damping)
     msg.phase = list(plan.phase)
+    msg.posture_joints = list(plan.posture_joints)
+    msg.posture = _flat(plan.posture)
     return msg
 
 
@@ -217,9 +261,29 @@ def plan_from_msg(msg) -> Plan:
         impedance_enabled=np.array(msg.impedance_enabled, dtype=bool),
         impedance_force=np.array(msg.impedance_force, float),
         impedance_mass=np.array(msg.impedance_mass, float),
-        impedance_damping=np.array(msg.impedance_damping, float), phase=list(msg.phase))
+        impedance_damping=np.array(msg.impedance_damping, float), phase=list(msg.phase),
+        **_posture_from(msg))
     plan.validate()
     return plan
+
+
+def _posture_from(msg) -> dict:
+    """posture_joints and the (N, k) posture of a message (bags recorded before the posture
+    existed have neither).
+
+    Raises:
+        PlanError: a posture whose length is not a multiple of the number of joints.
+    """
+    joints = tuple(getattr(msg, 'posture_joints', ()) or ())
+    flat = np.asarray(getattr(msg, 'posture', ()) or (), float)
+    if not joints:
+        if flat.size:
+            raise PlanError(f'posture has {flat.size} values but no posture_joints')
+        return {}
+    if flat.size % len(joints):
+        raise PlanError(f'posture has {flat.size} values; it must hold {len(joints)} per '
+                        f'sample (posture_joints)')
+    return {'posture_joints': joints, 'posture': flat.reshape(-1, len(joints))}
 
 
 def concatenate(pieces: list[Plan]) -> Plan:
@@ -231,4 +295,9 @@ def concatenate(pieces: list[Plan]) -> Plan:
     arrays = {f: np.concatenate([getattr(first, f)] + [getattr(p, f)[1:] for p in pieces[1:]])
               for f in fields}
     phase = list(first.phase) + sum((list(p.phase[1:]) for p in pieces[1:]), [])
-    return Plan(task_id=first.task_id, dt=first.dt, phase=phase, **arrays)
+    if any(tuple(p.posture_joints) != tuple(first.posture_joints) for p in pieces):
+        raise PlanError('pieces with different posture_joints cannot be concatenated')
+    if first.posture_joints:
+        arrays['posture'] = np.concatenate([first.posture] + [p.posture[1:] for p in pieces[1:]])
+    return Plan(task_id=first.task_id, dt=first.dt, phase=phase,
+                posture_joints=tuple(first.posture_joints), **arrays)

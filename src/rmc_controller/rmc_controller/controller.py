@@ -17,6 +17,7 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 
+from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.mujoco_scene import SERVO_KP, SERVO_KV
 from hrp2_description.quaternion import quat_xyzw_to_matrix
 from hrp2_description.robot_model import configuration, half_sitting_joint_positions, \
@@ -306,10 +307,19 @@ class ControllerCore:
                 velocities[name] = np.concatenate([(arr[k1, :3] - arr[k, :3]) / plan.dt, omega])
         targets = Targets(com=plan.com[k].copy(), com_velocity=com_velocity, frames=frames,
                           constrained=constrained, tracked=tracked,
-                          waist_rotation=waist.rotation, posture=self.posture,
+                          waist_rotation=waist.rotation, posture=self._posture_at(plan, k),
                           frame_velocities=velocities)
         phase = plan.phase[k] if plan.phase else 'executing'
         return targets, support, polygon, phase, k / max(1, plan.n - 1), hands
+
+    def _posture_at(self, plan: Plan, k: int) -> np.ndarray:
+        """The posture reference of sample k: half-sitting, with the joints the plan names
+        at the plan's angles."""
+        if not plan.posture_joints:
+            return self.posture
+        posture = self.posture.copy()
+        posture[[JOINT_NAMES.index(j) for j in plan.posture_joints]] = plan.posture[k]
+        return posture
 
     # -- one tick -------------------------------------------------------------------------
     def measured_configuration(self, joints, base_position, base_quat_xyzw) -> np.ndarray:

@@ -47,8 +47,8 @@ from hrp2_description.quaternion import quat_xyzw_yaw
 from feasibility_service.database import FeasibilityAnswer as Feasibility
 from feasibility_service.optimisation import SolverSettings
 from feasibility_service.sagittal_model import (
-    LEG_BOXES, Legs, SagittalModel, build_sagittal_model, foot_extent, legs_com, legs_ik,
-    legs_polygons, legs_within_limits)
+    LEAN_JOINTS, LEG_BOXES, Legs, SagittalModel, build_sagittal_model, foot_extent,
+    lean_angles, legs_com, legs_ik, legs_polygons, legs_within_limits)
 from feasibility_service.signed_area import (
     polygon_min_separation, polygon_separation_batch, rectangle)
 from hrp2_description.world_constants import CONTROL_PERIOD_S
@@ -76,7 +76,7 @@ class PlannerConfig:
     gap_z: float = MOTION.gap_z         # z', z'': foot above the obstacle top at f2 / f3 [m]
     gap_z_step: float = 0.02            # raise z', z'' by this when the sweep is too close
     gap_z_tries: int = 4
-    step_length_decrement_m: float = 0.03   # shorter steps tried when a longer one fails
+    step_length_decrement_m: float = 0.01   # shorter steps tried when a longer one fails
     safety_margin_m: float = MOTION.clearance_margin  # least swept clearance of a plan [m]
     reach_ratio: float = MOTION.reach_ratio  # legs never stretch beyond this part of their length
     min_waist_height_m: float = MOTION.min_waist_height  # deepest squat allowed [m]
@@ -85,6 +85,8 @@ class PlannerConfig:
     control_reserve_m: float = MOTION.control_reserve  # ... and at the control points [m]
     com_bias_m: float = MOTION.com_bias  # single support: CoM this far from the sole centre,
                                         # towards the swing foot's landing
+    lean_phase1: float = MOTION.lean_phase1  # the upper body's lean while the rear foot
+    lean_phase3: float = MOTION.lean_phase3  # supports, and while the front one does
     sole_centre_y_m: float = 0.0095     # sole centre outside the ankle (inner 56, outer 75 mm)
     approach_step_m: float = 0.15       # longest approach step
     approach_lift_m: float = 0.03
@@ -93,6 +95,7 @@ class PlannerConfig:
     approach_swing_s: float = 1.2
     prepare_s: float = 2.5
     swing_s: float = 4.0                # phases 1 and 3
+    max_swing_speed_m_s: float = 0.7    # eq. (2) interior times faster than this are not used
     transfer_s: float = 5.0             # phase 2
     closing_s: float = 2.5
     settle_s: float = 1.0               # hold before each single-support phase
@@ -228,6 +231,13 @@ def _quat_pitch(alpha: np.ndarray) -> np.ndarray:
                      np.cos(alpha / 2)], axis=-1)
 
 
+def _posture(lean: np.ndarray) -> dict:
+    """The plan's upper-body posture for a lean per sample (none when it never leans)."""
+    if not np.any(lean):
+        return {}
+    return {'posture_joints': LEAN_JOINTS, 'posture': lean_angles(lean)}
+
+
 def _smooth(tau: np.ndarray) -> np.ndarray:
     """Quintic 10τ³ − 15τ⁴ + 6τ⁵: zero velocity and acceleration at both ends."""
     tau = np.clip(tau, 0.0, 1.0)
@@ -262,6 +272,7 @@ class _Segment:
     com_xy: np.ndarray           # (n, 2)
     waist_z: np.ndarray          # (n,)
     ankles: dict                 # 'left'/'right' -> (n, 3): ankle x, ankle z, α
+    lean: np.ndarray             # (n,) the upper body's lean (sagittal_model.LEAN_BACK)
 
 
 class StepOverPlanner:
@@ -275,8 +286,9 @@ class StepOverPlanner:
         self._reach: tuple | None = None
 
     # -- geometry helpers ----------------------------------------------------------------
-    def _hips_for_com(self, com_x, hip_z, stance, swing):
-        """Waist (hip) x whose quasi-static CoM x is ``com_x``, for N samples at once (secant).
+    def _hips_for_com(self, com_x, hip_z, stance, swing, lean=0.0):
+        """Waist (hip) x whose quasi-static CoM x is ``com_x``, for N samples at once (secant),
+        the upper body at ``lean`` (one value or (N,)).
 
         Returns:
             hip x (N,), (stance legs, swing legs), CoM z (N,), converged and reachable (N,).
@@ -287,7 +299,7 @@ class StepOverPlanner:
             hip = np.column_stack([hx, hip_z])
             a = legs_ik(self.m, hip, stance[:, :2], stance[:, 2])
             b = legs_ik(self.m, hip, swing[:, :2], swing[:, 2])
-            c = legs_com(self.m, a, b)
+            c = legs_com(self.m, a, b, lean)
             return c[:, 0] - com_x, (a, b), c[:, 1]
         x0 = np.asarray(com_x, float) - 0.02
         x1 = x0 + 0.01
@@ -341,7 +353,8 @@ class StepOverPlanner:
                 np.column_stack([np.zeros(n), np.full(n, z0), np.zeros(n)])
             com_x = step + centre - bias if takeoff else np.full(n, centre + bias)
             stance, swing = (front, rear) if takeoff else (rear, front)
-            hip_x, legs, _, good = self._hips_for_com(com_x, waist_z, stance, swing)
+            hip_x, legs, _, good = self._hips_for_com(com_x, waist_z, stance, swing,
+                                                      self._lean(takeoff))
             for leg in legs:
                 good &= legs_within_limits(self.m, leg)
                 good &= np.linalg.norm(leg.ankle - leg.hip, axis=1) <= self.reach
@@ -354,10 +367,15 @@ class StepOverPlanner:
             lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
         return np.where(possible, lo, 0.0)
 
+    def _lean(self, phase3: bool) -> float:
+        """The upper body's lean in single support on the rear foot (phase 1, the landing)
+        or on the front foot (phase 3, the take-off)."""
+        return self.config.lean_phase3 if phase3 else self.config.lean_phase1
+
     def _reach_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Waist heights and the steps they let the legs span at landing and take-off."""
         if self._reach is None:
-            heights = np.arange(self.config.min_waist_height_m, 0.66, 0.01)
+            heights = np.arange(self.config.min_waist_height_m, 0.66, 0.0025)
             bias = self.config.com_bias_m
             self._reach = (heights, self.double_support_reach(heights, bias, False),
                            self.double_support_reach(heights, bias, True))
@@ -412,7 +430,16 @@ class StepOverPlanner:
         com = np.vstack([com, np.tile(com[-1], (hold, 1))])
         waist = np.vstack([waist, np.tile(waist[-1], (hold, 1))])
         m = len(com)
-        out = Plan(task_id=task_id, dt=plan.dt,
+        posture = {}
+        if plan.posture_joints:
+            neutral = lean_angles(0.0)[0] if tuple(plan.posture_joints) == LEAN_JOINTS \
+                else plan.posture[k_e]
+            last = plan.posture[k_e]
+            back = last + s * (neutral - last)
+            posture = {'posture_joints': tuple(plan.posture_joints),
+                       'posture': np.vstack([plan.posture[index], back,
+                                             np.tile(back[-1], (hold, 1))])}
+        out = Plan(task_id=task_id, dt=plan.dt, **posture,
                    com=np.vstack([plan.com[index], com]),
                    waist=np.vstack([plan.waist[index], waist]),
                    left_foot=np.vstack([plan.left_foot[index],
@@ -654,7 +681,7 @@ class StepOverPlanner:
         rear = np.tile([x_r, z0, 0.0], (n, 1))
         front = np.tile([x_r + s_l, z0, 0.0], (n, 1))
         _, legs, _, held = self._hips_for_com(com_x, z, front if takeoff else rear,
-                                              rear if takeoff else front)
+                                              rear if takeoff else front, self._lean(takeoff))
         polys = np.concatenate([legs_polygons(self.m, leg, self.LINKS) for leg in legs], axis=1)
         d = polygon_separation_batch(polys.reshape(-1, 4, 2), np.array(obstacle.outline()))
         clearance = np.where(held, d.reshape(n, -1).min(axis=1), -np.inf)
@@ -664,7 +691,7 @@ class StepOverPlanner:
         return math.nan, float(clearance.max())
 
     def _reachable_waist(self, com_x: np.ndarray, waist_z: np.ndarray, stance: np.ndarray,
-                         swing: np.ndarray) -> np.ndarray:
+                         swing: np.ndarray, lean: np.ndarray) -> np.ndarray:
         """The highest waist, not above ``waist_z``, from which both legs reach their ankles
         within ``reach_ratio`` with the CoM on ``com_x``, per sample (bisection; where even
         the deepest squat does not reach, that squat, and the plan's reach check then
@@ -674,7 +701,7 @@ class StepOverPlanner:
         hi = np.asarray(waist_z, float).copy()
 
         def reached(z):
-            _, legs, _, ok = self._hips_for_com(com_x, z, stance, swing)
+            _, legs, _, ok = self._hips_for_com(com_x, z, stance, swing, lean)
             for leg in legs:
                 ok &= np.linalg.norm(leg.ankle - leg.hip, axis=1) <= self.reach - 1e-4
             return ok
@@ -689,7 +716,7 @@ class StepOverPlanner:
 
     def _control_points(self, obstacle: Obstacle, x_start: float, s_l: float, gap_z: float,
                         hip_x: float, waist_z: float, stance: tuple, com_x: float,
-                        foot: str) -> np.ndarray:
+                        foot: str, lean: float) -> np.ndarray:
         """f1..f4 (ankle x, z, α) of one swing: gaps around the obstacle, α by leg IK."""
         cfg = self.config
         outline = obstacle.outline()
@@ -705,7 +732,7 @@ class StepOverPlanner:
             az = obstacle.height + gap_z - extent[:, 2]
             _, (a, b), _, ok = self._hips_for_com(
                 np.full(m, com_x), np.full(m, waist_z), np.tile(stance, (m, 1)),
-                np.column_stack([ax, az, alphas]))
+                np.column_stack([ax, az, alphas]), lean)
             ok &= legs_within_limits(self.m, a) & legs_within_limits(self.m, b)
             ok &= np.linalg.norm(a.ankle - a.hip, axis=1) <= self.reach
             ok &= np.linalg.norm(b.ankle - b.hip, axis=1) <= self.reach - cfg.control_reserve_m
@@ -728,24 +755,45 @@ class StepOverPlanner:
         return np.array(points)
 
     def _swing(self, foot: str, phase: str, points: np.ndarray, duration: float,
-               t_start: float) -> SwingPath:
+               t_start: float, legs: tuple | None = None) -> SwingPath:
         """Eq. (2) paths for x, z and α through f1..f4.
 
         The times t2, t3 of the interior points are not given by the paper; with C2
         continuity they decide how far the path arches above f2, f3 (and backs up in x). They
         are chosen on a grid to minimise the overshoot: z above the higher interior point plus
-        x outside [f1, f4], plus three times any dip below the lower interior point.
+        x outside [f1, f4], plus three times any dip below the lower interior point; among
+        the times whose foot stays below ``max_swing_speed_m_s`` and, when ``legs`` (CoM x,
+        crossing waist height, stance ankle and lean of the phase) is given, whose swing leg
+        stays within its joint limits and reach from f2 to f3 (the arch between them lifts
+        the thigh further than the control points do), if any.
         """
         z_top, z_low = points[1:3, 1].max(), points[1:3, 1].min()
         x_lo, x_hi = sorted((points[0, 0], points[3, 0]))
+        candidates = _path_matrices(float(duration))
+        paths = np.stack([E @ points for _, E, _ in candidates])      # (C, 81, 3)
+        step = float(duration) / (paths.shape[1] - 1)
+        speed = np.linalg.norm(np.diff(paths[:, :, :2], axis=1), axis=2).max(axis=1) / step
+        allowed = speed <= self.config.max_swing_speed_m_s
+        if legs is not None:
+            # between f2 and f3, where the waist stays at its crossing height
+            com_x, waist_z, stance, lean = legs
+            flat = paths.reshape(-1, 3)
+            k = len(flat)
+            _, (_, leg), _, ok = self._hips_for_com(
+                np.full(k, com_x), np.full(k, waist_z), np.tile(stance, (k, 1)), flat, lean)
+            ok &= legs_within_limits(self.m, leg)
+            ok &= np.linalg.norm(leg.ankle - leg.hip, axis=1) <= self.reach + 1e-6
+            middle = np.stack([m for _, _, m in candidates])
+            allowed &= (ok.reshape(len(candidates), -1) | ~middle).all(axis=1)
         best = None
-        for times, E, middle in _path_matrices(float(duration)):
-            x, z = E @ points[:, 0], E @ points[:, 1]
+        for (times, _, middle), path, fits in zip(candidates, paths, allowed):
+            x, z = path[:, 0], path[:, 1]
             cost = (max(0.0, z.max() - z_top) + max(0.0, x_lo - x.min())
                     + max(0.0, x.max() - x_hi)
                     + 3.0 * max(0.0, z_low - (z[middle].min() if middle.any() else z_low)))
-            if best is None or cost < best[0]:
-                best = (cost, times)
+            key = (not fits, cost)
+            if best is None or key < best[0]:
+                best = (key, times)
         times = best[1]
         return SwingPath(foot, phase, times, points, *(solve_434(times, points[:, i])
                                                        for i in range(3)), t_start=t_start)
@@ -766,25 +814,28 @@ class StepOverPlanner:
         ankles = {'left': np.array([lx, z0, 0.0]), 'right': np.array([rx, z0, 0.0])}
         com_xy = np.array(start.com[:2], float)
         waist = stand_waist_z
+        lean = 0.0
 
         def add(name, n, support, com_to=None, waist_to=None, swing=None, com_path=None,
-                waist_path=None):
-            nonlocal com_xy, waist
+                waist_path=None, lean_to=None):
+            nonlocal com_xy, waist, lean
             tau = np.arange(1, n + 1) / n
             s = _smooth(tau)[:, None]
             c = com_path(tau) if com_path is not None else (
                 com_xy + s * ((com_to if com_to is not None else com_xy) - com_xy))
             wz = waist_path(tau) if waist_path is not None else (
                 waist + s[:, 0] * ((waist_to if waist_to is not None else waist) - waist))
+            le = lean + s[:, 0] * ((lean_to if lean_to is not None else lean) - lean)
             feet = {k: np.tile(v, (n, 1)) for k, v in ankles.items()}
             if swing is not None:
                 foot, path = swing
                 feet[foot] = path(tau)
                 ankles[foot] = feet[foot][-1].copy()
                 other = 'right' if foot == 'left' else 'left'
-                wz = np.minimum(wz, self._reachable_waist(c[:, 0], wz, feet[other], feet[foot]))
-            segments.append(_Segment(name, np.full(n, support), c, wz, feet))
-            com_xy, waist = c[-1].copy(), float(wz[-1])
+                wz = np.minimum(wz, self._reachable_waist(c[:, 0], wz, feet[other], feet[foot],
+                                                          le))
+            segments.append(_Segment(name, np.full(n, support), c, wz, feet, le))
+            com_xy, waist, lean = c[-1].copy(), float(wz[-1]), float(le[-1])
 
         def samples(seconds):
             return max(1, int(round(seconds / dt)))
@@ -818,16 +869,17 @@ class StepOverPlanner:
         x_r = ankles['right'][0]
         com_p1 = self._com_target(x_r, ry, 'right', cfg.com_bias_m)
         add('prepare', samples(cfg.prepare_s), SUPPORT_DOUBLE, com_to=com_p1,
-            waist_to=waist_high)
+            waist_to=waist_high, lean_to=cfg.lean_phase1)
         add('prepare', samples(cfg.settle_s), SUPPORT_DOUBLE)  # let the measured CoM arrive
         # 3. phase 1: left foot over
         hip_guess = com_p1[0] - 0.02
         stance_r = (x_r, z0, 0.0)
         pts1 = self._control_points(obstacle, ankles['left'][0], s_l, gap_z, hip_guess,
-                                    waist_high, stance_r, com_p1[0], 'left')
+                                    waist_high, stance_r, com_p1[0], 'left', cfg.lean_phase1)
         t_phase1 = sum(len(s.support) for s in segments) * dt
         T = cfg.swing_s
-        swing1 = self._swing('left', 'phase1_front_foot', pts1, T, t_phase1)
+        swing1 = self._swing('left', 'phase1_front_foot', pts1, T, t_phase1,
+                             (com_p1[0], waist_high, stance_r, cfg.lean_phase1))
         # the waist stays high while the foot crosses and lowers after f3 as the foot
         # comes down for the landing
         add('phase1_front_foot', samples(T), SUPPORT_RIGHT,
@@ -848,13 +900,15 @@ class StepOverPlanner:
         add('phase2_transfer', samples(T2), SUPPORT_DOUBLE,
             com_path=lambda tau: np.stack([cx.evaluate(tau * T2), cy.evaluate(tau * T2)],
                                           axis=1),
-            waist_path=lambda tau: wz.evaluate(tau * T2))
+            waist_path=lambda tau: wz.evaluate(tau * T2), lean_to=cfg.lean_phase3)
         add('phase2_transfer', samples(cfg.settle_s), SUPPORT_DOUBLE)
         # 5. phase 3: right foot over, landing beside the left one
         t_phase3 = sum(len(s.support) for s in segments) * dt
         pts3 = self._control_points(obstacle, ankles['right'][0], s_l, gap_z, com_p3[0] + 0.02,
-                                    waist_high, (x_f, z0, 0.0), com_p3[0], 'right')
-        swing3 = self._swing('right', 'phase3_rear_foot', pts3, T, t_phase3)
+                                    waist_high, (x_f, z0, 0.0), com_p3[0], 'right',
+                                    cfg.lean_phase3)
+        swing3 = self._swing('right', 'phase3_rear_foot', pts3, T, t_phase3,
+                             (com_p3[0], waist_high, (x_f, z0, 0.0), cfg.lean_phase3))
         # the waist rises from the low (reaching) height as the foot rises to f2
         add('phase3_rear_foot', samples(T), SUPPORT_LEFT,
             swing=('right', lambda tau: swing3.sample(tau * T)),
@@ -863,7 +917,7 @@ class StepOverPlanner:
         # 6. closing: CoM between the feet, waist back up
         centre = self._soles_centre(ankles['left'][0], ly, ankles['right'][0], ry)
         add('closing', samples(cfg.closing_s), SUPPORT_DOUBLE, com_to=centre,
-            waist_to=stand_waist_z)
+            waist_to=stand_waist_z, lean_to=0.0)
         return self._assemble(segments, obstacle, start, floor_z, (ly, ry), [swing1, swing3],
                               task_id, steps)
 
@@ -874,6 +928,7 @@ class StepOverPlanner:
         support = np.concatenate([s.support for s in segments])
         com_xy = np.concatenate([s.com_xy for s in segments])
         waist_z = np.concatenate([s.waist_z for s in segments])
+        lean = np.concatenate([[0.0]] + [s.lean for s in segments])
         feet = {k: np.concatenate([s.ankles[k] for s in segments]) for k in ('left', 'right')}
         names = sum(([s.name] * len(s.support) for s in segments), [])
         n = len(support) + 1
@@ -899,7 +954,7 @@ class StepOverPlanner:
         stance = np.where(right, feet['right'][coarse], feet['left'][coarse])
         swing = np.where(right, feet['left'][coarse], feet['right'][coarse])
         hip_x, legs, com_z, ok = self._hips_for_com(com_xy[coarse, 0], waist_z[coarse], stance,
-                                                    swing)
+                                                    swing, lean[coarse])
         if not ok.all():
             i = int(np.argmin(ok))
             k = coarse[i]
@@ -971,7 +1026,8 @@ class StepOverPlanner:
         # sample 0 exactly where the robot is
         poses['left'][0], poses['right'][0] = start.left_sole, start.right_sole
         plan = Plan(task_id=task_id, dt=dt, com=com, waist=waist, left_foot=poses['left'],
-                    right_foot=poses['right'], support=support.astype(int), phase=names)
+                    right_foot=poses['right'], support=support.astype(int), phase=names,
+                    **_posture(lean))
         plan.validate()
         phases, t0 = [], 0.0
         for s in segments:
