@@ -1,11 +1,11 @@
 """End to end: scripts/stepover.py runs the whole graph (separate processes, Fast DDS, MuJoCo)
 and its report.json is checked against physical tolerances.
 
-Sizes: the paper's 50 x 150 mm box (run once per session, see conftest) and three near the
-edge of the envelope the database promises (h_max(w) - 10 mm or closer): shallow-high
-(20 x 160 mm, h_max 181 mm), the paper's other depth (110 x 110 mm, h_max 127 mm) and a
-deep one (130 x 90 mm, h_max 117 mm: the planner refused everything from 140 mm depth on
-before the database modelled the executed motion); and an infeasible one, refused with the
+Sizes: the paper's 50 x 150 mm box (run once per session, see conftest) and three at the
+edge of what the planner plans, each within the database's h_max(w) - 10 mm (the upper body
+leaning to move the CoM): shallow-high (20 x 200 mm, h_max 211.7 mm), the paper's depth
+at its highest (50 x 195 mm, h_max 210.5 mm; 150 mm before the lean) and the paper's other
+depth (110 x 155 mm, h_max 167.7 mm; 110 mm before); and an infeasible one, refused with the
 robot left where it was; and a run stopped with Ctrl-C.
 """
 

@@ -232,8 +232,9 @@ def test_a_plan_posture_round_trips_and_bad_ones_are_refused():
 
 
 def test_the_controller_follows_the_plan_posture():
-    """A plan that raises both arms forward and pitches the chest: after it the reference
-    joints are there (within 0.02 rad) while the CoM stays on its reference (2 mm)."""
+    """A plan that raises both arms forward and pitches the chest: the reference joints
+    follow it within 0.02 rad all along (its rate is fed forward: without, the shoulders lag
+    0.19 rad mid-ramp) while the CoM stays on its reference (2 mm)."""
     from rmc_controller.controller import ControllerCore
     from hrp2_description.joint_names import JOINT_NAMES
     core = ControllerCore()
@@ -253,9 +254,14 @@ def test_the_controller_follows_the_plan_posture():
     plan.posture = np.column_stack([rest[JOINT_NAMES.index(j)] + ramp * (v - rest[
         JOINT_NAMES.index(j)]) for j, v in goal.items()])
     core.start_plan(plan, 0.0)
+    index = [JOINT_NAMES.index(j) for j in goal]
+    worst = 0.0
     for k in range(n):
         out = core.tick(k * plan.dt, core.wbc.q.copy(), {})
         assert out.qp.ok
+        worst = max(worst, float(np.abs(core.wbc.joint_positions()[index]
+                                        - plan.posture[min(k + 1, n - 1)]).max()))
+    assert worst < 0.02, worst
     joints = core.wbc.joint_positions()
     for j, v in goal.items():
         assert abs(joints[JOINT_NAMES.index(j)] - v) < 0.02, j

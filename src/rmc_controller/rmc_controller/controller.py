@@ -308,6 +308,7 @@ class ControllerCore:
         targets = Targets(com=plan.com[k].copy(), com_velocity=com_velocity, frames=frames,
                           constrained=constrained, tracked=tracked,
                           waist_rotation=waist.rotation, posture=self._posture_at(plan, k),
+                          posture_velocity=self._posture_rate(plan, k, k1),
                           frame_velocities=velocities)
         phase = plan.phase[k] if plan.phase else 'executing'
         return targets, support, polygon, phase, k / max(1, plan.n - 1), hands
@@ -320,6 +321,18 @@ class ControllerCore:
         posture = self.posture.copy()
         posture[[JOINT_NAMES.index(j) for j in plan.posture_joints]] = plan.posture[k]
         return posture
+
+    def _posture_rate(self, plan: Plan, k: int, k1: int) -> np.ndarray | None:
+        """The posture reference's rate at sample k (zeros for the joints the plan does not
+        name; None when it names none): fed forward, the arms do not lag the plan (a lag
+        moves the CoM, and the waist with it, off the plan's)."""
+        if not plan.posture_joints:
+            return None
+        rate = np.zeros(len(self.posture))
+        if k1 > k:
+            rate[[JOINT_NAMES.index(j) for j in plan.posture_joints]] = (
+                plan.posture[k1] - plan.posture[k]) / plan.dt
+        return rate
 
     # -- one tick -------------------------------------------------------------------------
     def measured_configuration(self, joints, base_position, base_quat_xyzw) -> np.ndarray:

@@ -11,7 +11,7 @@ with the tasks
     * linear momentum     S_P A_P v = S_P m (k (r̃ − r) + ṙ̃)       (CoM control, paper §III-C)
     * angular momentum    S_L A_L v = L̃ (default 0)                  (A = centroidal map)
     * swing foot, waist orientation, free hands: J v = K (x̃ ⊖ x) + ẋ̃
-    * posture: θ̇ = K_q (θ̃ − θ) for chest, head and arms
+    * posture: θ̇ = K_q (θ̃ − θ) + θ̃̇ for chest, head and arms
 and integrates q ← q ⊕ v dt. Constraining a limb in the QP is the RMC elimination
 θ̇_i = J_i⁻¹(ξ_i − T ξ_B) with ξ_i = 0, solved jointly. The OSQP matrices are dense
 (fixed sparsity), so every tick is ``update(Px, q, Ax, l, u)`` and a warm-started solve.
@@ -83,6 +83,7 @@ class Targets:
     tracked: tuple[str, ...]                   # frames tracked (swing foot, free hands)
     waist_rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
     posture: np.ndarray | None = None          # 30 joint angles (JOINT_NAMES order)
+    posture_velocity: np.ndarray | None = None  # its rate, fed forward (30,) [rad/s]
     angular_momentum: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     momentum_selection: tuple[bool, ...] = (True,) * 6  # S: P xyz, L xyz
     frame_velocities: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
@@ -237,8 +238,11 @@ class WholeBodyController:
             busy = frozenset(n[0] for n in (*t.tracked, *t.constrained) if 'gripper' in n)
             weights = self._posture_weights(busy)
             error = t.posture[self._posture_joint_index] - self.q[self.posture_q]
+            wanted = g.posture_gain * error
+            if t.posture_velocity is not None:
+                wanted = wanted + t.posture_velocity[self._posture_joint_index]
             H[self.posture_v, self.posture_v] += g.w_posture * weights
-            grad[self.posture_v] -= g.w_posture * weights * g.posture_gain * error
+            grad[self.posture_v] -= g.w_posture * weights * wanted
             errors['posture'] = float(np.linalg.norm(weights * error))
 
         # constraints: constrained frames (rows of unused frames are left free)
