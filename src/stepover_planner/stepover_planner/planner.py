@@ -375,7 +375,7 @@ class StepOverPlanner:
     def _reach_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Waist heights and the steps they let the legs span at landing and take-off."""
         if self._reach is None:
-            heights = np.arange(self.config.min_waist_height_m, 0.66, 0.0025)
+            heights = np.arange(self.config.min_waist_height_m, 0.66, 0.005)
             bias = self.config.com_bias_m
             self._reach = (heights, self.double_support_reach(heights, bias, False),
                            self.double_support_reach(heights, bias, True))
@@ -773,30 +773,33 @@ class StepOverPlanner:
         paths = np.stack([E @ points for _, E, _ in candidates])      # (C, 81, 3)
         step = float(duration) / (paths.shape[1] - 1)
         speed = np.linalg.norm(np.diff(paths[:, :, :2], axis=1), axis=2).max(axis=1) / step
-        allowed = speed <= self.config.max_swing_speed_m_s
-        if legs is not None:
-            # between f2 and f3, where the waist stays at its crossing height
-            com_x, waist_z, stance, lean = legs
-            flat = paths.reshape(-1, 3)
-            k = len(flat)
-            _, (_, leg), _, ok = self._hips_for_com(
-                np.full(k, com_x), np.full(k, waist_z), np.tile(stance, (k, 1)), flat, lean)
-            ok &= legs_within_limits(self.m, leg)
-            ok &= np.linalg.norm(leg.ankle - leg.hip, axis=1) <= self.reach + 1e-6
-            middle = np.stack([m for _, _, m in candidates])
-            allowed &= (ok.reshape(len(candidates), -1) | ~middle).all(axis=1)
-        best = None
-        for (times, _, middle), path, fits in zip(candidates, paths, allowed):
+        costs = []
+        for (_, _, middle), path in zip(candidates, paths):
             x, z = path[:, 0], path[:, 1]
-            cost = (max(0.0, z.max() - z_top) + max(0.0, x_lo - x.min())
-                    + max(0.0, x.max() - x_hi)
-                    + 3.0 * max(0.0, z_low - (z[middle].min() if middle.any() else z_low)))
-            key = (not fits, cost)
-            if best is None or key < best[0]:
-                best = (key, times)
-        times = best[1]
+            costs.append(max(0.0, z.max() - z_top) + max(0.0, x_lo - x.min())
+                         + max(0.0, x.max() - x_hi)
+                         + 3.0 * max(0.0, z_low - (z[middle].min() if middle.any() else z_low)))
+        order = np.argsort(costs, kind='stable')
+        chosen = order[0]
+        for i in order:      # the least overshoot whose foot and leg can follow it
+            if speed[i] <= self.config.max_swing_speed_m_s and (
+                    legs is None or self._leg_follows(paths[i][candidates[i][2]], legs)):
+                chosen = i
+                break
+        times = candidates[chosen][0]
         return SwingPath(foot, phase, times, points, *(solve_434(times, points[:, i])
                                                        for i in range(3)), t_start=t_start)
+
+    def _leg_follows(self, path: np.ndarray, legs: tuple) -> bool:
+        """Whether the swing leg reaches every (ankle x, z, α) of ``path`` within its joint
+        limits and reach, given (CoM x, waist height, stance ankle, lean)."""
+        com_x, waist_z, stance, lean = legs
+        k = len(path)
+        _, (_, leg), _, ok = self._hips_for_com(np.full(k, com_x), np.full(k, waist_z),
+                                                np.tile(stance, (k, 1)), path, lean)
+        ok &= legs_within_limits(self.m, leg)
+        ok &= np.linalg.norm(leg.ankle - leg.hip, axis=1) <= self.reach + 1e-6
+        return bool(ok.all())
 
     def _build(self, obstacle: Obstacle, start: StartState, s_l: float, x_o: float,
                waist_z: float, gap_z: float, raise_m: float, task_id: str,
