@@ -372,11 +372,11 @@ def test_stance_brings_a_foot_that_is_ahead_back_beside_the_other(stack):
 # these two last in the module: their shared stack lives until the module ends
 @pytest.mark.parametrize('obstacle, match', [
     (_obstacle(0.05, 0.60), r'infeasible.*h_max for this depth is 21\d'),   # database says no
-    # feasible in the database (h_max 210.5 mm), but the swing thigh would pass the
-    # horizontal between f2 and f3 (the path arches higher than the database's 20 mm): the
-    # planner says no
-    (_obstacle(0.05, 0.20), r'no safe quasi-static step-over for 50 x 200 mm.*outside the '
-                            r'limits'),
+    # feasible in the database (h_max 210.5 mm), but no step keeps the legs 15 mm from the
+    # box at the take-off and the swing thigh below the horizontal where the path arches
+    # between f2 and f3: the planner says no, naming the steps and the numbers
+    (_obstacle(0.05, 0.20), r'no safe quasi-static step-over for 50 x 200 mm \(steps \d+ to '
+                            r'\d+ mm tried\).*(\d+ mm from the obstacle|outside the limits)'),
     (_obstacle(float('nan'), 0.15), 'positive numbers'),
     (_obstacle(-0.05, 0.15), 'positive numbers'),
     (_obstacle(0.05, 0.15, x=-1.0), 'behind'),
