@@ -109,8 +109,9 @@ def _independent_check(row, settings):
 
     Clearance: dense samples of every link outline vs the obstacle rectangle (numpy).
     CoM: the full 3-D Pinocchio model in each posture (waist upright, legs set by name, the
-    upper body's joints at the phase's lean), where the planner holds it: com_bias ahead of the rear sole centre while the rear foot
-    supports, behind the front one's while the front foot does, midway in double support.
+    upper body's joints at the phase's lean), where the planner holds it: com_bias ahead of
+    the rear sole centre while the rear foot supports, behind the front one's while the front
+    foot does, midway in double support.
     Limits: the URDF limits of the Pinocchio model; the thigh at most horizontal.
     """
     m = build_sagittal_model()

@@ -141,10 +141,10 @@ class Plan:
             if posture.size:
                 raise PlanError(f'posture has {posture.size} values but no posture_joints')
             return
-        legs = [j for j in joints if j not in JOINT_NAMES or
+        not_upper = [j for j in joints if j not in JOINT_NAMES or
                 any(k in j for k in ('hip', 'knee', 'ankle'))]
-        if legs:
-            raise PlanError(f'posture_joints {legs} are not upper-body joints (valid: the '
+        if not_upper:
+            raise PlanError(f'posture_joints {not_upper} are not upper-body joints (valid: the '
                             f'chest, head, arm and hand joints of the robot)')
         if len(set(joints)) != len(joints):
             raise PlanError(f'posture_joints names a joint twice: {list(joints)}')
