@@ -7,14 +7,16 @@ the planned motion has a posture (waist upright, every pitch joint within its li
 thigh at most horizontal, every leg within ``reach_ratio`` of its length):
 
 * phase 1, single support on the rear foot (ankle x = 0), the CoM held ``com_bias`` ahead of
-  its sole centre (the planner's reference):
+  its sole centre (the planner's reference), the upper body at ``lean_phase1``:
   **F2** the front foot at the planner's control point f2 (its outline ``gap_x`` before the
-  near face and ``gap_z`` above the top), **A** over the middle of the obstacle, **F3** at f3
-  (``gap_x`` after the far face); these three share one waist height, the crossing height;
+  near face and ``gap_z`` above the top), **A** the top of the swing path's arch (midway
+  between f2 and f3, ``arch_height`` above them), **F3** at f3 (``gap_x`` after the far
+  face); these three share one waist height, the crossing height;
   **L** the landing: the front foot flat at x = s, the waist lower if it must be;
 * phase 2, **D**: both feet flat, the waist anywhere not lower than the crossing height,
   the CoM over the support;
-* phase 3, single support on the front foot, the CoM ``com_bias`` behind its sole centre:
+* phase 3, single support on the front foot, the CoM ``com_bias`` behind its sole centre,
+  the upper body at ``lean_phase3``:
   **T** the take-off of the rear foot (flat at x = 0), then **G2**, **B**, **G3** as F2, A, F3
   for the rear foot, at the crossing height again.
 
