@@ -258,9 +258,24 @@ def test_a_dead_sim_fails_the_task_within_2_s_and_nothing_spins(stack):
         share = (_cpu_seconds(p.popen.pid) - before[p.spec.executable]) / wall
         print(f'{p.spec.executable}: {100 * share:.1f} % of a core with the sim dead')
         assert p.alive and share < 0.15, (p.spec.executable, share)
-    again = graph.call(RequestStepOver, '/stepover/request', RequestStepOver.Request(
-        obstacle=_obstacle(0.05, 0.15), dry_run=True), timeout_s=60)
+    again = _call_after_a_kill(graph, planner, RequestStepOver.Request(
+        obstacle=_obstacle(0.05, 0.15), dry_run=True))
     assert not again.accepted and again.message and 'busy' not in again.message, again.message
+
+
+def _call_after_a_kill(graph, planner, request, attempts=3, timeout_s=30.0):
+    """/stepover/request, sent again when no answer came.
+
+    After a SIGKILL a Fast DDS request or reply can be lost (a killed process leaves its
+    shared-memory ports behind; one CI run waited 60 s for an answer that a local rerun gives
+    in 2 s). A planner that answers none of ``attempts`` fails, with its log."""
+    for attempt in range(1, attempts + 1):
+        try:
+            return graph.call(RequestStepOver, '/stepover/request', request, timeout_s=timeout_s)
+        except TimeoutError as exc:
+            print(f'attempt {attempt}: {exc}')
+    raise AssertionError(f'stepover_planner answered none of {attempts} requests; its log:\n'
+                         f'{planner.stderr_tail()}')
 
 
 def test_the_stepover_action_gives_feedback_and_cancels_through_the_protocol(stack):
