@@ -354,16 +354,23 @@ def legs_com(m: SagittalModel, a: Legs, b: Legs, lean=0.0) -> np.ndarray:
     """:func:`com` for N pairs of legs sharing their hip points, (N, 2); ``lean`` one
     value or (N,)."""
     u = m.upper_body
-    moment = u.mass * (a.hip + upper_body_at(m, np.broadcast_to(lean, (len(a.hip),))))
+    upper = upper_body_at(m, np.broadcast_to(lean, (len(a.hip),)))
+    mx = u.mass * (a.hip[:, 0] + upper[:, 0])
+    mz = u.mass * (a.hip[:, 1] + upper[:, 1])
     for leg in (a, b):
-        for name, origin, angle in (('hip', leg.hip, np.zeros(len(leg.hip))),
+        for name, origin, angle in (('hip', leg.hip, None),
                                     ('thigh', leg.hip, leg.hip_pitch),
                                     ('shank', leg.knee_point, leg.hip_pitch + leg.knee),
                                     ('foot', leg.ankle, leg.foot_angle)):
             pm = m.leg_masses[name]
-            px, pz = _rotate_v(angle, pm.x, pm.z)
-            moment = moment + pm.mass * (origin + np.column_stack([px, pz]))
-    return moment / m.total_mass
+            if angle is None:
+                px, pz = pm.x, pm.z
+            else:
+                c, s = np.cos(angle), np.sin(angle)
+                px, pz = pm.x * c + pm.z * s, -pm.x * s + pm.z * c
+            mx = mx + pm.mass * (origin[:, 0] + px)
+            mz = mz + pm.mass * (origin[:, 1] + pz)
+    return np.column_stack([mx, mz]) / m.total_mass
 
 
 def legs_polygons(m: SagittalModel, legs: Legs, links: Sequence[str]) -> np.ndarray:

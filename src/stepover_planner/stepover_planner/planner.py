@@ -60,6 +60,7 @@ from stepover_planner.step_geometry import obstacle_distance, phase1_waist, step
 
 LEG_KNEE_BOXES = ('thigh', 'knee', 'knee_45', 'shank')   # the leg above the ankle
 MOTION = SolverSettings()
+COM_PER_HIP = 0.85   # d(CoM x)/d(waist x) with the ankles held (0.84..0.87 measured)
 
 
 class PlanningError(ValueError):
@@ -284,6 +285,7 @@ class StepOverPlanner:
         self.reach = config.reach_ratio * (self.m.thigh + self.m.shank)
         self.sole_centre_x = (self.m.foot_front - self.m.foot_back) / 2.0  # ahead of the ankle
         self._reach: tuple | None = None
+        self._extents: np.ndarray | None = None
 
     # -- geometry helpers ----------------------------------------------------------------
     def _hips_for_com(self, com_x, hip_z, stance, swing, lean=0.0):
@@ -302,16 +304,17 @@ class StepOverPlanner:
             c = legs_com(self.m, a, b, lean)
             return c[:, 0] - com_x, (a, b), c[:, 1]
         x0 = np.asarray(com_x, float) - 0.02
-        x1 = x0 + 0.01
         f0, _, _ = f(x0)
+        x1 = x0 - f0 / COM_PER_HIP
         for _ in range(10):
             f1, legs, cz = f(x1)
+            if np.all(np.abs(f1) < 1e-5):
+                break
             step = np.where(np.abs(f1 - f0) > 1e-12, f1 * (x1 - x0) / np.where(
                 np.abs(f1 - f0) > 1e-12, f1 - f0, 1.0), 0.0)
             x0, f0, x1 = x1, f1, x1 - step
-            if np.all(np.abs(f1) < 1e-5):
-                break
-        f1, legs, cz = f(x1)
+        else:
+            f1, legs, cz = f(x1)
         ok = (np.abs(f1) < 1e-3) & legs[0].reachable & legs[1].reachable
         return x1, legs, cz, ok
 
@@ -714,6 +717,12 @@ class StepOverPlanner:
             lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
         return np.where(top, waist_z, lo)
 
+    def _sole_extents(self) -> np.ndarray:
+        """(len(sole_angles), 3): :func:`foot_extent` at each of the config's sole angles."""
+        if self._extents is None:
+            self._extents = np.array([foot_extent(self.m, a) for a in self.config.sole_angles])
+        return self._extents
+
     def _control_points(self, obstacle: Obstacle, x_start: float, s_l: float, gap_z: float,
                         hip_x: float, waist_z: float, stance: tuple, com_x: float,
                         foot: str, lean: float) -> np.ndarray:
@@ -723,7 +732,7 @@ class StepOverPlanner:
         z0 = self.m.ankle_to_sole
         points = [(x_start, z0, 0.0)]
         alphas = np.array(cfg.sole_angles, float)
-        extent = np.array([foot_extent(self.m, a) for a in alphas])   # xmin, xmax, zmin
+        extent = self._sole_extents()   # xmin, xmax, zmin per sole angle
         outline = np.array(outline)
         m = len(alphas)
         for where in ('before', 'after'):
