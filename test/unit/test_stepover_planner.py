@@ -65,12 +65,11 @@ def test_paper_case_plan_is_consistent(paper_plan, planner):
     assert np.allclose(plan.com[0], paper_plan.plan.com[0])
 
 
-def test_swept_clearance_recomputed_independently(paper_plan, planner):
-    """Rebuild both legs at every 10th sample of the crossing phases from the plan's waist and
-    sole poses and measure them against the obstacle: nothing below the reported minimum."""
-    m = planner.m
-    plan = paper_plan.plan
-    outline = paper_plan.obstacle.outline()
+def _recomputed_clearance(result, m) -> float:
+    """The least clearance of both legs to the obstacle, rebuilt at every 10th sample of the
+    crossing phases from the plan's waist and sole poses (leg IK, the URDF's leg boxes)."""
+    plan = result.plan
+    outline = result.obstacle.outline()
     worst = math.inf
     for k in range(0, plan.n, 10):
         if not plan.phase[k].startswith('phase'):
@@ -84,9 +83,36 @@ def test_swept_clearance_recomputed_independently(paper_plan, planner):
             assert leg is not None, f'sample {k}: unreachable'
             for poly in leg_polygons(m, leg).values():
                 worst = min(worst, polygon_separation(poly, outline))
+    return worst
+
+
+def test_swept_clearance_recomputed_independently(paper_plan, planner):
+    """Nothing of the rebuilt legs comes closer than the reported minimum."""
+    worst = _recomputed_clearance(paper_plan, planner.m)
     # the planner checks at 40 ms and a waist solve, so allow a few mm of sampling difference
     assert worst > paper_plan.min_clearance - 0.005
     assert worst > 0.0
+
+
+def test_a_box_at_the_envelope_edge_moves_the_rear_foot_off_eq1(planner, start):
+    """50 x 200 mm (h_max - 11 mm): at eq. (1)'s x_o the rear knee comes too close at the
+    take-off or the front heel at the landing, for every step the database allows; the
+    planner moves the rear foot along the step instead and its plan keeps the safety margin
+    (legs rebuilt independently, less the 5 mm the sampling allows)."""
+    from stepover_planner.step_geometry import obstacle_distance
+    obstacle = Obstacle(0.05, 0.20, 0.6, 0.40)
+    f = feasibility(0.05, 0.20)
+    r = planner.plan(obstacle, f, start)
+    cfg, m = planner.config, planner.m
+    eq1 = min(max(obstacle_distance(m.foot_front, m.foot_back, r.step_length, 0.05, 0.20,
+                                    f.max_height_for_depth), m.foot_front + cfg.gap_x),
+              r.step_length - 0.05 - m.foot_back - cfg.gap_x)
+    assert abs(r.obstacle_distance - eq1) >= cfg.obstacle_distance_step_m - 1e-9
+    landing, _ = planner._straddle(obstacle, r.step_length, eq1, False, cfg.max_waist_height_m)
+    takeoff, _ = planner._straddle(obstacle, r.step_length, eq1, True, cfg.max_waist_height_m)
+    assert math.isnan(landing) or math.isnan(takeoff)
+    assert r.min_clearance >= cfg.safety_margin_m
+    assert _recomputed_clearance(r, m) > cfg.safety_margin_m - 0.005
 
 
 def test_the_plan_leans_the_upper_body_and_puts_the_waist_for_it(paper_plan, planner):

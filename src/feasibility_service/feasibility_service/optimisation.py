@@ -78,7 +78,9 @@ class SolverSettings:
     lean_phase1: float = -1.0
     lean_phase3: float = 1.0
     gap_x: float = 0.03              # [m] x', x'': foot outline to the faces at f2 / f3
-    gap_z: float = 0.04              # [m] z', z'': foot outline above the top at f2 / f3
+    gap_z: float = 0.03              # [m] z', z'': foot outline above the top at f2 / f3
+                                     # (0.04 kept the planner from 50 x 200 mm: its arch put
+                                     # the thigh 0.03 rad past the horizontal)
     arch_height: float = 0.02        # [m] the swing path's arch above f2, f3 (A, B): the
                                      # least the planner's eq. (2) path makes at its speed
                                      # limit (StepOverPlanner._swing)

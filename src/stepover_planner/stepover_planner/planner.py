@@ -78,6 +78,8 @@ class PlannerConfig:
     gap_z_step: float = 0.02            # raise z', z'' by this when the sweep is too close
     gap_z_tries: int = 4
     step_length_decrement_m: float = 0.01   # shorter steps tried when a longer one fails
+    obstacle_distance_step_m: float = 0.005  # x_o grid searched when eq. (1)'s x_o fails a
+                                             # straddle (see _straddles)
     safety_margin_m: float = MOTION.clearance_margin  # least swept clearance of a plan [m]
     reach_ratio: float = MOTION.reach_ratio  # legs never stretch beyond this part of their length
     min_waist_height_m: float = MOTION.min_waist_height  # deepest squat allowed [m]
@@ -554,22 +556,12 @@ class StepOverPlanner:
         errors = []
         for s_l in candidates:
             s_l = float(s_l)
-            x_o = obstacle_distance(d1, d2, s_l, w, h, feasibility.max_height_for_depth)
-            # keep x', x'' on both sides even where eq. (1)'s split would eat one of them
-            x_o = min(max(x_o, d1 + cfg.gap_x), s_l - w - d2 - cfg.gap_x)
-            waist_z, land_clear = self._straddle(obstacle, s_l, x_o, False,
-                                                 max(waist_z3, cfg.min_waist_height_m))
-            waist_takeoff, take_clear = self._straddle(obstacle, s_l, x_o, True,
-                                                       cfg.max_waist_height_m)
-            if math.isnan(waist_z) or math.isnan(waist_takeoff):
-                which, best = (('landing', land_clear) if math.isnan(waist_z) else
-                               ('take-off', take_clear))
-                errors.append(f'step {s_l * 1000:.0f} mm: at the {which} (both feet flat) '
-                              + (f'the legs come at best {best * 1000:.0f} mm from the '
-                                 f'obstacle; the safety margin is '
-                                 f'{cfg.safety_margin_m * 1000:.0f} mm' if best > -math.inf
-                                 else 'no waist height spans the step with the CoM held'))
+            straddle = self._straddles(obstacle, s_l, feasibility.max_height_for_depth,
+                                       max(waist_z3, cfg.min_waist_height_m))
+            if isinstance(straddle, str):
+                errors.append(f'step {s_l * 1000:.0f} mm: {straddle}')
                 continue
+            x_o, waist_z, waist_takeoff = straddle
             for high in cfg.waist_high_offsets_m:
                 waist_high = max(waist_z, min(waist_z3 - high, cfg.max_waist_height_m))
                 raise_i, gap_i = 0, 0
@@ -655,6 +647,54 @@ class StepOverPlanner:
                                 f'approach is limited to {cfg.max_approach_m:.1f} m')
         if obstacle.far_x < max(lx, rx) - self.m.foot_back:
             raise PlanningError('the obstacle is behind the robot')
+
+    def _straddles(self, obstacle: Obstacle, s_l: float, h_max: float,
+                   landing_cap: float) -> tuple[float, float, float] | str:
+        """x_o and the landing and take-off waist heights of a step s_l.
+
+        Eq. (1)'s x_o first, with x', x'' kept on both sides. Where one of its straddles
+        comes too close, every x_o from the even split of the free space (eq. (1) at h = 0)
+        to a front heel the safety margin from the far face, ``obstacle_distance_step_m``
+        apart; the one whose closer straddle keeps the most room. (For a box near h_max
+        eq. (1) puts the front heel x'' from the far face, and the rear knee, which
+        limits the take-off, wants the rear foot further back: at 50 x 200 mm and a 421 mm
+        step the take-off keeps 12 mm there and 17 mm with the heel 21 mm from the box.)
+
+        Returns:
+            (x_o, landing waist, take-off waist), or why none did.
+        """
+        cfg = self.config
+        d1, d2, w = self.m.foot_front, self.m.foot_back, obstacle.depth
+        lowest = d1 + cfg.gap_x     # x' behind the box
+        eq1 = min(max(obstacle_distance(d1, d2, s_l, w, obstacle.height, h_max), lowest),
+                  s_l - w - d2 - cfg.gap_x)
+
+        def straddles(x_o):
+            waist_z, land_clear = self._straddle(obstacle, s_l, x_o, False, landing_cap)
+            waist_takeoff, take_clear = self._straddle(obstacle, s_l, x_o, True,
+                                                       cfg.max_waist_height_m)
+            return waist_z, waist_takeoff, land_clear, take_clear
+        waist_z, waist_takeoff, land_clear, take_clear = straddles(eq1)
+        if not (math.isnan(waist_z) or math.isnan(waist_takeoff)):
+            return eq1, waist_z, waist_takeoff
+        which, best = (('landing', land_clear) if math.isnan(waist_z) else
+                       ('take-off', take_clear))
+        why = (f'at the {which} (both feet flat, x_o {eq1 * 1000:.0f} mm of eq. (1)) '
+               + (f'the legs come at best {best * 1000:.0f} mm from the obstacle; the safety '
+                  f'margin is {cfg.safety_margin_m * 1000:.0f} mm' if best > -math.inf
+                  else 'no waist height spans the step with the CoM held'))
+        even = max(d1 + 0.5 * (s_l - w - d1 - d2), lowest)
+        top = s_l - w - d2 - cfg.safety_margin_m
+        found, room = None, cfg.safety_margin_m
+        for x_o in np.arange(even, top + 1e-9, cfg.obstacle_distance_step_m):
+            waist_z, waist_takeoff, land_clear, take_clear = straddles(float(x_o))
+            if not (math.isnan(waist_z) or math.isnan(waist_takeoff)) and \
+                    min(land_clear, take_clear) >= room:
+                found, room = (float(x_o), waist_z, waist_takeoff), min(land_clear, take_clear)
+        if found is None:
+            return why + (f'; no x_o from {even * 1000:.0f} to {top * 1000:.0f} mm keeps it '
+                          'at both' if top >= even else '')
+        return found
 
     def _straddle(self, obstacle: Obstacle, s_l: float, x_o: float, takeoff: bool,
                   cap: float) -> tuple[float, float]:
