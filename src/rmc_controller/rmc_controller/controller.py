@@ -125,6 +125,7 @@ class ControllerCore:
                                       stiffness=config.sideways_stiffness,
                                       max_offset=config.max_sideways_m)
         self.balance_shift = np.zeros(2)
+        self._posture_indices: dict[tuple[str, ...], list[int]] = {}
         self._polygon_cache: tuple = (None, None, None)  # key, polygon, centre
         self.swing_correction = {'l_sole': np.zeros(3), 'r_sole': np.zeros(3)}
         self.gravity_offset = self._gravity_offsets(('l_sole', 'r_sole'))
@@ -319,8 +320,15 @@ class ControllerCore:
         if not plan.posture_joints:
             return self.posture
         posture = self.posture.copy()
-        posture[[JOINT_NAMES.index(j) for j in plan.posture_joints]] = plan.posture[k]
+        posture[self._posture_index(plan)] = plan.posture[k]
         return posture
+
+    def _posture_index(self, plan: Plan) -> list[int]:
+        """Where the plan's posture joints sit in JOINT_NAMES (looked up once per set)."""
+        joints = tuple(plan.posture_joints)
+        if joints not in self._posture_indices:
+            self._posture_indices[joints] = [JOINT_NAMES.index(j) for j in joints]
+        return self._posture_indices[joints]
 
     def _posture_rate(self, plan: Plan, k: int, k1: int) -> np.ndarray | None:
         """The posture reference's rate at sample k (zeros for the joints the plan does not
@@ -330,7 +338,7 @@ class ControllerCore:
             return None
         rate = np.zeros(len(self.posture))
         if k1 > k:
-            rate[[JOINT_NAMES.index(j) for j in plan.posture_joints]] = (
+            rate[self._posture_index(plan)] = (
                 plan.posture[k1] - plan.posture[k]) / plan.dt
         return rate
 

@@ -437,10 +437,9 @@ class StepOverPlanner:
         m = len(com)
         posture = {}
         if plan.posture_joints:
-            neutral = lean_angles(0.0)[0] if tuple(plan.posture_joints) == LEAN_JOINTS \
-                else plan.posture[k_e]
+            # back to the posture the plan started from (half-sitting: no lean)
             last = plan.posture[k_e]
-            back = last + s * (neutral - last)
+            back = last + s * (plan.posture[0] - last)
             posture = {'posture_joints': tuple(plan.posture_joints),
                        'posture': np.vstack([plan.posture[index], back,
                                              np.tile(back[-1], (hold, 1))])}
