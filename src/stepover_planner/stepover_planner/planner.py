@@ -4,8 +4,9 @@ and where the robot stands to one whole-body plan with its numbers.
 Sequence (feet side by side at the start, the left foot crosses first):
 
 1. ``approach``: feet-together steps (left, then right beside it) until the ankles are x_o
-   behind the obstacle's near face (eq. 1), each step a CoM transfer, a low swing and a
-   transfer back.
+   behind the obstacle's near face (eq. 1; another x_o where eq. (1)'s leaves the landing or
+   the take-off too near the box, see ``StepOverPlanner._straddles``), each step a CoM
+   transfer, a low swing and a transfer back.
 2. ``prepare``: CoM onto the rear (right) foot while the waist lowers to the step-over height.
 3. ``phase1_front_foot``: single support on the right foot; the left foot follows the 4-3-4
    path of eq. (2) through f1..f4, |f1 f4| = s_l.
@@ -166,7 +167,7 @@ class StepOverPlan:
     obstacle: Obstacle
     step_length: float               # s_l used [m]
     step_length_database: float      # (s_vo1 + s_vo2) / 2 [m]
-    obstacle_distance: float         # x_o, eq. (1) [m]
+    obstacle_distance: float         # x_o used: eq. (1)'s, or the straddles' choice [m]
     waist_eq3: tuple[float, float]   # eq. (3): waist x displacement and height [m]
     waist_height: float              # crossing height in phases 1 and 3 [m]
     waist_low: float                 # landing height for the long reach [m]
