@@ -182,7 +182,12 @@ def test_republished_bag_drives_a_second_controller(paper_stepover_run, graph):
     assert latched and 'robot' in latched[0].data
     ticked = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
     assert len(ticked) > 0.8 * len(window), len(ticked)   # the controller ticked on them
-    assert min(ticked) >= min(stamps) - 1e-9 and max(ticked) <= max(stamps) + 1e-9
+    # only within the replayed window; the window's end may fall between a tick's /clock
+    # and its /joint_states (recorded a little later), so the last tick may be one period on
+    # (one clean-clone run: last tick 0.755 s, last state 0.750 s)
+    from hrp2_description.world_constants import CONTROL_PERIOD_S
+    assert min(ticked) >= min(stamps) - 1e-9
+    assert max(ticked) <= max(stamps) + CONTROL_PERIOD_S + 1e-9, (max(ticked), max(stamps))
 
 
 def test_foxglove_layout_names_what_the_bag_holds(paper_stepover_run):
