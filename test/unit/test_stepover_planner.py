@@ -99,14 +99,11 @@ def test_a_box_at_the_envelope_edge_moves_the_rear_foot_off_eq1(planner, start):
     take-off or the front heel at the landing, for every step the database allows; the
     planner moves the rear foot along the step instead and its plan keeps the safety margin
     (legs rebuilt independently, less the 5 mm the sampling allows)."""
-    from stepover_planner.step_geometry import obstacle_distance
     obstacle = Obstacle(0.05, 0.20, 0.6, 0.40)
     f = feasibility(0.05, 0.20)
     r = planner.plan(obstacle, f, start)
     cfg, m = planner.config, planner.m
-    eq1 = min(max(obstacle_distance(m.foot_front, m.foot_back, r.step_length, 0.05, 0.20,
-                                    f.max_height_for_depth), m.foot_front + cfg.gap_x),
-              r.step_length - 0.05 - m.foot_back - cfg.gap_x)
+    eq1 = planner.eq1_obstacle_distance(obstacle, r.step_length, f.max_height_for_depth)
     assert abs(r.obstacle_distance - eq1) >= cfg.obstacle_distance_step_m - 1e-9
     landing, _ = planner._straddle(obstacle, r.step_length, eq1, False, cfg.max_waist_height_m)
     takeoff, _ = planner._straddle(obstacle, r.step_length, eq1, True, cfg.max_waist_height_m)

@@ -648,6 +648,12 @@ class StepOverPlanner:
         if obstacle.far_x < max(lx, rx) - self.m.foot_back:
             raise PlanningError('the obstacle is behind the robot')
 
+    def eq1_obstacle_distance(self, obstacle: Obstacle, s_l: float, h_max: float) -> float:
+        """Eq. (1)'s x_o for a step s_l, kept where x' and x'' fit on both sides [m]."""
+        d1, d2, w, gap = self.m.foot_front, self.m.foot_back, obstacle.depth, self.config.gap_x
+        return min(max(obstacle_distance(d1, d2, s_l, w, obstacle.height, h_max), d1 + gap),
+                   s_l - w - d2 - gap)
+
     def _straddles(self, obstacle: Obstacle, s_l: float, h_max: float,
                    landing_cap: float) -> tuple[float, float, float] | str:
         """x_o and the landing and take-off waist heights of a step s_l.
@@ -666,8 +672,7 @@ class StepOverPlanner:
         cfg = self.config
         d1, d2, w = self.m.foot_front, self.m.foot_back, obstacle.depth
         lowest = d1 + cfg.gap_x     # x' behind the box
-        eq1 = min(max(obstacle_distance(d1, d2, s_l, w, obstacle.height, h_max), lowest),
-                  s_l - w - d2 - cfg.gap_x)
+        eq1 = self.eq1_obstacle_distance(obstacle, s_l, h_max)
 
         def straddles(x_o):
             waist_z, land_clear = self._straddle(obstacle, s_l, x_o, False, landing_cap)
