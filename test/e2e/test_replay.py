@@ -177,7 +177,9 @@ def test_republished_bag_drives_a_second_controller(paper_stepover_run, graph):
     start = bag_info(run / 'bag' / 'bag_0.mcap').start_ns
     window = list(raw_messages(run / 'bag' / 'bag_0.mcap', ['/joint_states'],
                                start + 10 * 10**9, start + 14 * 10**9))
-    assert len(joints) == len(window) > 100, (len(joints), len(window))   # none lost
+    # the window is 4 s of receive (wall) time: a slow machine records fewer states in it
+    # (CI: 75 at 2.7 wall s per sim s), so ask only for enough to see the controller tick
+    assert len(joints) == len(window) > 20, (len(joints), len(window))   # none lost
     assert stamps == sorted(stamps)
     assert latched and 'robot' in latched[0].data
     ticked = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
