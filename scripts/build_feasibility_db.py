@@ -116,6 +116,9 @@ def ablation(depth: float, starts: int) -> list[tuple[str, float | None]]:
         'the CoM where the planner holds it (instead: anywhere over the sole, 10 mm in)': (
             {'com_bias': 0.0, 'com_tolerance': sole - base.com_margin}, None),
         'x_o by eq. (1) (instead: free)': ({'x_o_by_eq1': False}, None),
+        'the front heel 30 mm from the far face and x_o by eq. (1) (instead: 15 mm, the '
+        "planner's x_o search, and x_o free)": (
+            {'x_o_by_eq1': False, 'front_heel_gap': base.clearance_margin}, None),
         'the 15 mm clearance (instead: 10 mm)': ({'clearance_margin': 0.01}, None),
         'the thigh at most horizontal (instead: the URDF hip limit, -125 deg)': ({}, urdf_thigh),
         'the knee and ankle covers': ({}, no_covers),

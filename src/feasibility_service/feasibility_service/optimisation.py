@@ -81,6 +81,9 @@ class SolverSettings:
     gap_z: float = 0.03              # [m] z', z'': foot outline above the top at f2 / f3
                                      # (0.04 kept the planner from 50 x 200 mm: its arch put
                                      # the thigh 0.03 rad past the horizontal)
+    front_heel_gap: float = 0.03     # [m] x'' of the landed front foot: its heel to the far
+                                     # face (the planner's x_o search may go to its 15 mm
+                                     # safety margin; --ablation measures that model)
     arch_height: float = 0.02        # [m] the swing path's arch above f2, f3 (A, B): the
                                      # least the planner's eq. (2) path makes at its speed
                                      # limit (StepOverPlanner._swing)
@@ -262,7 +265,7 @@ def constraint_values(x: Sequence[float], depth: float, m: SagittalModel,
         values[f'{name}_arch_sole_hi'] = 0.02 - turn
     # the feet on the floor keep x', x'' from the faces (the planner's f1 and f4)
     values['rear_toe_gap'] = x_o - m.foot_front - settings.gap_x
-    values['front_heel_gap'] = s - m.foot_back - settings.gap_x - (x_o + depth)
+    values['front_heel_gap'] = s - m.foot_back - settings.front_heel_gap - (x_o + depth)
     # ... and x_o is eq. (1)'s for h = h_max: the far face x'' behind the front heel
     if settings.x_o_by_eq1:
         values['x_o_by_eq1'] = 1e-4 - values['front_heel_gap']

@@ -352,24 +352,24 @@ def legs_within_limits(m: SagittalModel, legs: Legs) -> np.ndarray:
 
 def legs_com(m: SagittalModel, a: Legs, b: Legs, lean=0.0) -> np.ndarray:
     """:func:`com` for N pairs of legs sharing their hip points, (N, 2); ``lean`` one
-    value or (N,)."""
+    value or (N,). (The planner calls it for every sample of every candidate: the six
+    rotated link masses are one array operation.)"""
     u = m.upper_body
     upper = upper_body_at(m, np.broadcast_to(lean, (len(a.hip),)))
+    hip = m.leg_masses['hip']
+    parts = [m.leg_masses[name] for name in ('thigh', 'shank', 'foot')]
+    mass = np.array([p.mass for p in parts])[:, None]
+    px, pz = (np.array([p.x for p in parts])[:, None], np.array([p.z for p in parts])[:, None])
     mx = u.mass * (a.hip[:, 0] + upper[:, 0])
     mz = u.mass * (a.hip[:, 1] + upper[:, 1])
     for leg in (a, b):
-        for name, origin, angle in (('hip', leg.hip, None),
-                                    ('thigh', leg.hip, leg.hip_pitch),
-                                    ('shank', leg.knee_point, leg.hip_pitch + leg.knee),
-                                    ('foot', leg.ankle, leg.foot_angle)):
-            pm = m.leg_masses[name]
-            if angle is None:
-                px, pz = pm.x, pm.z
-            else:
-                c, s = np.cos(angle), np.sin(angle)
-                px, pz = pm.x * c + pm.z * s, -pm.x * s + pm.z * c
-            mx = mx + pm.mass * (origin[:, 0] + px)
-            mz = mz + pm.mass * (origin[:, 1] + pz)
+        mx = mx + hip.mass * (leg.hip[:, 0] + hip.x)
+        mz = mz + hip.mass * (leg.hip[:, 1] + hip.z)
+        angle = np.stack([leg.hip_pitch, leg.hip_pitch + leg.knee, leg.foot_angle])  # (3, N)
+        origin = np.stack([leg.hip, leg.knee_point, leg.ankle])                   # (3, N, 2)
+        c, s = np.cos(angle), np.sin(angle)
+        mx = mx + (mass * (origin[:, :, 0] + px * c + pz * s)).sum(axis=0)
+        mz = mz + (mass * (origin[:, :, 1] - px * s + pz * c)).sum(axis=0)
     return np.column_stack([mx, mz]) / m.total_mass
 
 
