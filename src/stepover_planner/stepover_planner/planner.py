@@ -834,26 +834,38 @@ class StepOverPlanner:
                          + max(0.0, x.max() - x_hi)
                          + 3.0 * max(0.0, z_low - (z[middle].min() if middle.any() else z_low)))
         order = np.argsort(costs, kind='stable')
-        chosen = order[0]
-        for i in order:      # the least overshoot whose foot and leg can follow it
-            if speed[i] <= self.config.max_swing_speed_m_s and (
-                    legs is None or self._leg_follows(paths[i][candidates[i][2]], legs)):
-                chosen = i
-                break
+        fast_enough = [int(i) for i in order if speed[i] <= self.config.max_swing_speed_m_s]
+        chosen = order[0]    # the least overshoot whose foot and leg can follow it
+        if fast_enough and legs is None:
+            chosen = fast_enough[0]
+        elif fast_enough:
+            # the first alone (it usually fits), then all the others in one batch
+            if self._leg_follows([paths[fast_enough[0]][candidates[fast_enough[0]][2]]],
+                                 legs)[0]:
+                chosen = fast_enough[0]
+            else:
+                rest = fast_enough[1:]
+                fits = self._leg_follows([paths[i][candidates[i][2]] for i in rest], legs)
+                chosen = next((i for i, ok in zip(rest, fits) if ok), chosen)
         times = candidates[chosen][0]
         return SwingPath(foot, phase, times, points, *(solve_434(times, points[:, i])
                                                        for i in range(3)), t_start=t_start)
 
-    def _leg_follows(self, path: np.ndarray, legs: tuple) -> bool:
-        """Whether the swing leg reaches every (ankle x, z, α) of ``path`` within its joint
-        limits and reach, given (CoM x, waist height, stance ankle, lean)."""
+    def _leg_follows(self, paths: list[np.ndarray], legs: tuple) -> list[bool]:
+        """For each path of (ankle x, z, α) samples: whether the swing leg reaches every
+        sample within its joint limits and reach, given (CoM x, waist height, stance ankle,
+        lean); all paths in one batch."""
         com_x, waist_z, stance, lean = legs
-        k = len(path)
+        if not paths:
+            return []
+        samples = np.concatenate(paths)
+        k = len(samples)
         _, (_, leg), _, ok = self._hips_for_com(np.full(k, com_x), np.full(k, waist_z),
-                                                np.tile(stance, (k, 1)), path, lean)
+                                                np.tile(stance, (k, 1)), samples, lean)
         ok &= legs_within_limits(self.m, leg)
         ok &= np.linalg.norm(leg.ankle - leg.hip, axis=1) <= self.reach + 1e-6
-        return bool(ok.all())
+        ends = np.cumsum([len(p) for p in paths])
+        return [bool(part.all()) for part in np.split(ok, ends[:-1])]
 
     def _build(self, obstacle: Obstacle, start: StartState, s_l: float, x_o: float,
                waist_z: float, gap_z: float, raise_m: float, task_id: str,
