@@ -834,19 +834,17 @@ class StepOverPlanner:
                          + max(0.0, x.max() - x_hi)
                          + 3.0 * max(0.0, z_low - (z[middle].min() if middle.any() else z_low)))
         order = np.argsort(costs, kind='stable')
+        # the least overshoot whose foot and leg can follow it (else the least overshoot):
+        # the leg checked on the first alone (it usually fits), then on the rest in a batch
         fast_enough = [int(i) for i in order if speed[i] <= self.config.max_swing_speed_m_s]
-        chosen = order[0]    # the least overshoot whose foot and leg can follow it
-        if fast_enough and legs is None:
-            chosen = fast_enough[0]
-        elif fast_enough:
-            # the first alone (it usually fits), then all the others in one batch
-            if self._leg_follows([paths[fast_enough[0]][candidates[fast_enough[0]][2]]],
-                                 legs)[0]:
-                chosen = fast_enough[0]
-            else:
+        chosen = fast_enough[0] if fast_enough else order[0]
+        if fast_enough and legs is not None:
+            def between(i):
+                return paths[i][candidates[i][2]]
+            if not self._leg_follows([between(chosen)], legs)[0]:
                 rest = fast_enough[1:]
-                fits = self._leg_follows([paths[i][candidates[i][2]] for i in rest], legs)
-                chosen = next((i for i, ok in zip(rest, fits) if ok), chosen)
+                fits = self._leg_follows([between(i) for i in rest], legs)
+                chosen = next((i for i, ok in zip(rest, fits) if ok), order[0])
         times = candidates[chosen][0]
         return SwingPath(foot, phase, times, points, *(solve_434(times, points[:, i])
                                                        for i in range(3)), t_start=t_start)
