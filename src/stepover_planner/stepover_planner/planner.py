@@ -674,12 +674,13 @@ class StepOverPlanner:
         lowest = d1 + cfg.gap_x     # x' behind the box
         eq1 = self.eq1_obstacle_distance(obstacle, s_l, h_max)
 
-        def straddles(x_o):
-            waist_z, land_clear = self._straddle(obstacle, s_l, x_o, False, landing_cap)
-            waist_takeoff, take_clear = self._straddle(obstacle, s_l, x_o, True,
-                                                       cfg.max_waist_height_m)
+        def straddles(x_o: np.ndarray):
+            waist_z, land_clear = self._straddles_at(obstacle, s_l, x_o, False, landing_cap)
+            waist_takeoff, take_clear = self._straddles_at(obstacle, s_l, x_o, True,
+                                                           cfg.max_waist_height_m)
             return waist_z, waist_takeoff, land_clear, take_clear
-        waist_z, waist_takeoff, land_clear, take_clear = straddles(eq1)
+        waist_z, waist_takeoff, land_clear, take_clear = (
+            float(v[0]) for v in straddles(np.array([eq1])))
         if not (math.isnan(waist_z) or math.isnan(waist_takeoff)):
             return eq1, waist_z, waist_takeoff
         which, best = (('landing', land_clear) if math.isnan(waist_z) else
@@ -691,8 +692,9 @@ class StepOverPlanner:
         even = max(d1 + 0.5 * (s_l - w - d1 - d2), lowest)
         top = s_l - w - d2 - cfg.safety_margin_m
         found, room = None, cfg.safety_margin_m
-        for x_o in np.arange(even, top + 1e-9, cfg.obstacle_distance_step_m):
-            waist_z, waist_takeoff, land_clear, take_clear = straddles(float(x_o))
+        grid = np.arange(even, top + 1e-9, cfg.obstacle_distance_step_m)
+        for x_o, *straddle in zip(grid, *straddles(grid)):
+            waist_z, waist_takeoff, land_clear, take_clear = (float(v) for v in straddle)
             if not (math.isnan(waist_z) or math.isnan(waist_takeoff)) and \
                     min(land_clear, take_clear) >= room:
                 found, room = (float(x_o), waist_z, waist_takeoff), min(land_clear, take_clear)
@@ -703,40 +705,53 @@ class StepOverPlanner:
 
     def _straddle(self, obstacle: Obstacle, s_l: float, x_o: float, takeoff: bool,
                   cap: float) -> tuple[float, float]:
-        """The waist height for the landing (or the take-off) of a step s_l: the highest, not
-        above ``cap``, whose legs span s_l (plus the reserve) with the CoM where the planner
-        holds it and keep the safety margin from the obstacle (both feet flat around the
-        box). These postures do not depend on the crossing height, the waist raise or the
-        gaps, so a step that fails here is skipped without building whole plans.
+        """:meth:`_straddles_at` for one x_o: (height, clearance)."""
+        height, clearance = self._straddles_at(obstacle, s_l, np.array([x_o]), takeoff, cap)
+        return float(height[0]), float(clearance[0])
+
+    def _straddles_at(self, obstacle: Obstacle, s_l: float, x_o: np.ndarray, takeoff: bool,
+                      cap: float) -> tuple[np.ndarray, np.ndarray]:
+        """The waist height for the landing (or the take-off) of a step s_l with the rear
+        ankle x_o before the obstacle, for each x_o: the highest, not above ``cap``, whose
+        legs span s_l (plus the reserve) with the CoM where the planner holds it and keep
+        the safety margin from the obstacle (both feet flat around the box). These postures
+        do not depend on the crossing height, the waist raise or the gaps, so a step that
+        fails here is skipped without building whole plans; nor on x_o, which only moves
+        them along the floor (they are solved once and shifted).
 
         Returns:
-            (height, clearance) of the chosen one; NaN height when none keeps the margin
+            (heights, clearances), (len(x_o),) each; NaN height where none keeps the margin
             (the clearance is then the best one found, -inf when none can hold the CoM).
         """
         cfg = self.config
+        x_o = np.asarray(x_o, float)
         heights, land, take = self._reach_table()
         reach = take if takeoff else land
         ok = (reach >= s_l + cfg.reach_reserve_m - 1e-9) & (heights <= cap + 1e-9)
         if not ok.any():
-            return math.nan, -math.inf
+            return np.full(len(x_o), math.nan), np.full(len(x_o), -math.inf)
         z = heights[ok][::-1]
         n = len(z)
         z0 = self.m.ankle_to_sole
-        x_r = obstacle.near_x - x_o
         centre = self.sole_centre_x
-        com_x = np.full(n, x_r + s_l + centre - cfg.com_bias_m if takeoff else
-                        x_r + centre + cfg.com_bias_m)
-        rear = np.tile([x_r, z0, 0.0], (n, 1))
-        front = np.tile([x_r + s_l, z0, 0.0], (n, 1))
+        # the rear ankle at x = 0 here; at obstacle.near_x - x_o for each x_o below
+        com_x = np.full(n, s_l + centre - cfg.com_bias_m if takeoff else centre + cfg.com_bias_m)
+        rear = np.tile([0.0, z0, 0.0], (n, 1))
+        front = np.tile([s_l, z0, 0.0], (n, 1))
         _, legs, _, held = self._hips_for_com(com_x, z, front if takeoff else rear,
                                               rear if takeoff else front, self._lean(takeoff))
         polys = np.concatenate([legs_polygons(self.m, leg, self.LINKS) for leg in legs], axis=1)
-        d = polygon_separation_batch(polys.reshape(-1, 4, 2), np.array(obstacle.outline()))
-        clearance = np.where(held, d.reshape(n, -1).min(axis=1), -np.inf)
-        good = np.nonzero(clearance >= cfg.safety_margin_m)[0]
-        if len(good):
-            return float(z[good[0]]), float(clearance[good[0]])
-        return math.nan, float(clearance.max())
+        shift = np.zeros((len(x_o), 1, 1, 1, 2))
+        shift[:, 0, 0, 0, 0] = obstacle.near_x - x_o
+        d = polygon_separation_batch((polys[None] + shift).reshape(-1, 4, 2),
+                                     np.array(obstacle.outline()))
+        clearance = np.where(held, d.reshape(len(x_o), n, -1).min(axis=2), -np.inf)  # (k, n)
+        good = clearance >= cfg.safety_margin_m
+        first = np.argmax(good, axis=1)
+        any_good = good.any(axis=1)
+        rows = np.arange(len(x_o))
+        return (np.where(any_good, z[first], math.nan),
+                np.where(any_good, clearance[rows, first], clearance.max(axis=1)))
 
     def _reachable_waist(self, com_x: np.ndarray, waist_z: np.ndarray, stance: np.ndarray,
                          swing: np.ndarray, lean: np.ndarray) -> np.ndarray:
