@@ -135,8 +135,26 @@ def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run
     assert result.first_difference_s > t.sec + t.nanosec * 1e-9
 
 
+def _window_of_sim_time(bag, t0: float, t1: float) -> tuple[str, str]:
+    """--start/--end (bag receive time, s) of the /joint_states stamped t0 to t1 s of sim
+    time: the same simulated span whatever the recording machine's speed (4 s of receive
+    time held 75 states on one slow machine, 60 at the start of the motion on another)."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from hrp2_bringup.bag_replay import bag_info, raw_messages
+    from hrp2_tasks.stamps import header_seconds
+    start = bag_info(bag).start_ns
+    times = [(header_seconds(deserialize_message(data, JointState)), log_ns)
+             for _, log_ns, data in raw_messages(bag, ['/joint_states'])]
+    first = min(log for stamp, log in times if stamp >= t0)
+    last = min(log for stamp, log in times if stamp >= t1)
+    # just before each message's receive time: no rounding puts a message on the edge
+    return f'{(first - start - 1000) * 1e-9:.9f}', f'{(last - start - 1000) * 1e-9:.9f}'
+
+
 def test_republished_bag_drives_a_second_controller(paper_stepover_run, graph):
-    """Sensors, odometry and /clock of 4 s of the run republished into a running
+    """Sensors, odometry and /clock of 4 s of the run's motion republished into a running
     rmc_controller (use_sim_time): it ticks on them, and nothing is lost. A subscriber that
     joins while the replay runs still gets the latched /robot_description."""
     from hrp2_bringup.graph import NodeSpec
@@ -153,9 +171,12 @@ def test_republished_bag_drives_a_second_controller(paper_stepover_run, graph):
     graph.node.create_subscription(JointState, '/joint_states', joints.append, qos)
     topics = '/clock,/sim/robot_state,/joint_states,/odom,/ft/l_ankle,/ft/r_ankle,' \
              '/ft/l_wrist,/ft/r_wrist,/robot_description'
+    bag = run / 'bag' / 'bag_0.mcap'
+    window_start, window_end = _window_of_sim_time(bag, 10.0, 14.0)
     replay = subprocess.Popen(
-        [sys.executable, str(SCRIPT), str(run), '--topics', topics, '--start', '10',
-         '--end', '14', '--delay', '3'], env=graph.env, stdout=subprocess.PIPE,
+        [sys.executable, str(SCRIPT), str(run), '--topics', topics, '--start', window_start,
+         '--end', window_end, '--delay', '3', '--rate', '0.5'],   # half the recorded pace:
+        env=graph.env, stdout=subprocess.PIPE,   # a loaded machine's controller keeps up
         stderr=subprocess.STDOUT, text=True)
     try:
         graph.spin_until(lambda: len(joints) > 50, timeout_s=60)
@@ -174,12 +195,10 @@ def test_republished_bag_drives_a_second_controller(paper_stepover_run, graph):
     assert replay.returncode == 0, output
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in joints]
     from hrp2_bringup.bag_replay import bag_info, raw_messages
-    start = bag_info(run / 'bag' / 'bag_0.mcap').start_ns
-    window = list(raw_messages(run / 'bag' / 'bag_0.mcap', ['/joint_states'],
-                               start + 10 * 10**9, start + 14 * 10**9))
-    # the window is 4 s of receive (wall) time: a slow machine records fewer states in it
-    # (CI: 75 at 2.7 wall s per sim s), so ask only for enough to see the controller tick
-    assert len(joints) == len(window) > 20, (len(joints), len(window))   # none lost
+    start = bag_info(bag).start_ns      # the script's own arithmetic for the window
+    window = list(raw_messages(bag, ['/joint_states'], start + int(float(window_start) * 1e9),
+                               start + int(float(window_end) * 1e9)))
+    assert len(joints) == len(window) == 800, (len(joints), len(window))   # none lost
     assert stamps == sorted(stamps)
     assert latched and 'robot' in latched[0].data
     ticked = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
