@@ -193,7 +193,8 @@ def test_republished_bag_drives_a_second_controller(paper_stepover_run, graph):
         output = replay.communicate()[0]
     print(output)
     assert replay.returncode == 0, output
-    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in joints]
+    from hrp2_tasks.stamps import header_seconds
+    stamps = [header_seconds(m) for m in joints]
     from hrp2_bringup.bag_replay import bag_info, raw_messages
     start = bag_info(bag).start_ns      # the script's own arithmetic for the window
     window = list(raw_messages(bag, ['/joint_states'], start + int(float(window_start) * 1e9),
@@ -201,7 +202,7 @@ def test_republished_bag_drives_a_second_controller(paper_stepover_run, graph):
     assert len(joints) == len(window) == 800, (len(joints), len(window))   # none lost
     assert stamps == sorted(stamps)
     assert latched and 'robot' in latched[0].data
-    ticked = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
+    ticked = [header_seconds(s) for s in states]
     assert len(ticked) > 0.8 * len(window), len(ticked)   # the controller ticked on them
     # only within the replayed window; the window's end may fall between a tick's /clock
     # and its /joint_states (recorded a little later), so the last tick may be one period on
