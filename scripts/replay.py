@@ -182,6 +182,10 @@ def run_resim(files, tolerance: float) -> int:
         f'first difference at t = {result.first_difference_s:.3f} s')
     print(f'replay: {result.ticks} states compared, {result.commands} commands applied, '
           f'recorded lockstep misses {misses}: {verdict} ({time.monotonic() - t0:.1f} s)')
+    if result.tail_states:
+        print(f'replay: the last {result.tail_states} recorded states follow the last '
+              f'recorded command\'s result and are not compared (the graph stopped before '
+              f'their commands were sent or recorded)')
     if result.missing_commands:
         gaps = result.missing_commands
         print(f'replay: {len(gaps)} ticks have no recorded command (first at t = '

@@ -118,6 +118,7 @@ def test_plot_redraws_the_task_scripts_figures(paper_stepover_run, tmp_path):
 def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run):
     from hrp2_sim_bridge.resimulate import resimulate
     from hrp2_tasks.run_statistics import read_topics
+    from hrp2_tasks.stamps import header_seconds
     from replay import RESIM_TOPICS
     _, _, run = paper_stepover_run
     proc = _replay(run, '--resim')
@@ -128,7 +129,14 @@ def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run
     position = list(bag['/joint_commands'][k].position)
     position[0] += 0.01                           # one joint, one tick, 0.01 rad
     bag['/joint_commands'][k].position = position
+    tail = bag['/joint_commands'][-3:]            # lost as the graph stopped: an end, not a gap
+    del bag['/joint_commands'][-3:]
     result = resimulate(bag)
+    assert result.missing_commands == []
+    last_command = max(header_seconds(m) for m in bag['/joint_commands'])
+    assert result.tail_states >= len(tail)
+    assert result.tail_states == sum(header_seconds(m) > last_command + 0.0051
+                                     for m in bag['/joint_states'])
     assert not result.identical
     assert result.max_deviation['joint_positions_rad'] > 1e-4
     t = bag['/joint_commands'][k].header.stamp

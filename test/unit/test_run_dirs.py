@@ -37,6 +37,32 @@ def test_a_failure_without_ctrl_c_is_raised():
     assert exit_status(lambda: 3, 'task') == 3
 
 
+def test_ctrl_c_while_rclpy_spins_is_delivered_after_the_spin():
+    """Inside SigintAtSafePoints (around every spin_once of GraphClient) the signal does not
+    interrupt the code in between (rclpy's, where it once left a half-built Task); it reaches
+    the script's handler, once, when the block ends."""
+    from hrp2_bringup.graph import SigintAtSafePoints
+    reached = []
+
+    def main():
+        with SigintAtSafePoints() as sigint:
+            os.kill(os.getpid(), signal.SIGINT)
+            reached.append(sigint.caught)             # not interrupted: still running here
+        reached.append('after')                       # not reached: delivered on exit
+        return 0
+    assert exit_status(main, 'task') == 130
+    assert reached == [True]
+
+
+def test_no_ctrl_c_leaves_the_handler_as_it_was():
+    from hrp2_bringup.graph import SigintAtSafePoints
+    handler = signal.getsignal(signal.SIGINT)
+    with SigintAtSafePoints() as sigint:
+        pass
+    assert not sigint.caught
+    assert signal.getsignal(signal.SIGINT) is handler
+
+
 @pytest.fixture(autouse=True)
 def _restore_sigint():
     previous = signal.getsignal(signal.SIGINT)

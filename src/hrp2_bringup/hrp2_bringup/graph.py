@@ -187,6 +187,35 @@ class ManagedProcess:
         return self.popen.poll() is None
 
 
+class SigintAtSafePoints:
+    """Holds back SIGINT while rclpy runs, and delivers it to the handler it was meant for
+    between two ``spin_once`` calls (``caught`` says when to stop spinning) or on exit.
+
+    A KeyboardInterrupt raised inside rclpy can leave one of its objects half built: a
+    ``Task`` interrupted in its constructor printed 'Exception ignored in: Future.__del__
+    ... AttributeError' at Ctrl-C (seen once in CI). Only the main thread receives Python
+    signal handlers; elsewhere this does nothing.
+    """
+
+    def __init__(self) -> None:
+        self.caught = False
+        self._previous = None
+
+    def __enter__(self) -> 'SigintAtSafePoints':
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._hold)
+        return self
+
+    def _hold(self, signum, frame) -> None:
+        self.caught = True
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            if self.caught:
+                signal.raise_signal(signal.SIGINT)   # now, to the handler it was meant for
+
+
 class GraphClient:
     """An rclpy node of this process on one ROS domain (localhost discovery): service calls
     and spinning for the scripts and the command-line client of a running graph.
@@ -244,11 +273,14 @@ class GraphClient:
         """
         client = self._clients.get((srv_type, name))
         if client is None:
-            client = self._clients[(srv_type, name)] = self.node.create_client(srv_type, name)
+            with SigintAtSafePoints():
+                client = self.node.create_client(srv_type, name)
+            self._clients[(srv_type, name)] = client
         wait = timeout_s if discovery_s is None else discovery_s
         if not client.wait_for_service(timeout_sec=wait):
             raise TimeoutError(f'service {name} not available within {wait} s')
-        future = client.call_async(request)
+        with SigintAtSafePoints():
+            future = client.call_async(request)
         self.wait_future(future, timeout_s)
         if not future.done():
             client.remove_pending_request(future)
@@ -262,8 +294,9 @@ class GraphClient:
         4x longer per service round trip here (2 ms vs 0.5 ms median).
         """
         deadline = time.monotonic() + timeout_s
-        while not future.done() and time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.001)
+        with SigintAtSafePoints() as sigint:
+            while not future.done() and time.monotonic() < deadline and not sigint.caught:
+                self.executor.spin_once(timeout_sec=0.001)
         return future.done()
 
     def spin_until(self, predicate: Callable[[], bool], timeout_s: float,
@@ -274,10 +307,11 @@ class GraphClient:
             Whether the predicate became true.
         """
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=period_s)
+        with SigintAtSafePoints() as sigint:
+            while time.monotonic() < deadline and not sigint.caught:
+                if predicate():
+                    return True
+                self.executor.spin_once(timeout_sec=period_s)
         return predicate()
 
 

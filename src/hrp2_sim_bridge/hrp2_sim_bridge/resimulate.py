@@ -9,6 +9,12 @@ states it produces are compared with the recorded ones at every tick.
 
 With no lockstep miss in the recorded run, the same machine and the same MuJoCo build, the
 states are bit-identical; otherwise the maximum deviation per quantity says how far apart.
+
+The comparison ends at the state the last recorded command produced. A bag's tail holds
+states whose commands it lacks: when the graph stops, the controller stops answering, or
+exits before a command it sent (and the sim stepped on) reaches the recorder (seen in CI:
+the last two commands of a run). Those states are counted (``tail_states``), not compared;
+a tick without a command before that is a gap (``missing_commands``).
 """
 
 from __future__ import annotations
@@ -44,6 +50,7 @@ class ResimResult:
     first_difference_s: float | None  # earliest stamp where anything differs
     lockstep_misses: int | None      # as the recorded /sim/status said (a miss breaks it)
     missing_commands: list[float]    # stamps stepped with no recorded command [s]
+    tail_states: int = 0             # states after the last recorded command's result
 
     @property
     def identical(self) -> bool:
@@ -86,7 +93,7 @@ def resimulate(bag: dict, progress=None) -> ResimResult:
     if scene.object is not None:
         deviation['object_position_m'] = 0.0
     first_difference, compared, missing = None, 0, []
-    last = states[-1][0] if states else 0
+    last_command = max(commands)
     for k, (stamp, js) in enumerate(states):
         sim_ns = int(round(sim.time * 1e9))
         if sim_ns != stamp:
@@ -111,13 +118,14 @@ def resimulate(bag: dict, progress=None) -> ResimResult:
             if worst > 0.0 and first_difference is None:
                 first_difference = stamp * 1e-9
         compared += 1
-        if stamp in commands and stamp < last:
-            names, positions = commands[stamp]
-            sim.set_command(names, positions)
-            sim.step()
-        elif stamp < last:
-            missing.append(stamp * 1e-9)   # a lockstep miss, or a command the bag lacks:
-            sim.step()                      # the bridge stepped on the last command
+        if stamp > last_command:            # the last recorded command's result: the end
+            return ResimResult(compared, len(commands), deviation, first_difference, misses,
+                               missing, tail_states=len(states) - k - 1)
+        if stamp in commands:
+            sim.set_command(*commands[stamp])
+        else:   # a lockstep miss, or a command the bag lacks: the bridge kept the last one
+            missing.append(stamp * 1e-9)
+        sim.step()
         if progress is not None and k % 2000 == 0:
             progress(k / max(1, len(states)))
     return ResimResult(compared, len(commands), deviation, first_difference, misses, missing)
