@@ -105,9 +105,10 @@ def test_a_box_at_the_envelope_edge_moves_the_rear_foot_off_eq1(planner, start):
     cfg, m = planner.config, planner.m
     eq1 = planner.eq1_obstacle_distance(obstacle, r.step_length, f.max_height_for_depth)
     assert abs(r.obstacle_distance - eq1) >= cfg.obstacle_distance_step_m - 1e-9
-    landing, _ = planner._straddle(obstacle, r.step_length, eq1, False, cfg.max_waist_height_m)
-    takeoff, _ = planner._straddle(obstacle, r.step_length, eq1, True, cfg.max_waist_height_m)
-    assert math.isnan(landing) or math.isnan(takeoff)
+    (landing, takeoff), _ = zip(*(planner._straddle_waists(
+        obstacle, r.step_length, np.array([eq1]), phase, cfg.max_waist_height_m)
+        for phase in (False, True)))
+    assert math.isnan(landing[0]) or math.isnan(takeoff[0])
     assert r.min_clearance >= cfg.safety_margin_m
     assert _recomputed_clearance(r, m) > cfg.safety_margin_m - 0.005
 

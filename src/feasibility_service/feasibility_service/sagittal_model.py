@@ -350,12 +350,15 @@ def legs_within_limits(m: SagittalModel, legs: Legs) -> np.ndarray:
             & (legs.ankle_pitch >= m.ankle_limits[0]) & (legs.ankle_pitch <= m.ankle_limits[1]))
 
 
-def legs_com(m: SagittalModel, a: Legs, b: Legs, lean=0.0) -> np.ndarray:
+def legs_com(m: SagittalModel, a: Legs, b: Legs, lean=0.0,
+             upper: np.ndarray | None = None) -> np.ndarray:
     """:func:`com` for N pairs of legs sharing their hip points, (N, 2); ``lean`` one
-    value or (N,). (The planner calls it for every sample of every candidate: the six
-    rotated link masses are one array operation.)"""
+    value or (N,), or ``upper`` its :func:`upper_body_at` already (a search that moves
+    only the legs computes it once). (The planner calls it for every sample of every
+    candidate: the six rotated link masses are one array operation.)"""
     u = m.upper_body
-    upper = upper_body_at(m, np.broadcast_to(lean, (len(a.hip),)))
+    if upper is None:
+        upper = upper_body_at(m, np.broadcast_to(lean, (len(a.hip),)))
     hip = m.leg_masses['hip']
     parts = [m.leg_masses[name] for name in ('thigh', 'shank', 'foot')]
     mass = np.array([p.mass for p in parts])[:, None]

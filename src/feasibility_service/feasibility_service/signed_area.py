@@ -132,18 +132,22 @@ def polygon_separation_batch(polygons, other) -> 'np.ndarray':
     """
     import numpy as np
     p = np.asarray(polygons, float)
-    q = np.asarray(other, float)[None].repeat(len(p), axis=0)
+    q = np.asarray(other, float)[None]          # (1, M, 2): broadcast against the N
 
     def normals(poly):
         edges = np.roll(poly, -1, axis=1) - poly
         n = np.stack([edges[..., 1], -edges[..., 0]], axis=-1)
         return n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), EPS)
-    axes = np.concatenate([normals(p), normals(q)], axis=1)        # (N, A, 2)
-    pp = np.einsum('nkd,nad->nak', p, axes)                         # (N, A, K)
-    qq = np.einsum('nkd,nad->nak', q, axes)
-    gap = np.maximum(qq.min(-1) - pp.max(-1), pp.min(-1) - qq.max(-1))  # > 0: axis separates
+    axes = np.concatenate([normals(p), normals(q).repeat(len(p), axis=0)], axis=1)  # (N, A, 2)
+
+    def project(poly):                                              # (N, A, K)
+        return (axes[..., 0, None] * poly[:, None, :, 0]) + (axes[..., 1, None]
+                                                             * poly[:, None, :, 1])
+    pp, qq = project(p), project(q)
+    p_lo, p_hi, q_lo, q_hi = pp.min(-1), pp.max(-1), qq.min(-1), qq.max(-1)
+    gap = np.maximum(q_lo - p_hi, p_lo - q_hi)                     # > 0: the axis separates
     overlapping = np.all(gap <= 0.0, axis=1)
-    depth = np.minimum(pp.max(-1) - qq.min(-1), qq.max(-1) - pp.min(-1)).min(axis=1)
+    depth = np.minimum(p_hi - q_lo, q_hi - p_lo).min(axis=1)
 
     def vertex_edge(a, b):
         """Smallest distance of a's vertices to b's edges, (N,)."""
@@ -151,8 +155,8 @@ def polygon_separation_batch(polygons, other) -> 'np.ndarray':
         edge = (np.roll(b, -1, axis=1) - b)[:, None, :, :]
         v = a[:, :, None, :] - start
         t = np.clip(np.sum(v * edge, -1) / np.maximum(np.sum(edge * edge, -1), EPS), 0.0, 1.0)
-        d = np.linalg.norm(v - t[..., None] * edge, axis=-1)
-        return d.min(axis=(1, 2))
+        w = v - t[..., None] * edge
+        return np.sqrt(np.sum(w * w, -1).min(axis=(1, 2)))   # the root of the least square
     distance = np.minimum(vertex_edge(p, q), vertex_edge(q, p))
     return np.where(overlapping, -np.maximum(depth, 0.0), distance)
 

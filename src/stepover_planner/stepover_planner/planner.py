@@ -5,7 +5,7 @@ Sequence (feet side by side at the start, the left foot crosses first):
 
 1. ``approach``: feet-together steps (left, then right beside it) until the ankles are x_o
    behind the obstacle's near face (eq. 1; another x_o where eq. (1)'s leaves the landing or
-   the take-off too near the box, see ``StepOverPlanner._straddles``), each step a CoM
+   the take-off too near the box, see ``StepOverPlanner._choose_straddle``), each step a CoM
    transfer, a low swing and a transfer back.
 2. ``prepare``: CoM onto the rear (right) foot while the waist lowers to the step-over height.
 3. ``phase1_front_foot``: single support on the right foot; the left foot follows the 4-3-4
@@ -49,7 +49,7 @@ from feasibility_service.database import FeasibilityAnswer as Feasibility
 from feasibility_service.optimisation import SolverSettings
 from feasibility_service.sagittal_model import (
     LEAN_JOINTS, LEG_BOXES, Legs, SagittalModel, build_sagittal_model, foot_extent,
-    lean_angles, legs_com, legs_ik, legs_polygons, legs_within_limits)
+    lean_angles, legs_com, legs_ik, legs_polygons, legs_within_limits, upper_body_at)
 from feasibility_service.signed_area import (
     polygon_min_separation, polygon_separation_batch, rectangle)
 from hrp2_description.world_constants import CONTROL_PERIOD_S
@@ -80,7 +80,7 @@ class PlannerConfig:
     gap_z_tries: int = 4
     step_length_decrement_m: float = 0.01   # shorter steps tried when a longer one fails
     obstacle_distance_step_m: float = 0.005  # x_o grid searched when eq. (1)'s x_o fails a
-                                             # straddle (see _straddles)
+                                             # straddle (see _choose_straddle)
     safety_margin_m: float = MOTION.clearance_margin  # least swept clearance of a plan [m]
     reach_ratio: float = MOTION.reach_ratio  # legs never stretch beyond this part of their length
     min_waist_height_m: float = MOTION.min_waist_height  # deepest squat allowed [m]
@@ -289,6 +289,7 @@ class StepOverPlanner:
         self.sole_centre_x = (self.m.foot_front - self.m.foot_back) / 2.0  # ahead of the ankle
         self._reach: tuple | None = None
         self._extents: np.ndarray | None = None
+        self._postures: dict = {}       # see _straddle_postures
 
     # -- geometry helpers ----------------------------------------------------------------
     def _hips_for_com(self, com_x, hip_z, stance, swing, lean=0.0):
@@ -299,12 +300,13 @@ class StepOverPlanner:
             hip x (N,), (stance legs, swing legs), CoM z (N,), converged and reachable (N,).
         """
         hip_z = np.asarray(hip_z, float)
+        upper = upper_body_at(self.m, np.broadcast_to(lean, (len(hip_z),)))
 
         def f(hx):
             hip = np.column_stack([hx, hip_z])
             a = legs_ik(self.m, hip, stance[:, :2], stance[:, 2])
             b = legs_ik(self.m, hip, swing[:, :2], swing[:, 2])
-            c = legs_com(self.m, a, b, lean)
+            c = legs_com(self.m, a, b, upper=upper)
             return c[:, 0] - com_x, (a, b), c[:, 1]
         x0 = np.asarray(com_x, float) - 0.02
         f0, _, _ = f(x0)
@@ -556,8 +558,8 @@ class StepOverPlanner:
         errors = []
         for s_l in candidates:
             s_l = float(s_l)
-            straddle = self._straddles(obstacle, s_l, feasibility.max_height_for_depth,
-                                       max(waist_z3, cfg.min_waist_height_m))
+            straddle = self._choose_straddle(obstacle, s_l, feasibility.max_height_for_depth,
+                                             max(waist_z3, cfg.min_waist_height_m))
             if isinstance(straddle, str):
                 errors.append(f'step {s_l * 1000:.0f} mm: {straddle}')
                 continue
@@ -648,14 +650,19 @@ class StepOverPlanner:
         if obstacle.far_x < max(lx, rx) - self.m.foot_back:
             raise PlanningError('the obstacle is behind the robot')
 
+    @property
+    def nearest_obstacle_distance(self) -> float:
+        """The least x_o: the rear toes x' behind the box [m]."""
+        return self.m.foot_front + self.config.gap_x
+
     def eq1_obstacle_distance(self, obstacle: Obstacle, s_l: float, h_max: float) -> float:
         """Eq. (1)'s x_o for a step s_l, kept where x' and x'' fit on both sides [m]."""
         d1, d2, w, gap = self.m.foot_front, self.m.foot_back, obstacle.depth, self.config.gap_x
-        return min(max(obstacle_distance(d1, d2, s_l, w, obstacle.height, h_max), d1 + gap),
-                   s_l - w - d2 - gap)
+        return min(max(obstacle_distance(d1, d2, s_l, w, obstacle.height, h_max),
+                       self.nearest_obstacle_distance), s_l - w - d2 - gap)
 
-    def _straddles(self, obstacle: Obstacle, s_l: float, h_max: float,
-                   landing_cap: float) -> tuple[float, float, float] | str:
+    def _choose_straddle(self, obstacle: Obstacle, s_l: float, h_max: float,
+                         landing_cap: float) -> tuple[float, float, float] | str:
         """x_o and the landing and take-off waist heights of a step s_l.
 
         Eq. (1)'s x_o first, with x', x'' kept on both sides. Where one of its straddles
@@ -671,13 +678,12 @@ class StepOverPlanner:
         """
         cfg = self.config
         d1, d2, w = self.m.foot_front, self.m.foot_back, obstacle.depth
-        lowest = d1 + cfg.gap_x     # x' behind the box
         eq1 = self.eq1_obstacle_distance(obstacle, s_l, h_max)
 
         def straddles(x_o: np.ndarray):
-            waist_z, land_clear = self._straddles_at(obstacle, s_l, x_o, False, landing_cap)
-            waist_takeoff, take_clear = self._straddles_at(obstacle, s_l, x_o, True,
-                                                           cfg.max_waist_height_m)
+            waist_z, land_clear = self._straddle_waists(obstacle, s_l, x_o, False, landing_cap)
+            waist_takeoff, take_clear = self._straddle_waists(obstacle, s_l, x_o, True,
+                                                              cfg.max_waist_height_m)
             return waist_z, waist_takeoff, land_clear, take_clear
         waist_z, waist_takeoff, land_clear, take_clear = (
             float(v[0]) for v in straddles(np.array([eq1])))
@@ -689,7 +695,7 @@ class StepOverPlanner:
                + (f'the legs come at best {best * 1000:.0f} mm from the obstacle; the safety '
                   f'margin is {cfg.safety_margin_m * 1000:.0f} mm' if best > -math.inf
                   else 'no waist height spans the step with the CoM held'))
-        even = max(d1 + 0.5 * (s_l - w - d1 - d2), lowest)
+        even = max(d1 + 0.5 * (s_l - w - d1 - d2), self.nearest_obstacle_distance)
         top = s_l - w - d2 - cfg.safety_margin_m
         found, room = None, cfg.safety_margin_m
         grid = np.arange(even, top + 1e-9, cfg.obstacle_distance_step_m)
@@ -703,21 +709,48 @@ class StepOverPlanner:
                           'at both' if top >= even else '')
         return found
 
-    def _straddle(self, obstacle: Obstacle, s_l: float, x_o: float, takeoff: bool,
-                  cap: float) -> tuple[float, float]:
-        """:meth:`_straddles_at` for one x_o: (height, clearance)."""
-        height, clearance = self._straddles_at(obstacle, s_l, np.array([x_o]), takeoff, cap)
-        return float(height[0]), float(clearance[0])
+    def _straddle_postures(self, s_l: float, takeoff: bool, cap: float) -> tuple | None:
+        """The landing (or take-off) postures of a step s_l that :meth:`_straddle_waists`
+        chooses from, the rear ankle at x = 0: (waist heights, highest first; the leg
+        outlines, (n, links, 4, 2); whether each holds the CoM), or None when no waist
+        height spans the step. Memoised: a refused step asks for them again over the x_o
+        grid, and they depend on nothing else."""
+        key = (s_l, takeoff, cap)
+        if key in self._postures:
+            return self._postures[key]
+        cfg = self.config
+        heights, land, take = self._reach_table()
+        reach = take if takeoff else land
+        ok = (reach >= s_l + cfg.reach_reserve_m - 1e-9) & (heights <= cap + 1e-9)
+        postures = None
+        if ok.any():
+            z = heights[ok][::-1]
+            n = len(z)
+            z0 = self.m.ankle_to_sole
+            centre = self.sole_centre_x
+            com_x = np.full(n, s_l + centre - cfg.com_bias_m if takeoff
+                            else centre + cfg.com_bias_m)
+            rear = np.tile([0.0, z0, 0.0], (n, 1))
+            front = np.tile([s_l, z0, 0.0], (n, 1))
+            _, legs, _, held = self._hips_for_com(com_x, z, front if takeoff else rear,
+                                                  rear if takeoff else front,
+                                                  self._lean(takeoff))
+            postures = (z, np.concatenate([legs_polygons(self.m, leg, self.LINKS)
+                                           for leg in legs], axis=1), held)
+        if len(self._postures) >= 64:
+            self._postures.clear()
+        self._postures[key] = postures
+        return postures
 
-    def _straddles_at(self, obstacle: Obstacle, s_l: float, x_o: np.ndarray, takeoff: bool,
-                      cap: float) -> tuple[np.ndarray, np.ndarray]:
+    def _straddle_waists(self, obstacle: Obstacle, s_l: float, x_o: np.ndarray,
+                         takeoff: bool, cap: float) -> tuple[np.ndarray, np.ndarray]:
         """The waist height for the landing (or the take-off) of a step s_l with the rear
         ankle x_o before the obstacle, for each x_o: the highest, not above ``cap``, whose
         legs span s_l (plus the reserve) with the CoM where the planner holds it and keep
         the safety margin from the obstacle (both feet flat around the box). These postures
         do not depend on the crossing height, the waist raise or the gaps, so a step that
         fails here is skipped without building whole plans; nor on x_o, which only moves
-        them along the floor (they are solved once and shifted).
+        them along the floor (:meth:`_straddle_postures`, solved once and shifted).
 
         Returns:
             (heights, clearances), (len(x_o),) each; NaN height where none keeps the margin
@@ -725,22 +758,11 @@ class StepOverPlanner:
         """
         cfg = self.config
         x_o = np.asarray(x_o, float)
-        heights, land, take = self._reach_table()
-        reach = take if takeoff else land
-        ok = (reach >= s_l + cfg.reach_reserve_m - 1e-9) & (heights <= cap + 1e-9)
-        if not ok.any():
+        postures = self._straddle_postures(s_l, takeoff, cap)
+        if postures is None:
             return np.full(len(x_o), math.nan), np.full(len(x_o), -math.inf)
-        z = heights[ok][::-1]
+        z, polys, held = postures
         n = len(z)
-        z0 = self.m.ankle_to_sole
-        centre = self.sole_centre_x
-        # the rear ankle at x = 0 here; at obstacle.near_x - x_o for each x_o below
-        com_x = np.full(n, s_l + centre - cfg.com_bias_m if takeoff else centre + cfg.com_bias_m)
-        rear = np.tile([0.0, z0, 0.0], (n, 1))
-        front = np.tile([s_l, z0, 0.0], (n, 1))
-        _, legs, _, held = self._hips_for_com(com_x, z, front if takeoff else rear,
-                                              rear if takeoff else front, self._lean(takeoff))
-        polys = np.concatenate([legs_polygons(self.m, leg, self.LINKS) for leg in legs], axis=1)
         shift = np.zeros((len(x_o), 1, 1, 1, 2))
         shift[:, 0, 0, 0, 0] = obstacle.near_x - x_o
         d = polygon_separation_batch((polys[None] + shift).reshape(-1, 4, 2),
