@@ -1034,7 +1034,7 @@ class StepOverPlanner:
         waist_z = np.concatenate([s.waist_z for s in segments])
         lean = np.concatenate([[0.0]] + [s.lean for s in segments])
         feet = {k: np.concatenate([s.ankles[k] for s in segments]) for k in ('left', 'right')}
-        names = sum(([s.name] * len(s.support) for s in segments), [])
+        names = [s.name for s in segments for _ in range(len(s.support))]
         n = len(support) + 1
         # sample 0: where the robot is
         support = np.concatenate([[SUPPORT_DOUBLE], support])
@@ -1048,7 +1048,8 @@ class StepOverPlanner:
         # coarse samples: hip x from the CoM references, CoM z, clearance
         # every check_period_s where the legs pass the obstacle, 2.5 times sparser elsewhere
         stride = max(1, int(round(cfg.check_period_s / dt)))
-        crossing = np.array([name.startswith('phase') for name in names])
+        crossing = np.concatenate([[segments[0].name.startswith('phase')]] + [
+            np.full(len(s.support), s.name.startswith('phase')) for s in segments])
         fine = np.arange(0, n, stride)
         sparse_ = np.arange(0, n, int(2.5 * stride))
         coarse = np.unique(np.concatenate([fine[crossing[fine]], sparse_[~crossing[sparse_]],
