@@ -116,6 +116,7 @@ def test_plot_redraws_the_task_scripts_figures(paper_stepover_run, tmp_path):
 
 
 def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run):
+    from hrp2_description.world_constants import CONTROL_PERIOD_S
     from hrp2_sim_bridge.resimulate import resimulate
     from hrp2_tasks.run_statistics import read_topics
     from hrp2_tasks.stamps import header_seconds
@@ -135,12 +136,12 @@ def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run
     assert result.missing_commands == []
     last_command = max(header_seconds(m) for m in bag['/joint_commands'])
     assert result.tail_states >= len(tail)
-    assert result.tail_states == sum(header_seconds(m) > last_command + 0.0051
+    # every state after the one the last command produced
+    assert result.tail_states == sum(header_seconds(m) > last_command + CONTROL_PERIOD_S + 1e-6
                                      for m in bag['/joint_states'])
     assert not result.identical
     assert result.max_deviation['joint_positions_rad'] > 1e-4
-    t = bag['/joint_commands'][k].header.stamp
-    assert result.first_difference_s > t.sec + t.nanosec * 1e-9
+    assert result.first_difference_s > header_seconds(bag['/joint_commands'][k])
 
 
 def _window_of_sim_time(bag, t0: float, t1: float) -> tuple[str, str]:
