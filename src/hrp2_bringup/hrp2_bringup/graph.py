@@ -293,11 +293,7 @@ class GraphClient:
         Polls ``spin_once`` with a 1 ms timeout: rclpy's ``spin_until_future_complete`` took
         4x longer per service round trip here (2 ms vs 0.5 ms median).
         """
-        deadline = time.monotonic() + timeout_s
-        with SigintAtSafePoints() as sigint:
-            while not future.done() and time.monotonic() < deadline and not sigint.caught:
-                self.executor.spin_once(timeout_sec=0.001)
-        return future.done()
+        return self.spin_until(future.done, timeout_s, period_s=0.001)
 
     def spin_until(self, predicate: Callable[[], bool], timeout_s: float,
                    period_s: float = 0.01) -> bool:
