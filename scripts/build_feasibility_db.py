@@ -115,10 +115,9 @@ def ablation(depth: float, starts: int) -> list[tuple[str, float | None]]:
             n for n in MOMENTS if n[0] not in 'FG')}, None),
         'the CoM where the planner holds it (instead: anywhere over the sole, 10 mm in)': (
             {'com_bias': 0.0, 'com_tolerance': sole - base.com_margin}, None),
-        'x_o by eq. (1) (instead: free)': ({'x_o_by_eq1': False}, None),
-        'the front heel 30 mm from the far face and x_o by eq. (1) (instead: 15 mm, the '
-        "planner's x_o search, and x_o free)": (
-            {'x_o_by_eq1': False, 'front_heel_gap': base.clearance_margin}, None),
+        "x_o free with the front heel 15 mm from the far face, as the planner's x_o search "
+        "(instead: x_o by eq. (1), the heel x'' = 30 mm from it)": (
+            {'x_o_by_eq1': True, 'front_heel_gap': base.gap_x}, None),
         'the 15 mm clearance (instead: 10 mm)': ({'clearance_margin': 0.01}, None),
         'the thigh at most horizontal (instead: the URDF hip limit, -125 deg)': ({}, urdf_thigh),
         'the knee and ankle covers': ({}, no_covers),

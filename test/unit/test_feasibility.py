@@ -227,12 +227,14 @@ def test_vectorised_legs_match_the_scalar_model():
     ({'L_waist_x': +0.05}, 'L_com'),                    # landing: CoM off the rear foot
     ({'T_waist_x': -0.05}, 'T_com'),                    # take-off: CoM off the front foot
     ({'A_swing_hip': -0.40}, 'A_swing_hip_pitch_lower'),  # thigh above the horizontal
-    ({'L_waist_z': -0.09}, 'L_waist_not_too_low'),      # squatting below 0.46 m
+    ({'L_waist_z': -0.12}, 'L_waist_not_too_low'),      # squatting below 0.46 m
     ({'T_waist_z': +0.10}, 'T_waist_not_above_crossing'),
     ({'s': +0.05}, 'reach'),                            # a step longer than the legs span
     ({'x_o': -0.10}, 'rear_toe_gap'),                   # the rear toe closer than x' to the box
     ({'F3_waist_x': -0.08}, 'F3_'),                     # f3 out of reach / CoM off the sole
     ({'B_swing_knee': +0.30}, 'B_arch'),                # the rear foot below its path's arch
+    ({'L_reserve_waist_x': +0.05}, 'L_reserve_com'),     # the stretched landing: CoM off
+    ({'s': +0.02}, 'T_reserve_'),                       # the take-off 30 mm further
 ])
 def test_each_kind_of_constraint_catches_its_violation(db, change, violated):
     """The optimum at 50 mm depth satisfies every constraint; moving one variable the way

@@ -94,6 +94,28 @@ def test_swept_clearance_recomputed_independently(paper_plan, planner):
     assert worst > 0.0
 
 
+def test_the_planner_spans_every_landing_and_take_off_the_database_promises(planner):
+    """One model: at each database optimum's landing (L) and take-off (T) waist height the
+    planner's own reach table (CoM held exactly, both legs within reach and limits) spans the
+    database's step plus the reserve, within 0.3 mm (the database holds the CoM within
+    0.1 mm). Databases that checked the reserve from the unstretched posture's waist, the CoM
+    within 3 or 0.5 mm, promised up to 6.7 mm more than this."""
+    from feasibility_service.optimisation import INDEX
+    db = FeasibilityDatabase.load()
+    reserve = db.db['metadata']['solver_settings']['reach_reserve']
+    bias = planner.config.com_bias_m
+    checked = 0
+    for row in db.db['depths']:
+        if row['variables'] is None:
+            continue
+        x = row['variables']
+        for name, takeoff in (('L', False), ('T', True)):
+            span = planner.double_support_reach(x[INDEX[f'{name}_waist_z']], bias, takeoff)[0]
+            assert span >= row['step_length'] + reserve - 3e-4, (row['depth'], name, span)
+        checked += 1
+    assert checked >= 15
+
+
 def test_a_box_at_the_envelope_edge_moves_the_rear_foot_off_eq1(planner, start):
     """50 x 200 mm (h_max - 11 mm): at eq. (1)'s x_o the rear knee comes too close at the
     take-off or the front heel at the landing, for every step the database allows; the
@@ -190,7 +212,7 @@ def test_too_deep_for_a_quasi_static_step_is_refused(planner, start):
         planner.plan(Obstacle(0.25, 0.05, 0.6, 0.6), deep, start)
     short = dataclasses.replace(feasibility(0.05, 0.05), step_length_vo1=0.30,
                                 step_length_vo2=0.30)
-    with pytest.raises(PlanningError, match='needs a step of at least 340 mm.*step is 300 mm'):
+    with pytest.raises(PlanningError, match='needs a step of at least 325 mm.*step is 300 mm'):
         planner.plan(Obstacle(0.05, 0.05, 0.6, 0.4), short, start)
 
 

@@ -51,7 +51,8 @@ VARIABLES = ('h', 's', 'x_o',
              'B_support_hip', 'B_support_knee', 'B_swing_hip', 'B_swing_knee', 'B_swing_ankle',
              'D_waist_x', 'D_waist_z', 'L_waist_x', 'L_waist_z', 'T_waist_x', 'T_waist_z',
              *(f'{name}_{v}' for name, _, _ in CONTROL_POSTURES
-               for v in ('waist_x', 'sole_angle')))
+               for v in ('waist_x', 'sole_angle')),
+             'L_reserve_waist_x', 'T_reserve_waist_x')
 INDEX = {name: i for i, name in enumerate(VARIABLES)}
 MOMENTS = ('F2', 'A', 'F3', 'L', 'D', 'T', 'G2', 'B', 'G3')   # in the order they happen
 
@@ -68,7 +69,7 @@ class SolverSettings:
                                      # at com_bias, within com_tolerance, in this one)
     com_bias: float = 0.06           # [m] single support: CoM this far from the sole centre,
                                      # towards the swing foot's landing
-    com_tolerance: float = 0.003     # [m] ... within this
+    com_tolerance: float = 0.0001    # [m] ... within this (the planner holds it exactly)
     reach_ratio: float = 0.96        # legs never stretch beyond this part of their length
     # the upper body moves the CoM (sagittal_model.LEAN_BACK / LEAN_FORWARD), midway in
     # phase 2. Forward while the front foot supports: the waist stays further back, towards
@@ -81,9 +82,10 @@ class SolverSettings:
     gap_z: float = 0.03              # [m] z', z'': foot outline above the top at f2 / f3
                                      # (0.04 kept the planner from 50 x 200 mm: its arch put
                                      # the thigh 0.03 rad past the horizontal)
-    front_heel_gap: float = 0.03     # [m] x'' of the landed front foot: its heel to the far
-                                     # face (the planner's x_o search may go to its 15 mm
-                                     # safety margin; --ablation measures that model)
+    front_heel_gap: float = 0.015    # [m] the landed front foot's heel at least this far
+                                     # from the far face: the planner moves x_o off eq. (1)
+                                     # up to there when a straddle needs it (x_o free below;
+                                     # 30 mm and x_o by eq. (1): h_max(50 mm) 211.0 mm)
     arch_height: float = 0.02        # [m] the swing path's arch above f2, f3 (A, B): the
                                      # least the planner's eq. (2) path makes at its speed
                                      # limit (StepOverPlanner._swing)
@@ -94,9 +96,10 @@ class SolverSettings:
     control_reserve: float = 0.01    # [m] swing legs reach the control points f2, f3 this
                                      # much short of their reach (the path arches about them)
     # the critical moments modelled (all of them; fewer only to measure what each one costs,
-    # scripts/build_feasibility_db.py --ablation) and x_o placed by eq. (1)
+    # scripts/build_feasibility_db.py --ablation), and whether x_o is eq. (1)'s (the front
+    # heel then exactly front_heel_gap from the far face) or free
     moments: tuple[str, ...] = MOMENTS
-    x_o_by_eq1: bool = True
+    x_o_by_eq1: bool = False
     max_iterations: int = 200
     tolerance: float = 1e-7
     seed: int = 0
@@ -202,6 +205,40 @@ def postures_from(x: Sequence[float], depth: float, m: SagittalModel,
     return out
 
 
+def reserve_postures(x: Sequence[float], m: SagittalModel,
+                     settings: SolverSettings) -> dict[str, Posture]:
+    """The landing (L) and take-off (T) stretched by ``reach_reserve``: the same waist
+    height, the swing foot that much further out, the waist where it holds the CoM."""
+    v = {name: x[i] for name, i in INDEX.items()}
+    s, z0, r = v['s'], m.ankle_to_sole, settings.reach_reserve
+    out = {}
+    for name, support_x, swing_x in (('L', 0.0, s + r), ('T', s, -r)):
+        hip = (v[f'{name}_reserve_waist_x'], v[f'{name}_waist_z'])
+        out[f'{name}_reserve'] = Posture(f'{name}_reserve', _leg_to(m, hip, (support_x, z0), 0.0),
+                                         _leg_to(m, hip, (swing_x, z0), 0.0))
+    return out
+
+
+def _leg_within_limits(values: dict[str, float], key: str, leg: Leg, m: SagittalModel,
+                       reach: float) -> None:
+    """A leg's reach and pitch-joint limit constraints, as ``key``_... values."""
+    values[f'{key}_reach'] = reach - math.dist(leg.hip, leg.ankle)
+    for joint, (lo, hi) in (('hip_pitch', m.hip_limits), ('knee', m.knee_limits),
+                            ('ankle_pitch', m.ankle_limits)):
+        values[f'{key}_{joint}_lower'] = getattr(leg, joint) - lo
+        values[f'{key}_{joint}_upper'] = hi - getattr(leg, joint)
+
+
+def _com_held(values: dict[str, float], key: str, posture: Posture, moment: str, s: float,
+              m: SagittalModel, settings: SolverSettings) -> None:
+    """The CoM where the planner holds it at ``moment``, within ``com_tolerance`` (the
+    support's margin follows from the bias)."""
+    target = com_targets(m, s, settings)[moment]
+    cx = com(m, (posture.support, posture.swing), moment_lean(moment, settings))[0]
+    values[f'{key}_com_lo'] = cx - target + settings.com_tolerance
+    values[f'{key}_com_hi'] = target - cx + settings.com_tolerance
+
+
 def com_targets(m: SagittalModel, s: float, settings: SolverSettings) -> dict[str, float]:
     """The CoM x the planner holds in each posture: ``com_bias`` ahead of the rear sole's
     centre in phase 1, behind the front one's in phase 3, midway in phase 2."""
@@ -239,16 +276,8 @@ def constraint_values(x: Sequence[float], depth: float, m: SagittalModel,
                 if role == 'swing' and name not in 'DLT':
                     values[f'{key}_{box}_above_floor'] = min(p[1] for p in poly)
             reserve = settings.control_reserve if role == 'swing' and name[0] in 'FG' else 0.0
-            values[f'{key}_reach'] = reach - reserve - math.dist(leg.hip, leg.ankle)
-            for joint, (lo, hi) in (('hip_pitch', m.hip_limits), ('knee', m.knee_limits),
-                                    ('ankle_pitch', m.ankle_limits)):
-                values[f'{key}_{joint}_lower'] = getattr(leg, joint) - lo
-                values[f'{key}_{joint}_upper'] = hi - getattr(leg, joint)
-        # the CoM where the planner holds it (the support's margin follows from the bias)
-        target = com_targets(m, s, settings)[name]
-        cx = com(m, (posture.support, posture.swing), moment_lean(name, settings))[0]
-        values[f'{name}_com_lo'] = cx - target + settings.com_tolerance
-        values[f'{name}_com_hi'] = target - cx + settings.com_tolerance
+            _leg_within_limits(values, key, leg, m, reach - reserve)
+        _com_held(values, name, posture, name, s, m, settings)
     # the swing feet of A and B at the top of the arch that the planner's path (eq. 2)
     # makes between f2 and f3: midway between them in x, ``arch_height`` above the higher,
     # the sole turned midway between their angles
@@ -269,11 +298,13 @@ def constraint_values(x: Sequence[float], depth: float, m: SagittalModel,
     # ... and x_o is eq. (1)'s for h = h_max: the far face x'' behind the front heel
     if settings.x_o_by_eq1:
         values['x_o_by_eq1'] = 1e-4 - values['front_heel_gap']
-    # the landing and take-off legs could span the step plus the reserve
-    for name, foot_x in (('L', s + settings.reach_reserve), ('T', -settings.reach_reserve)):
-        if name in moments:
-            hip = (v[f'{name}_waist_x'], v[f'{name}_waist_z'])
-            values[f'{name}_reach_reserve'] = reach - math.dist(hip, (foot_x, m.ankle_to_sole))
+    # the landing and take-off legs could span the step plus the reserve at the same waist
+    # height, the CoM held as at the moment itself (the planner's reach table)
+    for name, posture in reserve_postures(x, m, settings).items():
+        if name[0] in moments:
+            for role, leg in (('support', posture.support), ('swing', posture.swing)):
+                _leg_within_limits(values, f'{name}_{role}', leg, m, reach)
+            _com_held(values, name, posture, name[0], s, m, settings)
     # one crossing height (A; the control postures use it by construction); the landing
     # and the take-off no higher; phase 2 between the higher of those and 0.10 m above
     crossing = postures['A'].support.hip[1]
@@ -298,7 +329,7 @@ def variable_bounds(m: SagittalModel) -> list[tuple[float, float]]:
     bounds = [(0.0, 0.6), (0.1, 1.0), (0.0, 0.8), *leg, *leg, *waist, *waist, *waist]
     for _ in CONTROL_POSTURES:
         bounds += [(-0.3, 1.0), (-0.6, 1.0)]
-    return bounds
+    return bounds + [waist[0], waist[0]]
 
 
 def initial_guesses(depth: float, m: SagittalModel, settings: SolverSettings) -> np.ndarray:
@@ -314,7 +345,8 @@ def initial_guesses(depth: float, m: SagittalModel, settings: SolverSettings) ->
             'B_support_hip': -15 * DEG, 'B_support_knee': 45 * DEG, 'B_swing_hip': 20 * DEG,
             'B_swing_knee': 100 * DEG, 'B_swing_ankle': -30 * DEG,
             'D_waist_x': s0 / 2.0, 'D_waist_z': 0.55, 'L_waist_x': rear, 'L_waist_z': 0.52,
-            'T_waist_x': front, 'T_waist_z': 0.52}
+            'T_waist_x': front, 'T_waist_z': 0.52, 'L_reserve_waist_x': rear,
+            'T_reserve_waist_x': front}
     for name, _, support in CONTROL_POSTURES:
         base[f'{name}_waist_x'] = rear if support == 'rear' else front
         base[f'{name}_sole_angle'] = 0.2

@@ -62,6 +62,10 @@ from stepover_planner.step_geometry import obstacle_distance, phase1_waist, step
 LEG_KNEE_BOXES = ('thigh', 'knee', 'knee_45', 'shank')   # the leg above the ankle
 MOTION = SolverSettings()
 COM_PER_HIP = 0.85   # d(CoM x)/d(waist x) with the ankles held (0.84..0.87 measured)
+# a clearance this close to the safety margin keeps it: the database lets the landed front
+# heel stand exactly the margin from the far face, and the swept check of that sole reads
+# it a rounding error short (200 x 60 mm: 14.9999... mm)
+MARGIN_ROUNDING_M = 1e-9
 
 
 class PlanningError(ValueError):
@@ -75,6 +79,8 @@ class PlannerConfig:
     dt: float = CONTROL_PERIOD_S        # plan sample period [s]
     # the motion rules the feasibility database models (one set of numbers, its settings)
     gap_x: float = MOTION.gap_x         # x', x'': foot to obstacle face at f2 / f3 [m]
+    front_heel_gap_m: float = MOTION.front_heel_gap  # landed front heel to the far face, at
+                                                     # least (eq. (1) puts it at gap_x)
     gap_z: float = MOTION.gap_z         # z', z'': foot above the obstacle top at f2 / f3 [m]
     gap_z_step: float = 0.02            # raise z', z'' by this when the sweep is too close
     gap_z_tries: int = 4
@@ -545,13 +551,14 @@ class StepOverPlanner:
         s_db = step_length(feasibility.step_length_vo1, feasibility.step_length_vo2)
         waist_x3, waist_z3 = phase1_waist(feasibility.waist_x_vo1, feasibility.waist_x_vo2,
                                           feasibility.waist_z_vo1, feasibility.waist_z_vo2)
-        s_min = w + d1 + d2 + 2.0 * cfg.gap_x
+        s_min = w + d1 + d2 + cfg.gap_x + cfg.front_heel_gap_m
         s_top = s_db
         if s_top < s_min - 1e-6:
             raise PlanningError(
                 f'obstacle {w * 1000:.0f} mm deep needs a step of at least {s_min * 1000:.0f} mm '
-                f'(foot {1000 * (d1 + d2):.0f} mm + 2 x {cfg.gap_x * 1000:.0f} mm gaps); the '
-                f'database step is {s_db * 1000:.0f} mm')
+                f'(foot {1000 * (d1 + d2):.0f} mm + {cfg.gap_x * 1000:.0f} mm before the box + '
+                f'{cfg.front_heel_gap_m * 1000:.0f} mm after it); the database step is '
+                f'{s_db * 1000:.0f} mm')
         # the database's step first (eq. 1); if its swept path does not clear, shorter steps
         # (a higher landing waist leaves the swing leg more room to fold over the obstacle)
         candidates = np.arange(max(s_top, s_min), s_min - 1e-6, -cfg.step_length_decrement_m)
@@ -580,7 +587,7 @@ class StepOverPlanner:
                         errors.append(f'{label}: {exc}')
                         break  # unreachable: larger gaps or raises do not help
                     (plan, swings, phases, clearance, where, floor, steps) = result
-                    if clearance >= cfg.safety_margin_m:
+                    if clearance >= cfg.safety_margin_m - MARGIN_ROUNDING_M:
                         return StepOverPlan(
                             plan=plan, obstacle=obstacle, step_length=s_l,
                             step_length_database=s_db, obstacle_distance=x_o,
@@ -655,11 +662,17 @@ class StepOverPlanner:
         """The least x_o: the rear toes x' behind the box [m]."""
         return self.m.foot_front + self.config.gap_x
 
+    def _farthest_obstacle_distance(self, obstacle: Obstacle, s_l: float) -> float:
+        """The largest x_o of a step s_l: the landed front heel ``front_heel_gap_m`` from
+        the far face, as the feasibility database allows [m]."""
+        return s_l - obstacle.depth - self.m.foot_back - self.config.front_heel_gap_m
+
     def eq1_obstacle_distance(self, obstacle: Obstacle, s_l: float, h_max: float) -> float:
-        """Eq. (1)'s x_o for a step s_l, kept where x' and x'' fit on both sides [m]."""
-        d1, d2, w, gap = self.m.foot_front, self.m.foot_back, obstacle.depth, self.config.gap_x
+        """Eq. (1)'s x_o for a step s_l, kept where the feet fit on both sides [m]."""
+        d1, d2, w = self.m.foot_front, self.m.foot_back, obstacle.depth
         return min(max(obstacle_distance(d1, d2, s_l, w, obstacle.height, h_max),
-                       self.nearest_obstacle_distance), s_l - w - d2 - gap)
+                       self.nearest_obstacle_distance), self._farthest_obstacle_distance(
+                           obstacle, s_l))
 
     def _choose_straddle(self, obstacle: Obstacle, s_l: float, h_max: float,
                          landing_cap: float) -> tuple[float, float, float] | str:
@@ -667,8 +680,8 @@ class StepOverPlanner:
 
         Eq. (1)'s x_o first, with x', x'' kept on both sides. Where one of its straddles
         comes too close, every x_o from the even split of the free space (eq. (1) at h = 0)
-        to a front heel the safety margin from the far face, ``obstacle_distance_step_m``
-        apart; the one whose closer straddle keeps the most room. (For a box near h_max
+        to a front heel ``front_heel_gap_m`` from the far face (the database's bound),
+        ``obstacle_distance_step_m`` apart; the one whose closer straddle keeps the most room. (For a box near h_max
         eq. (1) puts the front heel x'' from the far face, and the rear knee, which
         limits the take-off, wants the rear foot further back: at 50 x 200 mm and a 421 mm
         step the take-off keeps 12 mm there and 17 mm with the heel 21 mm from the box.)
@@ -696,7 +709,7 @@ class StepOverPlanner:
                   f'margin is {cfg.safety_margin_m * 1000:.0f} mm' if best > -math.inf
                   else 'no waist height spans the step with the CoM held'))
         even = max(d1 + 0.5 * (s_l - w - d1 - d2), self.nearest_obstacle_distance)
-        top = s_l - w - d2 - cfg.safety_margin_m
+        top = self._farthest_obstacle_distance(obstacle, s_l)
         found, room = None, cfg.safety_margin_m
         grid = np.arange(even, top + 1e-9, cfg.obstacle_distance_step_m)
         for x_o, *straddle in zip(grid, *straddles(grid)):
@@ -768,7 +781,7 @@ class StepOverPlanner:
         d = polygon_separation_batch((polys[None] + shift).reshape(-1, 4, 2),
                                      np.array(obstacle.outline()))
         clearance = np.where(held, d.reshape(len(x_o), n, -1).min(axis=2), -np.inf)  # (k, n)
-        good = clearance >= cfg.safety_margin_m
+        good = clearance >= cfg.safety_margin_m - MARGIN_ROUNDING_M
         first = np.argmax(good, axis=1)
         any_good = good.any(axis=1)
         rows = np.arange(len(x_o))
