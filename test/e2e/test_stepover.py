@@ -3,9 +3,9 @@ and its report.json is checked against physical tolerances.
 
 Sizes: the paper's 50 x 150 mm box (run once per session, see conftest) and three at the
 edge of what the planner plans, each within the database's h_max(w) - 10 mm (the upper body
-leaning to move the CoM): shallow-high (20 x 205 mm, h_max 219.6 mm), the paper's depth
-at the 200 mm the issue asks for (50 x 200 mm, h_max 211.0 mm; 150 mm before the lean) and
-the paper's other depth (110 x 155 mm, h_max 167.7 mm; 110 mm before); and an infeasible
+leaning to move the CoM): shallow-high (20 x 210 mm, h_max 220.5 mm), the paper's depth
+at the 200 mm the issue asks for (50 x 200 mm, h_max 216.9 mm; 150 mm before the lean) and
+the paper's other depth (110 x 160 mm, h_max 172.3 mm; 110 mm before); and an infeasible
 one, refused with the robot left where it was; and a run stopped with Ctrl-C.
 """
 

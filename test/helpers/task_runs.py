@@ -19,7 +19,7 @@ SCRIPTS = Path(__file__).resolve().parents[2] / 'scripts'
 STEPOVER = SCRIPTS / 'stepover.py'
 PIVOT = SCRIPTS / 'pivot.py'
 PAPER_BOX = (0.05, 0.15)    # depth, height [m]
-EDGE_BOXES = [(0.02, 0.205), (0.05, 0.20), (0.11, 0.155)]   # besides the paper's
+EDGE_BOXES = [(0.02, 0.21), (0.05, 0.20), (0.11, 0.16)]   # besides the paper's
 PIVOT_SEQUENCES = 4         # the paper's two, the robot motion phase, two more
 AT_ONCE = 1                 # graphs running at the same time (see above)
 

@@ -681,10 +681,11 @@ class StepOverPlanner:
         Eq. (1)'s x_o first, with x', x'' kept on both sides. Where one of its straddles
         comes too close, every x_o from the even split of the free space (eq. (1) at h = 0)
         to a front heel ``front_heel_gap_m`` from the far face (the database's bound),
-        ``obstacle_distance_step_m`` apart; the one whose closer straddle keeps the most room. (For a box near h_max
-        eq. (1) puts the front heel x'' from the far face, and the rear knee, which
-        limits the take-off, wants the rear foot further back: at 50 x 200 mm and a 421 mm
-        step the take-off keeps 12 mm there and 17 mm with the heel 21 mm from the box.)
+        ``obstacle_distance_step_m`` apart; the one whose closer straddle keeps the most
+        room. (For a box near h_max eq. (1) puts the front heel x'' from the far face, and
+        the rear knee, which limits the take-off, wants the rear foot further back: at
+        50 x 200 mm and a 421 mm step the take-off keeps 12 mm there and 17 mm with the heel
+        21 mm from the box.)
 
         Returns:
             (x_o, landing waist, take-off waist), or why none did.
