@@ -183,9 +183,10 @@ def run_resim(files, tolerance: float) -> int:
     print(f'replay: {result.ticks} states compared, {result.commands} commands applied, '
           f'recorded lockstep misses {misses}: {verdict} ({time.monotonic() - t0:.1f} s)')
     if result.tail_states:
-        print(f'replay: the last {result.tail_states} recorded states follow the last '
-              f'recorded command\'s result and are not compared (the graph stopped before '
-              f'their commands were sent or recorded)')
+        print(f'replay: the last {result.tail_states} recorded states follow the one the '
+              f'last recorded command answers and are not compared (the graph stopped: their '
+              f'commands were not sent or not recorded, and whether the sim got that last one '
+              f'the bag does not show)')
     if result.missing_commands:
         gaps = result.missing_commands
         print(f'replay: {len(gaps)} ticks have no recorded command (first at t = '

@@ -116,7 +116,6 @@ def test_plot_redraws_the_task_scripts_figures(paper_stepover_run, tmp_path):
 
 
 def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run):
-    from hrp2_description.world_constants import CONTROL_PERIOD_S
     from hrp2_sim_bridge.resimulate import resimulate
     from hrp2_tasks.run_statistics import read_topics
     from hrp2_tasks.stamps import header_seconds
@@ -135,10 +134,10 @@ def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run
     result = resimulate(bag)
     assert result.missing_commands == []
     last_command = max(header_seconds(m) for m in bag['/joint_commands'])
-    assert result.tail_states >= len(tail)
-    # every state after the one the last command produced
-    assert result.tail_states == sum(header_seconds(m) > last_command + CONTROL_PERIOD_S + 1e-6
+    # every state after the one the last command answers (its result is one of them)
+    assert result.tail_states == sum(header_seconds(m) > last_command + 1e-6
                                      for m in bag['/joint_states'])
+    assert result.tail_states >= len(tail) + 1
     assert not result.identical
     assert result.max_deviation['joint_positions_rad'] > 1e-4
     assert result.first_difference_s > header_seconds(bag['/joint_commands'][k])

@@ -116,13 +116,16 @@ def test_the_planner_spans_every_landing_and_take_off_the_database_promises(plan
     assert checked >= 15
 
 
-def test_a_box_at_the_envelope_edge_moves_the_rear_foot_off_eq1(planner, start):
-    """50 x 200 mm (h_max - 11 mm): at eq. (1)'s x_o the rear knee comes too close at the
-    take-off or the front heel at the landing, for every step the database allows; the
-    planner moves the rear foot along the step instead and its plan keeps the safety margin
-    (legs rebuilt independently, less the 5 mm the sampling allows)."""
+def test_where_eq1_puts_a_straddle_too_close_the_rear_foot_moves(planner, start):
+    """The x_o search: eq. (1) places x_o from h / h_max. The shipped database's x_o is free
+    and its optimum puts the front heel at its bound, where eq. (1) clipped puts it too, so
+    no grid box needs the search now. An answer claiming h_max 0.40 m for 50 x 200 mm puts
+    the rear foot 7 mm nearer the box, where a straddle comes too close to it; the planner
+    moves the rear foot along the step instead and its plan keeps the safety margin (legs
+    rebuilt independently, less the 5 mm the sampling allows)."""
+    import dataclasses
     obstacle = Obstacle(0.05, 0.20, 0.6, 0.40)
-    f = feasibility(0.05, 0.20)
+    f = dataclasses.replace(feasibility(0.05, 0.20), max_height_for_depth=0.40)
     r = planner.plan(obstacle, f, start)
     cfg, m = planner.config, planner.m
     eq1 = planner.eq1_obstacle_distance(obstacle, r.step_length, f.max_height_for_depth)

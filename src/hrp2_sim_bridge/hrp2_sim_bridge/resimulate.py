@@ -10,11 +10,15 @@ states it produces are compared with the recorded ones at every tick.
 With no lockstep miss in the recorded run, the same machine and the same MuJoCo build, the
 states are bit-identical; otherwise the maximum deviation per quantity says how far apart.
 
-The comparison ends at the state the last recorded command produced. A bag's tail holds
+The comparison ends at the state the last recorded command answers. A bag's tail holds
 states whose commands it lacks: when the graph stops, the controller stops answering, or
 exits before a command it sent (and the sim stepped on) reaches the recorder (seen in CI:
-the last two commands of a run). Those states are counted (``tail_states``), not compared;
-a tick without a command before that is a gap (``missing_commands``).
+the last two commands of a run). Nor does the bag show whether that last recorded command
+reached the sim: a controller that stops may get it to the recorder and not to the sim,
+which then steps the last tick with the command before, after its lockstep timeout, and
+counts a miss after its last recorded ``/sim/status`` (seen in CI: the state it produced
+1.3e-7 rad off). The states after it are counted (``tail_states``), not compared; a tick
+without a command before that is a gap (``missing_commands``).
 """
 
 from __future__ import annotations
@@ -50,7 +54,7 @@ class ResimResult:
     first_difference_s: float | None  # earliest stamp where anything differs
     lockstep_misses: int | None      # as the recorded /sim/status said (a miss breaks it)
     missing_commands: list[float]    # stamps stepped with no recorded command [s]
-    tail_states: int = 0             # states after the last recorded command's result
+    tail_states: int = 0             # states after the one the last recorded command answers
 
     @property
     def identical(self) -> bool:
@@ -118,7 +122,7 @@ def resimulate(bag: dict, progress=None) -> ResimResult:
             if worst > 0.0 and first_difference is None:
                 first_difference = stamp * 1e-9
         compared += 1
-        if stamp > last_command:            # the last recorded command's result: the end
+        if stamp >= last_command:           # the state the last recorded command answers
             return ResimResult(compared, len(commands), deviation, first_difference, misses,
                                missing, tail_states=len(states) - k - 1)
         if stamp in commands:
