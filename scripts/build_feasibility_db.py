@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """Rebuild the feasibility database (Guan et al. 2005) and its figures.
 
-Optimises h_max for every depth 0..0.30 m every 10 mm, in two warm-started chains on two
-processes, prints progress, writes the JSON data file shipped with feasibility_service and
+Optimises h_max for every depth 0..0.30 m every 10 mm, shallow to deep, each depth started
+from the one before (its starts spread over the processes), then re-solves from its deeper
+neighbour any depth whose h_max came out below it (≈11 min on two processes here); prints
+progress, writes the JSON data file shipped with feasibility_service and
 two PNG figures: h_max vs depth with the paper's point (50 mm, 242.1 mm) marked, and the
 critical moments for 50 mm drawn over the obstacle. --ablation instead prints h_max(50 mm)
 with each modelling choice undone in turn (a markdown table; nothing is written).
@@ -156,7 +158,7 @@ def main() -> None:
                         help='directory for the PNGs (default: docs/figures)')
     parser.add_argument('--processes', type=int, default=2, help='worker processes [2]')
     parser.add_argument('--starts', type=int, default=10,
-                        help='multi-start guesses at the first depth of each chain [10]')
+                        help='multi-start guesses at the first depth [10]')
     parser.add_argument('--plot-only', action='store_true',
                         help='only redraw the figures from the existing database')
     parser.add_argument('--ablation', action='store_true',
