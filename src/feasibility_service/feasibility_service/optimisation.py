@@ -12,13 +12,15 @@ thigh at most horizontal, every leg within ``reach_ratio`` of its length):
   near face and ``gap_z`` above the top), **A** the top of the swing path's arch (midway
   between f2 and f3, ``arch_height`` above them), **F3** at f3 (``gap_x`` after the far
   face); these three share one waist height, the crossing height;
-  **L** the landing: the front foot flat at x = s, the waist lower if it must be;
+  **L** the landing: the front foot flat at x = s, the waist lower if it must be, and at
+  the same waist height the legs spanning s + ``reach_reserve`` with the CoM held
+  (``L_reserve``: the planner's reach table);
 * phase 2, **D**: both feet flat, the waist anywhere not lower than the crossing height,
   the CoM over the support;
 * phase 3, single support on the front foot, the CoM ``com_bias`` behind its sole centre,
   the upper body at ``lean_phase3``:
-  **T** the take-off of the rear foot (flat at x = 0), then **G2**, **B**, **G3** as F2, A, F3
-  for the rear foot, at the crossing height again.
+  **T** the take-off of the rear foot (flat at x = 0; ``T_reserve`` as L_reserve), then
+  **G2**, **B**, **G3** as F2, A, F3 for the rear foot, at the crossing height again.
 
 In every posture every box of both legs keeps ``clearance_margin`` (the planner's safety
 margin) from the obstacle rectangle, measured with the signed-area separation of
@@ -85,7 +87,7 @@ class SolverSettings:
     front_heel_gap: float = 0.015    # [m] the landed front foot's heel at least this far
                                      # from the far face: the planner moves x_o off eq. (1)
                                      # up to there when a straddle needs it (x_o free below;
-                                     # 30 mm and x_o by eq. (1): h_max(50 mm) 211.0 mm)
+                                     # 30 mm and x_o by eq. (1): h_max(50 mm) 205.0 mm)
     arch_height: float = 0.02        # [m] the swing path's arch above f2, f3 (A, B): the
                                      # least the planner's eq. (2) path makes at its speed
                                      # limit (StepOverPlanner._swing)

@@ -682,10 +682,10 @@ class StepOverPlanner:
         comes too close, every x_o from the even split of the free space (eq. (1) at h = 0)
         to a front heel ``front_heel_gap_m`` from the far face (the database's bound),
         ``obstacle_distance_step_m`` apart; the one whose closer straddle keeps the most
-        room. (For a box near h_max eq. (1) puts the front heel x'' from the far face, and
-        the rear knee, which limits the take-off, wants the rear foot further back: at
-        50 x 200 mm and a 421 mm step the take-off keeps 12 mm there and 17 mm with the heel
-        21 mm from the box.)
+        room. (The shipped database's optimum puts the front heel at its bound, where eq. (1)
+        clipped puts it too, so its boxes need no search; an answer whose h_max is higher,
+        0.40 m for 50 x 200 mm, has eq. (1) put the rear foot 7 mm nearer the box than a
+        straddle allows.)
 
         Returns:
             (x_o, landing waist, take-off waist), or why none did.
