@@ -13,6 +13,7 @@ from hrp2_tasks.balance import (
 from rmc_controller.impedance import HandImpedance
 from hrp2_tasks.plan import PlanError, plan_from_msg, plan_to_msg
 from hrp2_tasks.plan_builder import weight_shift_and_lift
+from rmc_controller.controller import ControllerCore
 from rmc_controller.wbc import CONTACT_FRAMES, Targets, WholeBodyController
 
 EPS = 1e-6
@@ -464,3 +465,43 @@ def test_the_balance_shift_follows_sideways_hand_forces_three_times_faster_than_
         response = wanted * (1.0 - (1.0 - np.array([0.01, 0.03])) ** k)
         assert np.allclose(shifts[k - 1], response, rtol=0.02, atol=2e-5), (k, shifts[k - 1],
                                                                              response)
+
+
+def test_a_landed_foot_keeps_its_correction_until_it_carries_weight():
+    """The swing foot's servo correction (the measured foot lags 3 mm behind its target) is
+    not dropped at the touch-down, where it would pull the unloaded foot back along the
+    floor: the reference model keeps the landed foot where it put it (horizontally) until
+    the ankle sensor reads weight, then lets it back to the planned pose."""
+    from hrp2_tasks.balance import GRAVITY
+    core = ControllerCore()
+    core.wbc.update_kinematics()
+    pose = {n: pin.SE3ToXYZQUAT(core.wbc.frame_pose(n)) for n in ('l_sole', 'r_sole',
+                                                                   'base_link')}
+    plan = weight_shift_and_lift(core.wbc.com, pose['l_sole'], pose['r_sole'],
+                                 pose['base_link'], shift_s=1.5, lift_s=0.5, hold_s=0.5)
+    core.start_plan(plan, 0.0)
+    unloaded = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
+    lag = np.array([0.003, 0.0, 0.0])
+    planned = plan.right_foot[0, :3]
+
+    def tick(k, wrenches):
+        q = core.wbc.q.copy()
+        if plan.support[min(k, plan.n - 1)] != 0:    # the measured swing foot lags 3 mm
+            q[:3] -= lag
+        core.tick(k * plan.dt, q, wrenches)
+        return core.wbc.frame_pose('r_sole').translation - planned
+
+    down = next(k for k in range(plan.n) if k > 0 and plan.support[k] == 0
+                and plan.support[k - 1] != 0)
+    for k in range(down):
+        tick(k, unloaded)
+    landed = tick(down, unloaded)
+    assert landed[0] > 0.0025, landed            # it landed with the correction ...
+    for k in range(down + 1, down + 40):         # ... and keeps it while it carries nothing
+        offset = tick(k, unloaded)
+    assert abs(offset[0] - landed[0]) < 0.0003, (offset, landed)
+    assert abs(offset[2]) < 0.0005, offset      # not pushed into the floor
+    loaded = dict(unloaded, r_ankle=np.array([0.0, 0.0, core.wbc.mass * GRAVITY]))
+    for k in range(down + 40, down + 240):       # 1 s with the weight on it
+        offset = tick(k, loaded)
+    assert abs(offset[0]) < 0.0005, offset

@@ -53,6 +53,7 @@ class ControllerConfig:
     swing_feedback: float = 0.08          # per-tick integral gain on the measured swing-foot
                                           # position error (servo compliance compensation)
     max_swing_correction_m: float = 0.02
+    landed_correction_decay: float = 0.02   # per tick at full weight on the landed foot
     feedforward_filter: float = 0.1       # low-pass factor per tick of the gravity offsets
     max_balance_shift_m: float = 0.05
     sideways_compliance: bool = True      # both palms yield together to an unequal squeeze
@@ -472,7 +473,14 @@ class ControllerCore:
         else:
             self.grip.reset()
             self.sideways.reset()
-        # swing feet: integrate the measured position error into the reference target
+        # swing feet: integrate the measured position error into the reference target. A
+        # landed foot keeps the horizontal part until it carries weight: dropped at the
+        # touch-down, it pulled the barely loaded foot back along the floor (2.5-3.9 mm
+        # towards a stepped-over box). Kept on while loaded, the feet's corrections summed
+        # over the steps and the straddle's legs could not reach (the QP failed). Kept
+        # vertically too, the robot fell in the pivot's first steps. Not while the hands
+        # hold an object: the model foot's offset from the real one then shows up at the
+        # palms (the pivot's balancing point in the steps: 17.7 mm against 14.1-14.3 mm).
         for name in ('l_sole', 'r_sole'):
             if name in targets.tracked:
                 measured = self.data_meas.oMf[self.model.getFrameId(name)].translation
@@ -480,11 +488,18 @@ class ControllerCore:
                 c = self.swing_correction[name] + self.config.swing_feedback * error
                 limit = self.config.max_swing_correction_m
                 self.swing_correction[name] = np.clip(c, -limit, limit)
-                frame = targets.frames[name]
-                targets.frames[name] = pin.SE3(frame.rotation,
-                                               frame.translation + self.swing_correction[name])
-            else:
+            elif self.plan is not None and not use_hands:
+                load = abs(float(wrenches.get(f'{name[0]}_ankle', np.zeros(3))[2])) / (
+                    self.wbc.mass * GRAVITY)
+                keep = 1.0 - self.config.landed_correction_decay * min(1.0, load)
+                self.swing_correction[name] = self.swing_correction[name] * np.array(
+                    [keep, keep, 0.0])
+            else:   # idle (the held poses are the reference model's, correction
+                    # included) or the hands hold an object: dropped
                 self.swing_correction[name] = np.zeros(3)
+            frame = targets.frames[name]
+            targets.frames[name] = pin.SE3(frame.rotation,
+                                           frame.translation + self.swing_correction[name])
         qp = self.wbc.step(targets)
         self._limit_impedance(hands)
         margin = polygon_margin(com_meas[:2], polygon)
