@@ -711,7 +711,7 @@ class StepOverPlanner:
                   else 'no waist height spans the step with the CoM held'))
         even = max(d1 + 0.5 * (s_l - w - d1 - d2), self.nearest_obstacle_distance)
         top = self._farthest_obstacle_distance(obstacle, s_l)
-        found, room = None, cfg.safety_margin_m
+        found, room = None, cfg.safety_margin_m - MARGIN_ROUNDING_M   # as _straddle_waists
         grid = np.arange(even, top + 1e-9, cfg.obstacle_distance_step_m)
         for x_o, *straddle in zip(grid, *straddles(grid)):
             waist_z, waist_takeoff, land_clear, take_clear = (float(v) for v in straddle)
