@@ -13,7 +13,6 @@ from hrp2_tasks.balance import (
 from rmc_controller.impedance import HandImpedance
 from hrp2_tasks.plan import PlanError, plan_from_msg, plan_to_msg
 from hrp2_tasks.plan_builder import weight_shift_and_lift
-from rmc_controller.controller import ControllerCore
 from rmc_controller.wbc import CONTACT_FRAMES, Targets, WholeBodyController
 
 EPS = 1e-6
@@ -296,15 +295,16 @@ def test_plans_that_jump_are_refused_naming_the_sample():
     ramp.validate()
 
 
-def _core_running_a_lift():
-    """A ControllerCore that has just started a weight shift and foot lift, and the plan."""
+def _core_running_a_lift(**timing):
+    """A ControllerCore that has just started a weight shift and foot lift, and the plan
+    (``timing``: the segment durations of :func:`weight_shift_and_lift`)."""
     from rmc_controller.controller import ControllerCore
     core = ControllerCore()
     core.wbc.update_kinematics()
     pose = {n: pin.SE3ToXYZQUAT(core.wbc.frame_pose(n)) for n in ('l_sole', 'r_sole',
                                                                    'base_link')}
     plan = weight_shift_and_lift(core.wbc.com, pose['l_sole'], pose['r_sole'],
-                                 pose['base_link'])
+                                 pose['base_link'], **timing)
     core.start_plan(plan, 0.0)
     return core, plan
 
@@ -473,13 +473,7 @@ def test_a_landed_foot_keeps_its_correction_until_it_carries_weight():
     floor: the reference model keeps the landed foot where it put it (horizontally) until
     the ankle sensor reads weight, then lets it back to the planned pose."""
     from hrp2_tasks.balance import GRAVITY
-    core = ControllerCore()
-    core.wbc.update_kinematics()
-    pose = {n: pin.SE3ToXYZQUAT(core.wbc.frame_pose(n)) for n in ('l_sole', 'r_sole',
-                                                                   'base_link')}
-    plan = weight_shift_and_lift(core.wbc.com, pose['l_sole'], pose['r_sole'],
-                                 pose['base_link'], shift_s=1.5, lift_s=0.5, hold_s=0.5)
-    core.start_plan(plan, 0.0)
+    core, plan = _core_running_a_lift(shift_s=1.5, lift_s=0.5, hold_s=0.5)
     unloaded = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
     lag = np.array([0.003, 0.0, 0.0])
     planned = plan.right_foot[0, :3]
