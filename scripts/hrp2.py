@@ -189,19 +189,18 @@ def cmd_up(args) -> int:
             if record:
                 graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
                                      parameters={'output_dir': str(record / 'bag')}))
-            graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters=sim_params,
-                                 wait_for_topics=('/joint_states',),
-                                 wait_for_services=('/sim/reset',)))
-            graph.start(NodeSpec('feasibility_service', 'feasibility_server',
-                                 use_sim_time=False,
-                                 wait_for_services=('/feasibility/check',)))
-            graph.start(NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=False,
-                                 parameters={'command_subscribers': 2 if record else 1},
-                                 wait_for_services=('/wbc/execute',)))
-            graph.start(NodeSpec('stepover_planner', 'stepover_planner',
-                                 wait_for_services=('/stepover/request',)))
-            graph.start(NodeSpec('pivot_manager', 'pivot_manager',
-                                 wait_for_services=('/pivot/request',)))
+            graph.start_all([   # at once: their start-ups overlap
+                NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters=sim_params,
+                         wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)),
+                NodeSpec('feasibility_service', 'feasibility_server', use_sim_time=False,
+                         wait_for_services=('/feasibility/check',)),
+                NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=False,
+                         parameters={'command_subscribers': 2 if record else 1},
+                         wait_for_services=('/wbc/execute',)),
+                NodeSpec('stepover_planner', 'stepover_planner',
+                         wait_for_services=('/stepover/request',)),
+                NodeSpec('pivot_manager', 'pivot_manager',
+                         wait_for_services=('/pivot/request',))])
         except NodeStartError as exc:
             print(f'hrp2 up: {exc}', file=sys.stderr)
             return 1

@@ -116,16 +116,16 @@ def main(argv=None) -> int:
         print(f'pivot: starting the graph (ROS_DOMAIN_ID {graph.domain_id})', flush=True)
         graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
                              parameters={'output_dir': str(out / 'bag')}))
-        graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'pivot'},
-                             wait_for_topics=('/joint_states',),
-                             wait_for_services=('/sim/reset',)))
-        graph.start(NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=False, parameters={
-            'static_balancing': not args.no_balancing_point,
-            'sideways_compliance': not args.no_sideways_compliance,
-            'command_subscribers': 2},     # the sim and the recorder: every command is in the bag
-            wait_for_services=('/wbc/execute',)))
-        graph.start(NodeSpec('pivot_manager', 'pivot_manager',
-                             wait_for_services=('/pivot/request',)))
+        # the recorder first (it is up before anything publishes), the others at once
+        graph.start_all([
+            NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'pivot'},
+                     wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)),
+            NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=False, parameters={
+                'static_balancing': not args.no_balancing_point,
+                'sideways_compliance': not args.no_sideways_compliance,
+                'command_subscribers': 2},  # the sim and the recorder: every command is in the bag
+                wait_for_services=('/wbc/execute',)),
+            NodeSpec('pivot_manager', 'pivot_manager', wait_for_services=('/pivot/request',))])
         state = {'status': None, 'sim': None, 'last_print': 0.0, 'phase': ''}
 
         def on_status(msg):

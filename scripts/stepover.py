@@ -80,19 +80,22 @@ def main(argv=None) -> int:
         print(f'stepover: starting the graph (ROS_DOMAIN_ID {graph.domain_id})', flush=True)
         graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
                              parameters={'output_dir': str(out / 'bag')}))
-        graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={
-            'scenario': 'stepover', 'obstacle_depth': args.depth, 'obstacle_height': args.height,
-            'obstacle_width': args.width, 'obstacle_x': centre_x},
-            wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)))
-        # no simulated time for the feasibility server: it never reads a clock, and every
-        # use_sim_time node decodes /clock at 200 Hz
-        graph.start(NodeSpec('feasibility_service', 'feasibility_server', use_sim_time=False,
-                             wait_for_services=('/feasibility/check',)))
-        graph.start(NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=False, parameters={
-            'command_subscribers': 2},     # the sim and the recorder: every command is in the bag
-            wait_for_services=('/wbc/execute',)))
-        graph.start(NodeSpec('stepover_planner', 'stepover_planner',
-                             wait_for_services=('/stepover/request',)))
+        # the recorder first (it is up before anything publishes), the others at once
+        graph.start_all([
+            NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={
+                'scenario': 'stepover', 'obstacle_depth': args.depth,
+                'obstacle_height': args.height, 'obstacle_width': args.width,
+                'obstacle_x': centre_x},
+                wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)),
+            # no simulated time for the feasibility server: it never reads a clock, and
+            # every use_sim_time node decodes /clock at 200 Hz
+            NodeSpec('feasibility_service', 'feasibility_server', use_sim_time=False,
+                     wait_for_services=('/feasibility/check',)),
+            NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=False, parameters={
+                'command_subscribers': 2},  # the sim and the recorder: every command is in the bag
+                wait_for_services=('/wbc/execute',)),
+            NodeSpec('stepover_planner', 'stepover_planner',
+                     wait_for_services=('/stepover/request',))])
         # only the low-rate topics live (the 200 Hz ones cost the lockstep graph ~8 % of its
         # speed here); everything else comes from the bag afterwards
         state = {'status': None, 'sim': None, 'last_print': 0.0, 'first_status_s': None}

@@ -34,7 +34,7 @@ def _alive(pid: int) -> bool:
 
 def test_three_node_graph_starts_and_stops_cleanly(tmp_path):
     graph = Graph(tmp_path, use_sim_time=False)
-    procs = [graph.start(spec) for spec in THREE_NODES]
+    procs = graph.start_all(THREE_NODES)
     services = {n for n, _ in graph.node.get_service_names_and_types()}
     assert {'/feasibility/check', '/stepover/request', '/pivot/request'} <= services
     pids = [p.popen.pid for p in procs]
@@ -61,6 +61,12 @@ def test_unknown_executable_lists_the_available_ones(graph):
     with pytest.raises(ExecutableNotFound) as err:
         graph.start(NodeSpec('hrp2_bringup', 'no_such_node'))
     assert "'recorder'" in str(err.value)
+
+
+def test_an_unknown_executable_among_several_starts_none_of_them(graph):
+    with pytest.raises(ExecutableNotFound):
+        graph.start_all([THREE_NODES[0], NodeSpec('hrp2_bringup', 'no_such_node')])
+    assert graph.processes == []
 
 
 def test_node_that_never_gets_ready_times_out(graph):

@@ -21,10 +21,11 @@ BUSY_EXAMPLES = 40      # random requests while a pivot runs
 
 
 def _start(graph):
-    graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'pivot'},
-                         wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)))
-    graph.start(NodeSpec('rmc_controller', 'rmc_controller', wait_for_services=('/wbc/execute',)))
-    graph.start(NodeSpec('pivot_manager', 'pivot_manager', wait_for_services=('/pivot/request',)))
+    graph.start_all([
+        NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'pivot'},
+                 wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)),
+        NodeSpec('rmc_controller', 'rmc_controller', wait_for_services=('/wbc/execute',)),
+        NodeSpec('pivot_manager', 'pivot_manager', wait_for_services=('/pivot/request',))])
     joints = []
     graph.node.create_subscription(JointState, '/joint_states', joints.append, QOS)
     assert graph.spin_until(lambda: len(joints) > 50, timeout_s=60)

@@ -47,8 +47,7 @@ class Recorder:
 
 def _start(graph, scenario='stand', **params):
     """sim_bridge + rmc_controller processes and a Recorder; returns (recorder, processes)."""
-    sim = graph.start(bridge(scenario, **params))
-    controller = graph.start(CONTROLLER)
+    sim, controller = graph.start_all([bridge(scenario, **params), CONTROLLER])
     return Recorder(graph.node), sim, controller
 
 

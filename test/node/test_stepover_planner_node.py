@@ -45,13 +45,14 @@ def shared_stack(tmp_path_factory):
 
 
 def _start_stack(graph):
-    graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'stepover'},
-                         wait_for_topics=('/joint_states',)))
-    graph.start(NodeSpec('feasibility_service', 'feasibility_server',
-                         wait_for_services=('/feasibility/check',)))
-    graph.start(NodeSpec('rmc_controller', 'rmc_controller', wait_for_services=('/wbc/execute',)))
-    graph.start(NodeSpec('stepover_planner', 'stepover_planner',
-                         wait_for_services=('/stepover/request',)))
+    graph.start_all([
+        NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'stepover'},
+                 wait_for_topics=('/joint_states',)),
+        NodeSpec('feasibility_service', 'feasibility_server',
+                 wait_for_services=('/feasibility/check',)),
+        NodeSpec('rmc_controller', 'rmc_controller', wait_for_services=('/wbc/execute',)),
+        NodeSpec('stepover_planner', 'stepover_planner',
+                 wait_for_services=('/stepover/request',))])
     seen = {'odom': [], 'status': []}
     graph.node.create_subscription(Odometry, '/odom', seen['odom'].append, QOS)
     graph.node.create_subscription(TaskStatus, '/task/status', seen['status'].append, QOS)
