@@ -94,6 +94,31 @@ def test_swept_clearance_recomputed_independently(paper_plan, planner):
     assert worst > 0.0
 
 
+def test_near_h_max_the_swing_slows_for_the_one_path_the_thigh_can_follow(planner, start):
+    """50 x 205 mm is inside the database's promise (h_max 216.9 mm less 10 mm). Of eq. (2)'s
+    interior times only one keeps the front leg within its joint limits over the box, and in
+    the 4 s swing that path is faster than the 0.7 m/s limit: the planner slows that swing
+    down (it refused the box before: hip 0.02 rad past the horizontal). Checked from the
+    plan's own poses: the front leg's joints at every sample of the swing (leg IK from the
+    waist and sole poses) and the sole's speed."""
+    from feasibility_service.sagittal_model import within_limits
+    m, dt = planner.m, planner.config.dt
+    result = planner.plan(Obstacle(0.05, 0.205, 0.6, 0.40), feasibility(0.05, 0.205), start)
+    plan = result.plan
+    swing = np.array(plan.phase) == 'phase1_front_foot'
+    assert swing.sum() * dt > planner.config.swing_s + 0.05           # slowed down
+    for k in np.flatnonzero(swing):
+        foot = plan.left_foot[k]
+        alpha = 2.0 * math.atan2(foot[4], foot[6])
+        ankle = (foot[0] + math.sin(alpha) * m.ankle_to_sole,
+                 foot[2] + math.cos(alpha) * m.ankle_to_sole)
+        leg = leg_ik(m, (plan.waist[k, 0], plan.waist[k, 2]), ankle, alpha)
+        assert leg is not None and within_limits(m, leg), (k * dt, leg)
+    speed = np.linalg.norm(np.diff(plan.left_foot[swing][:, [0, 2]], axis=0), axis=1) / dt
+    # the limit is on the ankle; the sole turns about it, a few per cent more
+    assert speed.max() <= 1.1 * planner.config.max_swing_speed_m_s
+
+
 def test_the_planner_spans_every_landing_and_take_off_the_database_promises(planner):
     """One model: at each database optimum's landing (L) and take-off (T) waist height the
     planner's own reach table (CoM held exactly, both legs within reach and limits) spans the

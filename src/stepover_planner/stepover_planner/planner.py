@@ -104,7 +104,8 @@ class PlannerConfig:
     shift_s: float = 1.5                # CoM transfers between the feet
     approach_swing_s: float = 1.2
     prepare_s: float = 2.5
-    swing_s: float = 4.0                # phases 1 and 3
+    swing_s: float = 4.0                # phases 1 and 3 (longer where the leg follows only a
+                                        # faster path: StepOverPlanner._swing)
     max_swing_speed_m_s: float = 0.7    # eq. (2) interior times faster than this are not used
     transfer_s: float = 5.0             # phase 2
     closing_s: float = 2.5
@@ -870,7 +871,12 @@ class StepOverPlanner:
         the times whose foot stays below ``max_swing_speed_m_s`` and, when ``legs`` (CoM x,
         crossing waist height, stance ankle and lean of the phase) is given, whose swing leg
         stays within its joint limits and reach from f2 to f3 (the arch between them lifts
-        the thigh further than the control points do), if any.
+        the thigh further than the control points do), if any. When the leg follows only
+        paths too fast for ``duration``, the least-overshoot one of them is taken and the
+        swing lengthened until it is slow enough (the path's shape does not depend on its
+        duration, its speed does): near h_max the one path low enough for the thigh arches
+        least because it is fast (50 x 205 mm: 1 of the 49 candidates, at 4 s too fast).
+        The returned path's ``times[-1]`` is its duration.
         """
         z_top, z_low = points[1:3, 1].max(), points[1:3, 1].min()
         x_lo, x_hi = sorted((points[0, 0], points[3, 0]))
@@ -885,18 +891,25 @@ class StepOverPlanner:
                          + max(0.0, x.max() - x_hi)
                          + 3.0 * max(0.0, z_low - (z[middle].min() if middle.any() else z_low)))
         order = np.argsort(costs, kind='stable')
-        # the least overshoot whose foot and leg can follow it (else the least overshoot):
-        # the leg checked on the first alone (it usually fits), then on the rest in a batch
-        fast_enough = [int(i) for i in order if speed[i] <= self.config.max_swing_speed_m_s]
-        chosen = fast_enough[0] if fast_enough else order[0]
-        if fast_enough and legs is not None:
+        # the least overshoot whose foot and leg can follow it, else the least overshoot the
+        # leg follows (slowed), else the least overshoot: the leg checked on the first alone
+        # (it usually fits), then on the rest in a batch
+        v_max = self.config.max_swing_speed_m_s
+        fast_enough = [int(i) for i in order if speed[i] <= v_max]
+        chosen = fast_enough[0] if fast_enough else int(order[0])
+        slowed = float(duration)
+        if legs is not None:
             def between(i):
                 return paths[i][candidates[i][2]]
-            if not self._leg_follows([between(chosen)], legs)[0]:
-                rest = fast_enough[1:]
-                fits = self._leg_follows([between(i) for i in rest], legs)
-                chosen = next((i for i, ok in zip(rest, fits) if ok), order[0])
-        times = candidates[chosen][0]
+            if not (fast_enough and self._leg_follows([between(chosen)], legs)[0]):
+                rest = [int(i) for i in order if i != chosen]
+                fitting = [i for i, ok in zip(rest, self._leg_follows(
+                    [between(i) for i in rest], legs)) if ok]
+                fast = [i for i in fitting if speed[i] <= v_max]
+                chosen = fast[0] if fast else (fitting[0] if fitting else int(order[0]))
+                if fitting and not fast:   # the same shape, slow enough (0.1 s steps)
+                    slowed = math.ceil(float(duration) * speed[chosen] / v_max / 0.1) * 0.1
+        times = candidates[chosen][0] * (slowed / float(duration))
         return SwingPath(foot, phase, times, points, *(solve_434(times, points[:, i])
                                                        for i in range(3)), t_start=t_start)
 
@@ -995,15 +1008,15 @@ class StepOverPlanner:
         pts1 = self._control_points(obstacle, ankles['left'][0], s_l, gap_z, hip_guess,
                                     waist_high, stance_r, com_p1[0], 'left', cfg.lean_phase1)
         t_phase1 = sum(len(s.support) for s in segments) * dt
-        T = cfg.swing_s
-        swing1 = self._swing('left', 'phase1_front_foot', pts1, T, t_phase1,
+        swing1 = self._swing('left', 'phase1_front_foot', pts1, cfg.swing_s, t_phase1,
                              (com_p1[0], waist_high, stance_r, cfg.lean_phase1))
+        T1 = float(swing1.times[-1])   # cfg.swing_s, or longer where the path must be slower
         # the waist stays high while the foot crosses and lowers after f3 as the foot
         # comes down for the landing
-        add('phase1_front_foot', samples(T), SUPPORT_RIGHT,
-            swing=('left', lambda tau: swing1.sample(tau * T)),
+        add('phase1_front_foot', samples(T1), SUPPORT_RIGHT,
+            swing=('left', lambda tau: swing1.sample(tau * T1)),
             waist_path=lambda tau: waist_high + (waist_z - waist_high) * _descent(
-                swing1, tau * T, z0, after_f3=True))
+                swing1, tau * T1, z0, after_f3=True))
         # 4. phase 2: CoM to the front foot through the middle point, waist raised there
         x_f = ankles['left'][0]
         com_p3 = self._com_target(x_f, ly, 'left', -cfg.com_bias_m)
@@ -1025,13 +1038,14 @@ class StepOverPlanner:
         pts3 = self._control_points(obstacle, ankles['right'][0], s_l, gap_z, com_p3[0] + 0.02,
                                     waist_high, (x_f, z0, 0.0), com_p3[0], 'right',
                                     cfg.lean_phase3)
-        swing3 = self._swing('right', 'phase3_rear_foot', pts3, T, t_phase3,
+        swing3 = self._swing('right', 'phase3_rear_foot', pts3, cfg.swing_s, t_phase3,
                              (com_p3[0], waist_high, (x_f, z0, 0.0), cfg.lean_phase3))
+        T3 = float(swing3.times[-1])
         # the waist rises from the low (reaching) height as the foot rises to f2
-        add('phase3_rear_foot', samples(T), SUPPORT_LEFT,
-            swing=('right', lambda tau: swing3.sample(tau * T)),
+        add('phase3_rear_foot', samples(T3), SUPPORT_LEFT,
+            swing=('right', lambda tau: swing3.sample(tau * T3)),
             waist_path=lambda tau: waist_takeoff + (waist_high - waist_takeoff) * (
-                1.0 - _descent(swing3, tau * T, z0, after_f3=False)))
+                1.0 - _descent(swing3, tau * T3, z0, after_f3=False)))
         # 6. closing: CoM between the feet, waist back up
         centre = self._soles_centre(ankles['left'][0], ly, ankles['right'][0], ry)
         add('closing', samples(cfg.closing_s), SUPPORT_DOUBLE, com_to=centre,
