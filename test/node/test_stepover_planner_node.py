@@ -388,11 +388,12 @@ def test_stance_brings_a_foot_that_is_ahead_back_beside_the_other(stack):
 # these two last in the module: their shared stack lives until the module ends
 @pytest.mark.parametrize('obstacle, match', [
     (_obstacle(0.05, 0.60), r'infeasible.*h_max for this depth is 21\d'),   # database says no
-    # feasible in the database (h_max 216.9 mm), but for every step the swing thigh passes
-    # the horizontal where the path arches between f2 and f3 (or the legs come too near the
-    # box): the planner says no, naming the steps and the numbers (the README's envelope)
-    (_obstacle(0.05, 0.205), r'no safe quasi-static step-over for 50 x 205 mm \(steps \d+ to '
-                             r'\d+ mm tried\).*(\d+ mm from the obstacle|outside the limits)'),
+    # feasible in the database (h_max 216.9 mm; not promised, above h_max - 10 mm), but for
+    # every step the swing thigh passes the horizontal where the path arches between f2 and
+    # f3 (or the legs come too near the box): the planner says no, naming the steps and the
+    # numbers (the README's envelope)
+    (_obstacle(0.05, 0.21), r'no safe quasi-static step-over for 50 x 210 mm \(steps \d+ to '
+                            r'\d+ mm tried\).*(\d+ mm from the obstacle|outside the limits)'),
     (_obstacle(float('nan'), 0.15), 'positive numbers'),
     (_obstacle(-0.05, 0.15), 'positive numbers'),
     (_obstacle(0.05, 0.15, x=-1.0), 'behind'),
