@@ -65,6 +65,15 @@ def test_paper_case_plan_is_consistent(paper_plan, planner):
     assert np.allclose(plan.com[0], paper_plan.plan.com[0])
 
 
+def _leg_at(plan, foot, k, m):
+    """The sagittal leg of one sole array of the plan at sample k, rebuilt from the plan's
+    waist and sole poses (leg IK); None when out of reach."""
+    alpha = 2.0 * math.atan2(foot[k, 4], foot[k, 6])
+    ankle = (foot[k, 0] + math.sin(alpha) * m.ankle_to_sole,
+             foot[k, 2] + math.cos(alpha) * m.ankle_to_sole)
+    return leg_ik(m, (plan.waist[k, 0], plan.waist[k, 2]), ankle, alpha)
+
+
 def _recomputed_clearance(result, m) -> float:
     """The least clearance of both legs to the obstacle, rebuilt at every 10th sample of the
     crossing phases from the plan's waist and sole poses (leg IK, the URDF's leg boxes)."""
@@ -74,12 +83,8 @@ def _recomputed_clearance(result, m) -> float:
     for k in range(0, plan.n, 10):
         if not plan.phase[k].startswith('phase'):
             continue
-        hip = (plan.waist[k, 0], plan.waist[k, 2])
         for foot in (plan.left_foot, plan.right_foot):
-            alpha = 2.0 * math.atan2(foot[k, 4], foot[k, 6])
-            ankle = (foot[k, 0] + math.sin(alpha) * m.ankle_to_sole,
-                     foot[k, 2] + math.cos(alpha) * m.ankle_to_sole)
-            leg = leg_ik(m, hip, ankle, alpha)
+            leg = _leg_at(plan, foot, k, m)
             assert leg is not None, f'sample {k}: unreachable'
             for poly in leg_polygons(m, leg).values():
                 worst = min(worst, polygon_separation(poly, outline))
@@ -108,11 +113,7 @@ def test_near_h_max_the_swing_slows_for_the_one_path_the_thigh_can_follow(planne
     swing = np.array(plan.phase) == 'phase1_front_foot'
     assert swing.sum() * dt > planner.config.swing_s + 0.05           # slowed down
     for k in np.flatnonzero(swing):
-        foot = plan.left_foot[k]
-        alpha = 2.0 * math.atan2(foot[4], foot[6])
-        ankle = (foot[0] + math.sin(alpha) * m.ankle_to_sole,
-                 foot[2] + math.cos(alpha) * m.ankle_to_sole)
-        leg = leg_ik(m, (plan.waist[k, 0], plan.waist[k, 2]), ankle, alpha)
+        leg = _leg_at(plan, plan.left_foot, k, m)
         assert leg is not None and within_limits(m, leg), (k * dt, leg)
     speed = np.linalg.norm(np.diff(plan.left_foot[swing][:, [0, 2]], axis=0), axis=1) / dt
     # the limit is on the ankle; the sole turns about it, a few per cent more
