@@ -189,6 +189,7 @@ def cmd_up(args) -> int:
             if record:
                 graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
                                      parameters={'output_dir': str(record / 'bag')}))
+                sim_params['recorder_node'] = 'recorder'   # the bag holds t = 0 on
             graph.start_all([   # at once: their start-ups overlap
                 NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters=sim_params,
                          wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)),

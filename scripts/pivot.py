@@ -118,7 +118,8 @@ def main(argv=None) -> int:
                              parameters={'output_dir': str(out / 'bag')}))
         # the recorder first (it is up before anything publishes), the others at once
         graph.start_all([
-            NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'pivot'},
+            NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={
+                'scenario': 'pivot', 'recorder_node': 'recorder'},  # every state from t = 0
                      wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)),
             NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=False, parameters={
                 'static_balancing': not args.no_balancing_point,
@@ -139,7 +140,9 @@ def main(argv=None) -> int:
         graph.node.create_subscription(TaskStatus, '/task/status', on_status, qos)
         graph.node.create_subscription(SimStatus, '/sim/status',
                                        lambda m: state.__setitem__('sim', m), qos)
-        graph.spin_until(lambda: state['sim'] is not None, timeout_s=60)
+        # stepping: the recorder has subscribed to every state topic (the sim waits for it)
+        graph.spin_until(lambda: state['sim'] is not None and state['sim'].steps > 0,
+                         timeout_s=60)
         deg = math.radians
         req = RequestPivot.Request(
             sequences=args.sequences, rotation_angle=deg(args.rotation_deg),
@@ -158,6 +161,10 @@ def main(argv=None) -> int:
         report['planned_duration_s'] = response.duration
         if not response.accepted:
             report['reason'] = f'refused: {response.message}'
+            # a second of the robot standing after the refusal, into the bag: nothing moved
+            refused_s = header_seconds(state['sim']) if state['sim'] is not None else 0.0
+            graph.spin_until(lambda: state['sim'] is not None
+                             and header_seconds(state['sim']) >= refused_s + 1.0, timeout_s=30)
         else:
             accepted_wall = time.monotonic()
             finished = graph.spin_until(

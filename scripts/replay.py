@@ -178,10 +178,18 @@ def run_resim(files, tolerance: float) -> int:
     for name, value in result.max_deviation.items():
         print(f'{name:26s} {value:30.3g}')
     misses = ('unknown' if result.lockstep_misses is None else str(result.lockstep_misses))
+    if not result.ticks:
+        print(f'replay: the bag holds no state at a re-simulated tick: nothing to compare '
+              f'({result.commands} commands applied)', file=sys.stderr)
+        return 1
     verdict = 'bit-identical' if result.identical else (
         f'first difference at t = {result.first_difference_s:.3f} s')
     print(f'replay: {result.ticks} states compared, {result.commands} commands applied, '
           f'recorded lockstep misses {misses}: {verdict} ({time.monotonic() - t0:.1f} s)')
+    if result.first_state_s:
+        print(f'replay: the bag\'s states start at t = {result.first_state_s:.3f} s (its '
+              f'recorder subscribed late): re-simulated from t = 0 with the recorded commands, '
+              f'compared from there')
     if result.tail_states:
         print(f'replay: the last {result.tail_states} recorded states follow the one the '
               f'last recorded command answers and are not compared (the graph stopped: their '

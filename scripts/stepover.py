@@ -85,7 +85,8 @@ def main(argv=None) -> int:
             NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={
                 'scenario': 'stepover', 'obstacle_depth': args.depth,
                 'obstacle_height': args.height, 'obstacle_width': args.width,
-                'obstacle_x': centre_x},
+                'obstacle_x': centre_x,
+                'recorder_node': 'recorder'},  # the bag holds every state from t = 0
                 wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)),
             # no simulated time for the feasibility server: it never reads a clock, and
             # every use_sim_time node decodes /clock at 200 Hz
@@ -110,7 +111,9 @@ def main(argv=None) -> int:
         node = graph.node
         node.create_subscription(TaskStatus, '/task/status', on_status, qos)
         node.create_subscription(SimStatus, '/sim/status', on_sim, qos)
-        graph.spin_until(lambda: state['sim'] is not None, timeout_s=60)
+        # stepping: the recorder has subscribed to every state topic (the sim waits for it)
+        graph.spin_until(lambda: state['sim'] is not None and state['sim'].steps > 0,
+                         timeout_s=60)
         print(f'stepover: requesting {args.depth * 1000:.0f} x {args.height * 1000:.0f} mm box '
               f'at x = {args.distance:.3f} m', flush=True)
         obstacle = ObstacleMsg(depth=args.depth, height=args.height, width=args.width)
@@ -139,6 +142,10 @@ def main(argv=None) -> int:
         report['planned'] = bool(response.accepted)
         if not response.accepted:
             report['reason'] = f'refused: {response.message}'
+            # a second of the robot standing after the refusal, into the bag: nothing moved
+            refused_s = header_seconds(state['sim']) if state['sim'] is not None else 0.0
+            graph.spin_until(lambda: state['sim'] is not None
+                             and header_seconds(state['sim']) >= refused_s + 1.0, timeout_s=30)
         else:
             accepted_wall = time.monotonic()
 

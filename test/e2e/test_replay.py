@@ -13,6 +13,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 import yaml
 
 from conftest import REPO_ROOT
@@ -125,6 +126,10 @@ def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run
     assert proc.returncode == 0
     assert 'bit-identical' in proc.stdout
     bag = read_topics(run / 'bag' / 'bag_0.mcap', RESIM_TOPICS)
+    # the sim's first step waited for the recorder: its bag holds the run from t = 0 (one
+    # whose recorder matched /joint_states late began at 2.845 s)
+    assert min(header_seconds(m) for m in bag['/joint_states']) == 0.0
+    assert min(header_seconds(m) for m in bag['/odom']) == 0.0
     k = len(bag['/joint_commands']) // 2
     position = list(bag['/joint_commands'][k].position)
     position[0] += 0.01                           # one joint, one tick, 0.01 rad
@@ -141,6 +146,30 @@ def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run
     assert not result.identical
     assert result.max_deviation['joint_positions_rad'] > 1e-4
     assert result.first_difference_s > header_seconds(bag['/joint_commands'][k])
+
+
+def test_resim_of_a_bag_that_lost_its_first_states_compares_from_the_first_one_it_has(
+        paper_stepover_run):
+    """A recorder that subscribed late lost the first states, not the commands: the
+    re-simulation starts at t = 0 all the same and compares from the first recorded state;
+    a bag with no state to compare is not called identical."""
+    from hrp2_sim_bridge.resimulate import resimulate
+    from hrp2_tasks.run_statistics import read_topics
+    from hrp2_tasks.stamps import header_seconds
+    from replay import RESIM_TOPICS
+    _, _, run = paper_stepover_run
+    bag = read_topics(run / 'bag' / 'bag_0.mcap', RESIM_TOPICS)
+    for topic in ('/joint_states', '/odom', '/scene/object'):
+        bag[topic] = [m for m in bag.get(topic, []) if header_seconds(m) >= 1.0]
+    result = resimulate(bag)
+    assert result.identical
+    assert result.first_state_s == pytest.approx(1.0, abs=1e-9)
+    last_command = max(header_seconds(m) for m in bag['/joint_commands'])
+    assert result.ticks == len({header_seconds(m) for m in bag['/joint_states']
+                                if header_seconds(m) <= last_command + 1e-6})
+    bag['/joint_states'] = []
+    empty = resimulate(bag)
+    assert empty.ticks == 0 and not empty.identical
 
 
 def _window_of_sim_time(bag, t0: float, t1: float) -> tuple[str, str]:

@@ -43,6 +43,29 @@ def test_stands_ten_seconds_in_lockstep(graph):
     assert np.allclose(np.diff(stamps)[np.diff(stamps) > 0], 0.005)
 
 
+def test_the_first_step_waits_for_the_recorder_and_its_bag_starts_at_zero(graph, tmp_path):
+    from hrp2_tasks.run_statistics import read_topics
+    from hrp2_tasks.stamps import header_seconds
+    graph.start(bridge(recorder_node='recorder'))
+    source = CommandSource(graph.node, lambda t, s: HOME)
+    # answered, but no recorder: the world does not step
+    graph.spin_until(lambda: False, timeout_s=2.0)
+    assert source.states and source.time == 0.0
+    assert source.status is not None and source.status.steps == 0
+    recorder = graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
+                                    parameters={'output_dir': str(tmp_path / 'bag')}))
+    assert graph.spin_until(lambda: source.time >= 1.0, timeout_s=60)
+    graph.stop_process(recorder)
+    bag = read_topics(tmp_path / 'bag' / 'bag_0.mcap', ('/joint_states', '/odom', '/ft/l_wrist',
+                                                         '/sim/contacts', '/sim/robot_state'))
+    for topic, messages in bag.items():
+        # no contact yet at t = 0 (the robot is placed, not settled): none published
+        first = 0.005 if topic == '/sim/contacts' else 0.0
+        assert messages and header_seconds(messages[0]) == first, topic
+        stamps = sorted({header_seconds(m) for m in messages})
+        assert np.allclose(np.diff(stamps), 0.005), topic     # no tick lost after t = 0
+
+
 def _run_sequence(graph, commands, seconds):
     def policy(t, _):
         return commands[min(int(round(t / 0.005)), len(commands) - 1)]

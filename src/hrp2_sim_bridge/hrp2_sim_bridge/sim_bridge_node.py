@@ -7,8 +7,11 @@ the controller reads; then ``/joint_states``, ``/odom``, ``/ft/*``, ``/clock``, 
 (``sole_floor``) included), then, with ``lockstep`` on, waits up to ``lockstep_timeout_s``
 of wall time for a ``/joint_commands`` message stamped t_k; on time-out it holds the last
 command and counts a miss (``/sim/status``). Until the first command arrives it does not
-step at all (the world waits for its controller). With ``lockstep`` off it steps at
-``real_time_factor`` (0 = as fast as possible) whatever the commands.
+step at all (the world waits for its controller); with ``recorder_node`` set, not until that
+node has subscribed to every per-tick state topic either, so that its bag holds the run from
+t = 0 (a recorder that matched ``/joint_states`` 2.8 s late lost the first 569 states of a
+run once). With ``lockstep`` off it steps at ``real_time_factor`` (0 = as fast as possible)
+whatever the commands.
 
 Commands with NaN/inf, mismatched lengths or unknown joint names are rejected (logged,
 counted, the last valid command is held); out-of-limit targets are clamped and counted.
@@ -67,6 +70,8 @@ PARAMETERS = (
           'last one and counting a miss', 's', 0.01, 60.0),
     Param('real_time_factor', 1.0, 'without lockstep: simulated over wall time '
           '(0 = as fast as possible)', '', 0.0, 100.0),
+    Param('recorder_node', '', 'with lockstep: the first step waits until the node of this '
+          'name subscribes to every per-tick state topic ("" = no wait)'),
     Param('marker_period_ticks', 20, '/visualization/scene every N ticks', 'ticks', 1, 100000),
     Param('status_period_ticks', 20, '/sim/status every N ticks', 'ticks', 1, 100000),
     Param('obstacle_depth', ObstacleSpec.depth, 'step-over box: size along x', 'm',
@@ -99,6 +104,7 @@ class BridgeConfig:
     lockstep: bool               # wait for the command of each tick
     lockstep_timeout_s: float    # wall time to wait for a command [s]
     real_time_factor: float      # without lockstep; 0 = as fast as possible
+    recorder_node: str           # the first step waits for its subscriptions ('' = none)
     marker_period_ticks: int     # /visualization/scene every N ticks
     status_period_ticks: int     # /sim/status every N ticks
     obstacle: ObstacleSpec
@@ -200,6 +206,7 @@ class SimBridge(Node):
             scenario=v['scenario'], lockstep=v['lockstep'],
             lockstep_timeout_s=v['lockstep_timeout_s'],
             real_time_factor=v['real_time_factor'],
+            recorder_node=v['recorder_node'],
             marker_period_ticks=v['marker_period_ticks'],
             status_period_ticks=v['status_period_ticks'],
             obstacle=ObstacleSpec(depth=v['obstacle_depth'], height=v['obstacle_height'],
@@ -227,6 +234,8 @@ class SimBridge(Node):
         self.ticks = 0
         self._last_reject_log = 0.0
         self._status_message = 'running'
+        self._recorder_subscribed = not self.config.recorder_node
+        self._recorder_wait_logged = 0.0
 
         self.pub_clock = self.create_publisher(Clock, '/clock', STATE_QOS)
         self.pub_robot_state = self.create_publisher(RobotState, '/sim/robot_state', STATE_QOS)
@@ -242,6 +251,9 @@ class SimBridge(Node):
         self.pub_description = self.create_publisher(String, '/robot_description', LATCHED)
         self.pub_scene = self.create_publisher(String, '/sim/scene', LATCHED)
         self.pub_markers = self.create_publisher(MarkerArray, '/visualization/scene', STATE_QOS)
+        self._tick_publishers = (self.pub_clock, self.pub_robot_state, self.pub_joints,
+                                 self.pub_odom, *self.pub_ft.values(), self.pub_imu,
+                                 self.pub_object, self.pub_contacts, self.pub_status)
         # the commands are taken on the sim thread itself, by an executor of its own: handing
         # each one over from this node's executor cost 0.65 ms per tick (median, measured)
         self._command_node = Node('sim_bridge_commands', context=self.context,
@@ -346,6 +358,9 @@ class SimBridge(Node):
             if not self._got_first_command:
                 self._wait_for_command(0.1)  # the world waits for its controller
                 return
+            if not self._recorder_ready():
+                time.sleep(0.1)              # ... and for its recorder
+                return
             if not self._wait_for_command(self.config.lockstep_timeout_s):
                 with self._lock:
                     self.lockstep_misses += 1
@@ -359,6 +374,25 @@ class SimBridge(Node):
                 self._status_message = str(exc)
                 self.get_logger().error(str(exc))
             self.ticks += 1
+
+    def _recorder_ready(self) -> bool:
+        """Whether ``recorder_node`` subscribes to every per-tick state topic and each of
+        those publishers has matched every subscription the graph shows (once true, kept)."""
+        if self._recorder_subscribed:
+            return True
+        name = self.config.recorder_node
+        for publisher in self._tick_publishers:
+            subscriptions = self.get_subscriptions_info_by_topic(publisher.topic_name)
+            if (not any(i.node_name == name for i in subscriptions)
+                    or publisher.get_subscription_count() < len(subscriptions)):
+                now = time.monotonic()
+                if now - self._recorder_wait_logged > 5.0:
+                    self._recorder_wait_logged = now
+                    self.get_logger().info(f'waiting for {name!r} to subscribe to '
+                                           f'{publisher.topic_name} before the first step')
+                return False
+        self._recorder_subscribed = True
+        return True
 
     def _wait_for_command(self, timeout_s: float) -> bool:
         """Take commands on this thread until the awaited one came (True) or time ran out."""
