@@ -499,3 +499,72 @@ def test_a_landed_foot_keeps_its_correction_until_it_carries_weight():
     for k in range(down + 40, down + 240):       # 1 s with the weight on it
         offset = tick(k, loaded)
     assert abs(offset[0]) < 0.0005, offset
+
+
+def _holding_plan_with_a_step(core, lift: bool):
+    """The grasp plan's last sample (hands on the box, grip impedance on) held 7 s; with
+    ``lift`` the right foot rises 10 mm and comes down again from 2 to 3 s (left support)."""
+    import dataclasses
+    from hrp2_tasks.plan import SUPPORT_LEFT
+    _, _, _, _, grasp = _core_and_a_grasp_of_the_pivot_box()
+    n = 1400
+    plan = copy.deepcopy(grasp)
+    for field in dataclasses.fields(grasp):
+        value = getattr(grasp, field.name)
+        if isinstance(value, np.ndarray) and len(value) == grasp.n:
+            setattr(plan, field.name, np.repeat(value[-1:], n, axis=0))
+    plan.phase, plan.task_id = [grasp.phase[-1]] * n, 'step'
+    assert plan.impedance_enabled.all() and plan.hands_active.all()
+    if lift:   # the CoM onto the left sole, 30 mm inside its centre (the pivot's steps keep
+        # it near the inner edge), from 0.5 to 2 s, back between the feet by 4.5 s
+        k = np.arange(n)
+        over = np.clip((k - 100) / 300, 0, 1) - np.clip((k - 600) / 300, 0, 1)
+        plan.com[:, 1] += (plan.left_foot[0, 1] - 0.03 - plan.com[0, 1]) * np.sin(
+            0.5 * np.pi * over) ** 2
+        plan.support[400:600] = SUPPORT_LEFT
+        plan.right_foot[400:600, 2] += 0.01 * np.sin(np.pi * np.arange(200) / 200) ** 2
+    plan.validate()
+    core.start_plan(plan, 0.0)
+    return plan
+
+
+def test_in_a_step_with_the_hands_on_an_object_the_landed_foot_is_loaded_gradually():
+    """Stepping with the hands on the box: at the touch-down the gravity feed-forward gives
+    the landed foot its share of the weight at most 100 % per landing_share_ramp_s, not at
+    once (the position-controlled leg pushed the body 17 mm sideways); the feet's vertical targets
+    follow the measured load difference (the left ankle reads all the weight: the left
+    target rises, the right one sinks, by at most 5 mm in all). Not outside a step: the
+    same hold without the lift leaves the feet on their plan whatever the ankles read."""
+    from hrp2_tasks.balance import GRAVITY
+    from rmc_controller.controller import ControllerCore
+    feet = ['l_sole', 'r_sole']
+    lopsided = {'l_ankle': np.array([0.0, 0.0, 0.0]), 'r_ankle': np.zeros(3),
+                'l_wrist': np.zeros(3), 'r_wrist': np.zeros(3)}
+    for lift in (True, False):
+        core = ControllerCore()
+        core.wbc.update_kinematics()
+        plan = _holding_plan_with_a_step(core, lift)
+        lopsided['l_ankle'] = np.array([0.0, 0.0, core.wbc.mass * GRAVITY])
+        shares = {}
+        for k in range(1200):
+            t = k * plan.dt
+            core.tick(t, core.wbc.q.copy(), lopsided if k >= 600 else {
+                n: np.zeros(3) for n in lopsided})
+            if k in (600, 610, 720):                   # landed at 600: 0, 0.05, 0.6 s after
+                shares[k] = (core._load_shares(feet, t)[1], core._load_shares(feet)[1])
+        planned = {f: arr[-1, 2] for f, arr in (('l_sole', plan.left_foot),
+                                                 ('r_sole', plan.right_foot))}
+        rise = {f: core.wbc.frame_pose(f).translation[2] - planned[f] for f in feet}
+        if not lift:
+            assert core.foot_height_difference == 0.0
+            assert max(abs(v) for v in rise.values()) < 2e-4, rise
+            continue
+        ramped, own = zip(*(shares[k] for k in (600, 610, 720)))
+        assert own[0] > 0.1                               # what the CoM alone would give
+        # at most 100 % of the weight per landing_share_ramp_s (0.5 s), from 5 %
+        assert ramped[0] < 0.06 and ramped[1] < 0.12 < own[1]
+        assert ramped[2] == pytest.approx(own[2], abs=1e-12)
+        limit = core.config.max_foot_height_difference_m
+        assert core.foot_height_difference == pytest.approx(limit)
+        assert rise['l_sole'] == pytest.approx(limit / 2, abs=3e-4), rise
+        assert rise['r_sole'] == pytest.approx(-limit / 2, abs=3e-4), rise

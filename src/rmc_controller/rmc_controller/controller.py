@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import math
 
 import numpy as np
 import pinocchio as pin
@@ -60,6 +61,20 @@ class ControllerConfig:
     sideways_stiffness: float = 2000.0    # [N/m] its spring back to the planned hand poses
     max_sideways_m: float = 0.003         # how far it may yield (more lets the box slide
                                           # sideways instead of turning about its vertex)
+    # stepping with the hands on an object (the pivot's robot motion phase): the samples of a
+    # step are its single support and the double support within stepping_window_s of it.
+    # At a touch-down the feed-forward gave the landed foot its share of the weight from
+    # where the CoM is (31 % there) within 0.1 s: the position-controlled leg pushed, the
+    # ankle read 40 % of the weight 0.1 s later and the body swayed 17 mm sideways, 12 mm off
+    # its reference. So in a step a landed foot's share ramps in, and the feet's vertical
+    # targets follow the measured load difference (Kajita's foot force difference control);
+    # the forward balancing-point filter is faster, as the hand forces swing with the body.
+    stepping_window_s: float = 3.0
+    landing_share_ramp_s: float = 0.5     # a landed foot's share rises to its own this fast
+    foot_force_gain: float = 0.0005       # [m/(N s)] foot height difference per N of error
+    foot_force_leak_s: float = 1.0        # the difference returns to 0 with this time constant
+    max_foot_height_difference_m: float = 0.005
+    balance_filter_stepping: float = 0.02
     end_hold_s: float = 30.0              # a plan that ends with the hands on an object
                                           # holds its last sample this long for the next
                                           # plan (see ControllerCore.holds_its_end)
@@ -129,6 +144,11 @@ class ControllerCore:
         self._posture_indices: dict[tuple[str, ...], list[int]] = {}
         self._polygon_cache: tuple = (None, None, None)  # key, polygon, centre
         self.swing_correction = {'l_sole': np.zeros(3), 'r_sole': np.zeros(3)}
+        self.foot_height_difference = 0.0   # left minus right vertical target offset [m]
+        self._landed_at = {'l_sole': -math.inf, 'r_sole': -math.inf}
+        self._constrained: tuple[str, ...] = ('l_sole', 'r_sole')
+        self._stepping_plan: tuple = (None, np.zeros(0, bool))   # plan, its step samples
+        self._ramp_now: float | None = None    # this tick's time while in a step
         self.gravity_offset = self._gravity_offsets(('l_sole', 'r_sole'))
         self._force_history: collections.deque = collections.deque(maxlen=PAPER_WINDOW)
         pin.computeSubtreeMasses(self.model, self.data_meas)
@@ -375,21 +395,62 @@ class ControllerCore:
         base = J[:, :6]
         # contact wrenches balancing gravity, shared between the feet by where the CoM is
         # (weighted least norm): a foot that has just landed carries nothing yet
-        shares = self._load_shares(feet)
+        shares = self._load_shares(feet, self._ramp_now)
         w_inv = np.repeat(shares, 6)
         f = (w_inv[:, None] * base) @ np.linalg.solve(base.T @ (w_inv[:, None] * base), g[:6])
         tau = g - J.T @ f
         return tau[self.wbc.v_index] / self.config.servo_kp
 
-    def _load_shares(self, feet: list[str]) -> np.ndarray:
-        """Part of the weight on each foot from the reference CoM between the soles."""
+    def _load_shares(self, feet: list[str], now: float | None = None) -> np.ndarray:
+        """Part of the weight on each foot from the reference CoM between the soles; in a
+        step (``now`` given, :meth:`_in_step`) a foot landed less than
+        ``landing_share_ramp_s`` ago gets at most that part of its share."""
         if len(feet) == 1:
             return np.ones(1)
         a = self.wbc.frame_pose(feet[0]).translation[:2]
         b = self.wbc.frame_pose(feet[1]).translation[:2]
         d = b - a
         t = float(np.clip((self.wbc.com[:2] - a) @ d / max(d @ d, 1e-9), 0.05, 0.95))
-        return np.array([1.0 - t, t])
+        shares = np.array([1.0 - t, t])
+        if now is not None:
+            ramp = self.config.landing_share_ramp_s
+            cap = np.array([min(1.0, max(0.05, (now - self._landed_at[f]) / ramp))
+                            for f in feet])
+            shares = np.minimum(shares, cap)
+            shares /= shares.sum()
+        return shares
+
+    def _in_step(self, hands: dict) -> bool:
+        """Whether this tick's sample is part of a step with the hands on an object: single
+        support, or double support within ``stepping_window_s`` of it, grip on."""
+        if not self._grip_on(hands):
+            return False
+        plan, mask = self._stepping_plan
+        if plan is not self.plan:
+            single = np.flatnonzero(self.plan.support != 0)
+            window = int(round(self.config.stepping_window_s / self.plan.dt))
+            mask = np.zeros(self.plan.n, bool)
+            for k in single:   # a few hundred samples a step: cheap, once per plan
+                mask[max(0, k - window):k + window + 1] = True
+            self._stepping_plan = (self.plan, mask)
+        return bool(mask[hands['l']])
+
+    def _foot_force_difference(self, feet: list[str], wrenches: dict, stepping: bool) -> None:
+        """Integrate the left-minus-right foot height offset from the measured load
+        difference against the feed-forward's shares (both feet down, in a step); it leaks
+        back to zero otherwise."""
+        cfg = self.config
+        dt = cfg.gains.dt
+        d = self.foot_height_difference
+        if stepping and len(feet) == 2:
+            fz = {f: float(wrenches.get(f'{f[0]}_ankle', np.zeros(3))[2]) for f in feet}
+            share = dict(zip(feet, self._load_shares(feet, self._ramp_now)))
+            error = (fz['l_sole'] - fz['r_sole']) - (share['l_sole'] - share['r_sole']) * (
+                fz['l_sole'] + fz['r_sole'])
+            d += dt * cfg.foot_force_gain * error
+        d -= dt * d / cfg.foot_force_leak_s
+        limit = cfg.max_foot_height_difference_m
+        self.foot_height_difference = float(np.clip(d, -limit, limit))
 
     def _grip_on(self, hands: dict) -> bool:
         """Whether this tick's plan sample holds both hands under impedance control."""
@@ -424,6 +485,12 @@ class ControllerCore:
             self._hold_reference()
             self.plan, self.mode = None, 'idle'
         targets, support, polygon, phase, progress, hands = self._targets(now)
+        stepping = self._in_step(hands)
+        for foot in targets.constrained:
+            if foot.endswith('sole') and foot not in self._constrained:
+                self._landed_at[foot] = now
+        self._constrained = tuple(targets.constrained)
+        self._ramp_now = now if stepping else None
         pin.framesForwardKinematics(self.model, self.data_meas, q_meas)  # measured frames
         use_hands = bool(hands)
         if use_hands:
@@ -443,8 +510,10 @@ class ControllerCore:
         sbp = static_balancing_point(mass, com_meas, hp, hf)
         targets.com = targets.com.copy()
         sbp_reference = targets.com[:2].copy()
-        a = np.array([self.config.balance_filter, self.config.balance_filter_lateral
-                      if support == 0 else self.config.balance_filter])
+        a = np.array([self.config.balance_filter_stepping if stepping
+                      else self.config.balance_filter,
+                      self.config.balance_filter_lateral if support == 0
+                      else self.config.balance_filter])
         previous_shift = self.balance_shift
         if use_hands and self.config.static_balancing:
             wanted = com_for_balancing_point(mass, sbp_reference, hp, hf) - sbp_reference
@@ -481,7 +550,14 @@ class ControllerCore:
         # vertically too, the robot fell in the pivot's first steps. Not while the hands
         # hold an object: the model foot's offset from the real one then shows up at the
         # palms (the pivot's balancing point in the steps: 17.7 mm against 14.1-14.3 mm).
+        feet = [n for n in targets.constrained if n.endswith('sole')]
+        self._foot_force_difference(feet, wrenches, stepping)
         for name in ('l_sole', 'r_sole'):
+            if name in feet and self.foot_height_difference:
+                frame = targets.frames[name]
+                half = 0.5 * self.foot_height_difference * (1.0 if name == 'l_sole' else -1.0)
+                targets.frames[name] = pin.SE3(frame.rotation,
+                                               frame.translation + np.array([0.0, 0.0, half]))
             if name in targets.tracked:
                 measured = self.data_meas.oMf[self.model.getFrameId(name)].translation
                 error = targets.frames[name].translation - measured
