@@ -118,3 +118,43 @@ def test_sigterm_mid_run_leaves_a_readable_file(graph, tmp_path):
         assert len(got) == int(counts[topic]), topic
     assert _read_rosbags(bag) == seqs
     graph.stop_process(publisher)
+
+
+def test_a_latched_topic_subscribed_before_its_publisher_is_recorded_once(graph, tmp_path):
+    """A topic that first has only a subscriber (a task node waiting for /scene/obstacle) is
+    subscribed early, volatile; when its publisher, a new process that publishes at start
+    before it has discovered the recorder (as the sim does), turns out latched, the
+    recorder subscribes again and gets that message, once."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    bag = tmp_path / 'bag'
+    graph.node.create_subscription(String, '/test/latched', lambda _: None, latched)
+    recorder = graph.start(_recorder(bag))
+    graph.spin_until(lambda: False, timeout_s=1.0)         # it has seen the subscriber only
+    publisher = graph.start(NodeSpec('test', 'latched_publisher', command=(
+        sys.executable, '-c', LATCHED_PUBLISHER)), wait=False)
+    assert graph.spin_until(lambda: 'published' in publisher.stderr_tail(5), timeout_s=30)
+    graph.spin_until(lambda: False, timeout_s=1.0)
+    graph.stop_process(recorder)
+    graph.stop_process(publisher)
+    got = [m.ros_msg.data for m in read_ros2_messages(str(bag / 'bag_0.mcap'),
+                                                        topics=['/test/latched'])]
+    assert got == ['scene']
+
+
+LATCHED_PUBLISHER = """
+import sys, time, rclpy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node('latched_publisher')
+pub = node.create_publisher(String, '/test/latched', QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+pub.publish(String(data='scene'))
+print('published', file=sys.stderr, flush=True)
+end = time.monotonic() + 30
+while time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.1)
+"""

@@ -9,6 +9,8 @@
     lockstep_timeout_s: 0.5
     # without lockstep: simulated over wall time (0 = as fast as possible); 0 to 100
     real_time_factor: 1.0
+    # with lockstep: the first step waits until the node of this name subscribes to every per-tick state topic ("" = no wait); any string
+    recorder_node: ""
     # /visualization/scene every N ticks [ticks]; 1 to 100000 ticks
     marker_period_ticks: 20
     # /sim/status every N ticks [ticks]; 1 to 100000 ticks
@@ -19,7 +21,7 @@
     obstacle_height: 0.15
     # step-over box: size along y [m]; 0.01 to 3 m
     obstacle_width: 0.6
-    # step-over box: x of its centre (the near face is at obstacle_x - obstacle_depth / 2) [m]; 0.15 to 5 m
+    # step-over box: x of its centre (the near face is at obstacle_x - obstacle_depth / 2, at least 0.16 m) [m]; 0.15 to 5 m
     obstacle_x: 0.4
     # pivot box: size along y (between the hands) [m]; 0.05 to 1 m
     object_width: 0.35
@@ -29,7 +31,7 @@
     object_height: 1.2
     # pivot box: mass [kg]; 0.1 to 50 kg
     object_mass: 3.0
-    # pivot box: x of its centre [m]; 0.15 to 5 m
+    # pivot box: x of its centre (its near face at least 0.16 m) [m]; 0.15 to 5 m
     object_x: 0.32
     # pivot box welded to the world (controller tests only); any bool
     object_fixed: false

@@ -79,6 +79,7 @@ class Recorder(Node):
         # topic -> (its subscription, what writes one message of it); None: not recordable
         self._recorded: dict[str, tuple | None] = {}
         self._registered: set[str] = set()     # topics with a channel in the bag
+        self._early: set[str] = set()          # subscribed before any publisher was seen
         self.discover()
         self.get_logger().info(f'recording to {self.writer.mcap_path}')
 
@@ -111,6 +112,7 @@ class Recorder(Node):
         messages of a publisher that appears later are not lost to discovery; it enters the
         bag with its publishers' QoS at its first message.
         """
+        self._resubscribe_latched()
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recorded or topic in self.config.exclude:
                 continue
@@ -129,6 +131,7 @@ class Recorder(Node):
                                  reliability=(ReliabilityPolicy.RELIABLE if reliable
                                               else ReliabilityPolicy.BEST_EFFORT),
                                  durability=DurabilityPolicy.VOLATILE)
+                self._early.add(topic)
             try:
                 cls = message_class(type_name)
                 full_definition(type_name)
@@ -142,6 +145,26 @@ class Recorder(Node):
                 cls, topic, lambda _: None, qos, raw=True)   # taken by drain(), no executor
             self._recorded[topic] = (subscription, self._writer_for(topic, type_name))
             self.get_logger().debug(f'recording {topic} [{type_name}]')
+
+    def _resubscribe_latched(self) -> None:
+        """A topic subscribed early whose publishers turn out latched (transient local) is
+        subscribed again with their QoS, unless a message came already: the early, volatile
+        subscription misses a latched message published before it matched. (The planner's
+        subscription to ``/scene/obstacle`` showed up before the sim's publisher once, and
+        that bag had no obstacle, so no measured clearance.) The new subscription gets the
+        latched message from the publisher's history, so nothing is lost or doubled."""
+        for topic in list(self._early):
+            if not self.get_publishers_info_by_topic(topic):
+                continue
+            self._early.discard(topic)
+            qos = self._qos_for(topic)[0]
+            if topic in self._registered or qos.durability != DurabilityPolicy.TRANSIENT_LOCAL:
+                continue
+            subscription, write = self._recorded[topic]
+            self.destroy_subscription(subscription)
+            self._recorded[topic] = (self.create_subscription(
+                subscription.msg_type, topic, lambda _: None, qos, raw=True), write)
+            self.get_logger().debug(f'{topic}: subscribed again, latched')
 
     def _register(self, topic: str, type_name: str) -> None:
         """The topic's channel in the bag, with the QoS its publishers offer now."""
