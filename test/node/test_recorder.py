@@ -136,6 +136,12 @@ def test_a_latched_topic_subscribed_before_its_publisher_is_recorded_once(graph,
     publisher = graph.start(NodeSpec('test', 'latched_publisher', command=(
         sys.executable, '-c', LATCHED_PUBLISHER)), wait=False)
     assert graph.spin_until(lambda: 'published' in publisher.stderr_tail(5), timeout_s=30)
+
+    def subscribed_latched():     # the recorder's subscription, as the graph shows it
+        return any(i.node_name == 'recorder'
+                   and i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                   for i in graph.node.get_subscriptions_info_by_topic('/test/latched'))
+    graph.spin_until(subscribed_latched, timeout_s=5.0)   # not if the first one got it
     graph.spin_until(lambda: False, timeout_s=1.0)
     graph.stop_process(recorder)
     graph.stop_process(publisher)

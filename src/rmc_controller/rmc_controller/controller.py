@@ -65,7 +65,7 @@ class ControllerConfig:
     # step are its single support and the double support within stepping_window_s of it.
     # At a touch-down the feed-forward gave the landed foot its share of the weight from
     # where the CoM is (31 % there) within 0.1 s: the position-controlled leg pushed, the
-    # ankle read 40 % of the weight 0.1 s later and the body swayed 17 mm sideways, 12 mm off
+    # ankle read half the weight 0.1 s later and the body swayed 17 mm sideways, 12 mm off
     # its reference. So in a step a landed foot's share ramps in, and the feet's vertical
     # targets follow the measured load difference (Kajita's foot force difference control);
     # the forward balancing-point filter is faster, as the hand forces swing with the body.
@@ -403,8 +403,8 @@ class ControllerCore:
 
     def _load_shares(self, feet: list[str], now: float | None = None) -> np.ndarray:
         """Part of the weight on each foot from the reference CoM between the soles; in a
-        step (``now`` given, :meth:`_in_step`) a foot landed less than
-        ``landing_share_ramp_s`` ago gets at most that part of its share."""
+        step (``now`` given, :meth:`_in_step`) a foot landed t s ago carries at most
+        t / ``landing_share_ramp_s`` of the weight (5 % at least), the other the rest."""
         if len(feet) == 1:
             return np.ones(1)
         a = self.wbc.frame_pose(feet[0]).translation[:2]
@@ -427,11 +427,12 @@ class ControllerCore:
             return False
         plan, mask = self._stepping_plan
         if plan is not self.plan:
-            single = np.flatnonzero(self.plan.support != 0)
+            # once per plan: any single-support sample within the window of each sample
+            n = self.plan.n
             window = int(round(self.config.stepping_window_s / self.plan.dt))
-            mask = np.zeros(self.plan.n, bool)
-            for k in single:   # a few hundred samples a step: cheap, once per plan
-                mask[max(0, k - window):k + window + 1] = True
+            count = np.concatenate([[0], np.cumsum(self.plan.support != 0)])
+            k = np.arange(n)
+            mask = count[np.minimum(n, k + window + 1)] > count[np.maximum(0, k - window)]
             self._stepping_plan = (self.plan, mask)
         return bool(mask[hands['l']])
 
