@@ -262,6 +262,7 @@ def bench_controller(results: list[dict]) -> None:
                              'no DDS; weight shift + foot lift, both sides')
     results.append(controller)
     import pink
+    from pink.exceptions import NoSolutionFound
     from pink.tasks import ComTask, FrameTask, PostureTask
     model = core.model
     best = None
@@ -274,20 +275,26 @@ def bench_controller(results: list[dict]) -> None:
         for task in tasks[1:3]:
             task.set_target(config.get_transform_frame_to_world(task.frame))
         tasks[3].set_target(configurations[0])
-        pink_samples = []
+        pink_samples, failures = [], 0
         for q in configurations[:2500]:
             t0 = time.perf_counter()
             config = pink.Configuration(model, data, q)
-            pink.solve_ik(config, tasks, 0.005, solver=solver, safety_break=False)
+            try:
+                pink.solve_ik(config, tasks, 0.005, solver=solver, safety_break=False)
+            except NoSolutionFound:
+                failures += 1   # (osqp: "solved inaccurate" on some, seen 2026-12-18)
             pink_samples.append(time.perf_counter() - t0)
-        entry = _entry('pink_diff_ik', pink_samples, solver=solver,
+        entry = _entry('pink_diff_ik', pink_samples, solver=solver, failures=failures,
                        note='pink.Configuration + solve_ik, CoM + 2 feet + posture')
-        print(f'  pink with {solver}: median {entry["median_s"] * 1e3:.3f} ms', flush=True)
+        print(f'  pink with {solver}: median {entry["median_s"] * 1e3:.3f} ms'
+              + (f', no solution in {failures} of {len(pink_samples)} (not a baseline)'
+                 if failures else ''), flush=True)
         results.append(dict(entry, name=f'pink_diff_ik_{solver}'))
-        if best is None or entry['median_s'] < best['median_s']:
+        if not failures and (best is None or entry['median_s'] < best['median_s']):
             best = entry
-    results.append(best)
-    controller['baseline'] = 'pink_diff_ik'
+    if best is not None:   # the fastest backend that solved every configuration
+        results.append(best)
+        controller['baseline'] = 'pink_diff_ik'
 
 
 def bench_stepover_plan(results: list[dict]) -> None:
