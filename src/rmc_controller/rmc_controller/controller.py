@@ -148,7 +148,6 @@ class ControllerCore:
         self._landed_at = {'l_sole': -math.inf, 'r_sole': -math.inf}
         self._constrained: tuple[str, ...] = ('l_sole', 'r_sole')
         self._stepping_plan: tuple = (None, np.zeros(0, bool))   # plan, its step samples
-        self._ramp_now: float | None = None    # this tick's time while in a step
         self.gravity_offset = self._gravity_offsets(('l_sole', 'r_sole'))
         self._force_history: collections.deque = collections.deque(maxlen=PAPER_WINDOW)
         pin.computeSubtreeMasses(self.model, self.data_meas)
@@ -386,7 +385,8 @@ class ControllerCore:
             normal.append(sign * sensor[1])  # outward push of the object = pressing force
         return np.array(points), np.array(forces), np.array(normal)
 
-    def _gravity_offsets(self, constrained: tuple[str, ...]) -> np.ndarray:
+    def _gravity_offsets(self, constrained: tuple[str, ...],
+                         ramp_now: float | None = None) -> np.ndarray:
         """Static joint torques of the reference posture / kp, feet carrying the weight."""
         model, data, q = self.model, self.wbc.data, self.wbc.q
         g = pin.computeGeneralizedGravity(model, data, q)
@@ -395,7 +395,7 @@ class ControllerCore:
         base = J[:, :6]
         # contact wrenches balancing gravity, shared between the feet by where the CoM is
         # (weighted least norm): a foot that has just landed carries nothing yet
-        shares = self._load_shares(feet, self._ramp_now)
+        shares = self._load_shares(feet, ramp_now)
         w_inv = np.repeat(shares, 6)
         f = (w_inv[:, None] * base) @ np.linalg.solve(base.T @ (w_inv[:, None] * base), g[:6])
         tau = g - J.T @ f
@@ -436,16 +436,17 @@ class ControllerCore:
             self._stepping_plan = (self.plan, mask)
         return bool(mask[hands['l']])
 
-    def _foot_force_difference(self, feet: list[str], wrenches: dict, stepping: bool) -> None:
+    def _foot_force_difference(self, feet: list[str], wrenches: dict,
+                               ramp_now: float | None) -> None:
         """Integrate the left-minus-right foot height offset from the measured load
-        difference against the feed-forward's shares (both feet down, in a step); it leaks
-        back to zero otherwise."""
+        difference against the feed-forward's shares (both feet down, in a step: ``ramp_now``
+        is this tick's time then, else None); it leaks back to zero otherwise."""
         cfg = self.config
         dt = cfg.gains.dt
         d = self.foot_height_difference
-        if stepping and len(feet) == 2:
+        if ramp_now is not None and len(feet) == 2:
             fz = {f: float(wrenches.get(f'{f[0]}_ankle', np.zeros(3))[2]) for f in feet}
-            share = dict(zip(feet, self._load_shares(feet, self._ramp_now)))
+            share = dict(zip(feet, self._load_shares(feet, ramp_now)))
             error = (fz['l_sole'] - fz['r_sole']) - (share['l_sole'] - share['r_sole']) * (
                 fz['l_sole'] + fz['r_sole'])
             d += dt * cfg.foot_force_gain * error
@@ -491,7 +492,7 @@ class ControllerCore:
             if foot.endswith('sole') and foot not in self._constrained:
                 self._landed_at[foot] = now
         self._constrained = tuple(targets.constrained)
-        self._ramp_now = now if stepping else None
+        ramp_now = now if stepping else None   # a landed foot's share ramps in (in a step)
         pin.framesForwardKinematics(self.model, self.data_meas, q_meas)  # measured frames
         use_hands = bool(hands)
         if use_hands:
@@ -552,7 +553,7 @@ class ControllerCore:
         # hold an object: the model foot's offset from the real one then shows up at the
         # palms (the pivot's balancing point in the steps: 17.7 mm against 14.1-14.3 mm).
         feet = [n for n in targets.constrained if n.endswith('sole')]
-        self._foot_force_difference(feet, wrenches, stepping)
+        self._foot_force_difference(feet, wrenches, ramp_now)
         for name in ('l_sole', 'r_sole'):
             if name in feet and self.foot_height_difference:
                 frame = targets.frames[name]
@@ -596,7 +597,7 @@ class ControllerCore:
             # support flag switches
             a = self.config.feedforward_filter
             self.gravity_offset = (1 - a) * self.gravity_offset + a * self._gravity_offsets(
-                targets.constrained)
+                targets.constrained, ramp_now)
             command = command + self.gravity_offset
         return TickOutput(command=command, qp=qp, com=com_meas, com_reference=targets.com,
                           balancing_point=sbp, balancing_point_reference=sbp_reference,
