@@ -162,7 +162,7 @@ def find_domain(args) -> tuple[int | None, str]:
 # -- up ----------------------------------------------------------------------------------------
 def cmd_up(args) -> int:
     from hrp2_bringup.graph import Graph, NodeSpec, NodeStartError
-    from hrp2_interfaces.msg import SimStatus, TaskStatus
+    from hrp2_interfaces.msg import SimStatus, TaskStatus, WbcState
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     domain, source = find_domain(argparse.Namespace(domain=None))
     if domain is not None and source.startswith('the graph'):
@@ -204,6 +204,11 @@ def cmd_up(args) -> int:
                          wait_for_services=('/pivot/request',))])
         except NodeStartError as exc:
             print(f'hrp2 up: {exc}', file=sys.stderr)
+            return 1
+        # visible is not flowing: a task sent before this is refused (no robot state yet)
+        if not graph.wait_for_message(WbcState, '/wbc/state', timeout_s=60):
+            print(f'hrp2 up: the controller did not come into the loop with the sim within '
+                  f'60 s; see the logs in {logs}', file=sys.stderr)
             return 1
         UP_FILE.write_text(json.dumps({'domain_id': graph.domain_id, 'pid': os.getpid(),
                                        'scenario': args.scenario, 'logs': str(logs)}))

@@ -28,6 +28,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
 from run_dirs import exit_status, run_dir  # noqa: E402
+from task_requests import (  # noqa: E402
+    record_after_refusal, request_past_startup, wait_in_the_loop)
 
 MIN_HELD_FORCE_N = 1.0     # a hand whose 20-sample mean force falls below this while the box
                            # is held has lost contact: it let go [N]
@@ -140,20 +142,16 @@ def main(argv=None) -> int:
         graph.node.create_subscription(TaskStatus, '/task/status', on_status, qos)
         graph.node.create_subscription(SimStatus, '/sim/status',
                                        lambda m: state.__setitem__('sim', m), qos)
-        # stepping: the recorder has subscribed to every state topic (the sim waits for it)
-        graph.spin_until(lambda: state['sim'] is not None and state['sim'].steps > 0,
-                         timeout_s=60)
+        problem = wait_in_the_loop(graph, lambda: state['sim'])
+        if problem:
+            print(f'pivot: {problem} (the request will say more)', file=sys.stderr)
         deg = math.radians
         req = RequestPivot.Request(
             sequences=args.sequences, rotation_angle=deg(args.rotation_deg),
             inclination_angle=deg(args.inclination_deg), axis_angle=deg(args.axis_deg),
             step_trigger_distance=args.step_trigger, grasp_force=args.grasp_force)
-        for _ in range(20):  # the manager needs its first /scene/object, /joint_states
-            response = graph.call(RequestPivot, '/pivot/request', req, timeout_s=120)
-            if response.accepted or 'received yet' not in response.message and \
-                    'no box is perceived' not in response.message:
-                break
-            graph.spin_until(lambda: False, timeout_s=0.5)
+        response = request_past_startup(
+            graph, lambda: graph.call(RequestPivot, '/pivot/request', req, timeout_s=120))
         print(f'pivot: {"accepted" if response.accepted else "refused"}: {response.message}',
               flush=True)
         report['manager_message'] = response.message
@@ -161,10 +159,7 @@ def main(argv=None) -> int:
         report['planned_duration_s'] = response.duration
         if not response.accepted:
             report['reason'] = f'refused: {response.message}'
-            # a second of the robot standing after the refusal, into the bag: nothing moved
-            refused_s = header_seconds(state['sim']) if state['sim'] is not None else 0.0
-            graph.spin_until(lambda: state['sim'] is not None
-                             and header_seconds(state['sim']) >= refused_s + 1.0, timeout_s=30)
+            record_after_refusal(graph, lambda: state['sim'])
         else:
             accepted_wall = time.monotonic()
             finished = graph.spin_until(

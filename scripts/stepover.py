@@ -25,6 +25,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
 from run_dirs import exit_status, run_dir  # noqa: E402
+from task_requests import (  # noqa: E402
+    record_after_refusal, request_past_startup, wait_in_the_loop)
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -111,21 +113,18 @@ def main(argv=None) -> int:
         node = graph.node
         node.create_subscription(TaskStatus, '/task/status', on_status, qos)
         node.create_subscription(SimStatus, '/sim/status', on_sim, qos)
-        # stepping: the recorder has subscribed to every state topic (the sim waits for it)
-        graph.spin_until(lambda: state['sim'] is not None and state['sim'].steps > 0,
-                         timeout_s=60)
+        problem = wait_in_the_loop(graph, lambda: state['sim'])
+        if problem:
+            print(f'stepover: {problem} (the request will say more)', file=sys.stderr)
         print(f'stepover: requesting {args.depth * 1000:.0f} x {args.height * 1000:.0f} mm box '
               f'at x = {args.distance:.3f} m', flush=True)
         obstacle = ObstacleMsg(depth=args.depth, height=args.height, width=args.width)
         obstacle.header.frame_id = 'world'
         obstacle.pose.position.x = centre_x
         obstacle.pose.orientation.w = 1.0
-        for _ in range(20):  # the planner needs its first /joint_states and /odom
-            response = graph.call(RequestStepOver, '/stepover/request',
-                                  RequestStepOver.Request(obstacle=obstacle), timeout_s=120)
-            if response.accepted or 'received yet' not in response.message:
-                break
-            graph.spin_until(lambda: False, timeout_s=0.5)
+        response = request_past_startup(graph, lambda: graph.call(
+            RequestStepOver, '/stepover/request', RequestStepOver.Request(obstacle=obstacle),
+            timeout_s=120))
         print(f'stepover: {"accepted" if response.accepted else "refused"}: '
               f'{response.message}', flush=True)
         report['planner_message'] = response.message
@@ -142,10 +141,7 @@ def main(argv=None) -> int:
         report['planned'] = bool(response.accepted)
         if not response.accepted:
             report['reason'] = f'refused: {response.message}'
-            # a second of the robot standing after the refusal, into the bag: nothing moved
-            refused_s = header_seconds(state['sim']) if state['sim'] is not None else 0.0
-            graph.spin_until(lambda: state['sim'] is not None
-                             and header_seconds(state['sim']) >= refused_s + 1.0, timeout_s=30)
+            record_after_refusal(graph, lambda: state['sim'])
         else:
             accepted_wall = time.monotonic()
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from fuzzing import ANY_FLOAT, BAD_FLOAT, EXAMPLES, FUZZ, internal_error
 from hrp2_bringup.graph import NodeSpec
+from hrp2_interfaces.msg import WbcState
 from hrp2_interfaces.srv import RequestPivot
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
@@ -29,6 +30,8 @@ def _start(graph):
     joints = []
     graph.node.create_subscription(JointState, '/joint_states', joints.append, QOS)
     assert graph.spin_until(lambda: len(joints) > 50, timeout_s=60)
+    # the controller in the loop: a plan sent before is refused (no robot state yet)
+    assert graph.wait_for_message(WbcState, '/wbc/state', timeout_s=60)
     return graph, joints
 
 
@@ -82,7 +85,7 @@ def test_cancel_mid_sequence_puts_the_box_down_and_ends_balanced(pivot_graph):
     from action_msgs.msg import GoalStatus
     from geometry_msgs.msg import PoseStamped
     from hrp2_interfaces.action import Pivot
-    from hrp2_interfaces.msg import TaskStatus, WbcState
+    from hrp2_interfaces.msg import TaskStatus
     from rclpy.action import ActionClient
 
     from hrp2_description.quaternion import quat_xyzw_to_matrix, quat_xyzw_yaw

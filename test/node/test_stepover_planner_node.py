@@ -57,6 +57,8 @@ def _start_stack(graph):
     graph.node.create_subscription(Odometry, '/odom', seen['odom'].append, QOS)
     graph.node.create_subscription(TaskStatus, '/task/status', seen['status'].append, QOS)
     assert graph.spin_until(lambda: len(seen['odom']) > 5, timeout_s=60)
+    # the controller in the loop: a plan sent before is refused (no robot state yet)
+    assert graph.wait_for_message(WbcState, '/wbc/state', timeout_s=60)
 
     def request(obstacle, dry_run=False):
         for _ in range(20):

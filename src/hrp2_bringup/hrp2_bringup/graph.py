@@ -310,6 +310,25 @@ class GraphClient:
                 self.executor.spin_once(timeout_sec=period_s)
         return predicate()
 
+    def wait_for_message(self, msg_type: type, topic: str, timeout_s: float) -> bool:
+        """Whether a message of ``topic`` arrives within ``timeout_s``; subscribed only for
+        the wait (a 200 Hz topic costs nothing afterwards).
+
+        A topic that is visible is not yet flowing: e.g. ``/wbc/state`` comes only once the
+        controller is in the loop with the sim, which took 2.2 s after its ``/wbc/execute``
+        was visible in a loaded CI run (a plan sent then is refused: no robot state yet).
+        """
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        got: list = []
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        with SigintAtSafePoints():
+            sub = self.node.create_subscription(msg_type, topic, got.append, qos)
+        try:
+            return self.spin_until(lambda: bool(got), timeout_s)
+        finally:
+            with SigintAtSafePoints():
+                self.node.destroy_subscription(sub)
+
 
 class Graph(GraphClient):
     """A set of node processes on a private ROS domain.
