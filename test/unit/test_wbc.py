@@ -568,3 +568,82 @@ def test_in_a_step_with_the_hands_on_an_object_the_landed_foot_is_loaded_gradual
         assert core.foot_height_difference == pytest.approx(limit)
         assert rise['l_sole'] == pytest.approx(limit / 2, abs=3e-4), rise
         assert rise['r_sole'] == pytest.approx(-limit / 2, abs=3e-4), rise
+
+
+def _palm_wrenches(core, world_push):
+    """Wrist sensor readings (hand-link frames) for an object force ``world_push`` [N] on
+    each palm (world), the hands' own weight added as the sensors carry it."""
+    from hrp2_tasks.balance import GRAVITY
+    out = {'l_ankle': np.zeros(3), 'r_ankle': np.zeros(3)}
+    for s in 'lr':
+        rotation = core.wbc.frame_pose(f'{s}_hand_link').rotation
+        out[f'{s}_wrist'] = rotation.T @ (np.asarray(world_push, float)
+                                          - np.array([0.0, 0.0, core.hand_mass[s] * GRAVITY]))
+    return out
+
+
+def test_in_a_step_with_the_hands_on_an_object_the_palms_yield_along_its_faces():
+    """Stepping with the hands on the box, the box pushes both palms forward (2 N each) and
+    up (2.5 N each) more than when the step began: both palms go with it along the faces
+    by the sum over the spring (4 N and 5 N at 2000 N/m: 2.0 and 2.5 mm), and no further
+    than 5 mm for a push beyond that; the reference palms are that much further along the
+    push than without it (less the whole-body QP's compromise); once the step is over the
+    spring takes them back. Not outside a step: no yield."""
+    from rmc_controller.controller import ControllerCore
+
+    def run(lift, push):
+        core = ControllerCore()
+        core.wbc.update_kinematics()
+        plan = _holding_plan_with_a_step(core, lift)
+        at = {}
+        for k in range(1400):
+            core.tick(k * plan.dt, core.wbc.q.copy(),
+                      _palm_wrenches(core, push if k >= 100 else np.zeros(3)))
+            if k in (1150, 1399):     # in the step (its window ends at 1200) and 1 s after
+                axes = core._face_axes(core.wbc.frame_pose('l_gripper'))
+                palms = [[a @ core.wbc.frame_pose(f'{s}_gripper').translation for a in axes]
+                         for s in 'lr']
+                at[k] = (np.array([i.offset for i in core.along_faces]), np.array(palms))
+        return at
+
+    for lift, push, expected in ((True, (2.0, 0.0, 2.5), (2.0e-3, 2.5e-3)),
+                                 (True, (0.0, 0.0, 30.0), (0.0, 5.0e-3)),
+                                 (False, (2.0, 0.0, 2.5), (0.0, 0.0))):
+        base, pushed = run(lift, (0.0, 0.0, 0.0)), run(lift, push)
+        offsets, palms = pushed[1150]
+        assert offsets == pytest.approx(expected, abs=1e-4)
+        assert base[1150][0] == pytest.approx((0.0, 0.0), abs=1e-6)     # no push, no yield
+        moved = palms - base[1150][1]   # (the push also moves the balancing point: ~1 mm)
+        for axis in (0, 1):
+            if expected[axis]:
+                assert (moved[:, axis] > 0.5 * expected[axis]).all(), moved
+        if lift:      # the spring back: 1 s after the step, at most a third is left
+            assert (abs(pushed[1399][0]) < np.array(expected) / 3 + 1e-6).all(), pushed[1399]
+
+
+def test_in_a_step_with_the_hands_on_an_object_a_foot_that_lands_early_stops_descending():
+    """Stepping with the hands on the box, the swing foot's ankle reads 100 N 0.2 s before
+    the plan puts it down (planned then 3.5 mm up): its target stays at that height, not
+    pushed on into the floor by the rest of the plan's descent. Without the reading the
+    foot comes down to the floor; in double support the held height is let go."""
+    from rmc_controller.controller import ControllerCore
+    heights = {}
+    for early in (True, False):
+        core = ControllerCore()
+        core.wbc.update_kinematics()
+        plan = _holding_plan_with_a_step(core, lift=True)
+        quiet = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
+        landed = dict(quiet, r_ankle=np.array([0.0, 0.0, 100.0 if early else 0.0]))
+        floor = plan.right_foot[0, 2]
+        for k in range(700):
+            core.tick(k * plan.dt, core.wbc.q.copy(), landed if k >= 560 else quiet)
+            if k in (559, 598, 699):
+                heights[early, k] = core.wbc.frame_pose('r_sole').translation[2] - floor
+    assert heights[True, 559] == pytest.approx(0.00345, abs=5e-4), heights
+    # held up (the QP's compromise with the held hands lets it sag 0.5 mm), not let down
+    assert heights[True, 598] > heights[True, 559] - 1e-3, heights
+    assert heights[False, 598] < 3e-4, heights
+    # in double support the foot force control has the feet (the right ankle reads all the
+    # load: +2.5 mm, half its 5 mm limit), not the held height
+    assert heights[True, 699] == pytest.approx(
+        0.5 * core.config.max_foot_height_difference_m, abs=2e-4), heights

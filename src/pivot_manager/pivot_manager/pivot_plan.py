@@ -168,6 +168,9 @@ class PivotTiming:
     shift: float = 1.5
     step_shift: float = 2.5    # CoM shifts under the hands on the box: slow, the arms follow
     swing: float = 1.2
+    land: float = 0.5          # after a touch-down, before the CoM moves on: the controller
+                               # ramps the landed foot's load in over 0.5 s (moving at once,
+                               # the CoM trailed its reference sideways by 12 mm)
     unload: float = 1.0
     release: float = 1.0
     retract: float = 2.0
@@ -653,4 +656,5 @@ class PivotPlanner:
             target = b.feet[swing].copy()
             target[:3] += forward
             b.add('step', tm.swing, support=support, swing=(swing, target), impedance=True)
+            b.add('step', tm.land, impedance=True)     # the landed foot takes its share
         b.add('step', tm.step_shift, com_to=self._feet_centre(b), impedance=True)

@@ -75,6 +75,22 @@ class ControllerConfig:
     foot_force_leak_s: float = 1.0        # the difference returns to 0 with this time constant
     max_foot_height_difference_m: float = 0.005
     balance_filter_stepping: float = 0.02
+    # the box stands on the floor while the robot steps; the palms, carried with the body's
+    # sway and bob, lifted it by 2 to 27 N (of its 29 N) within 0.6 s, which swung the
+    # balancing point faster than its filter follows. In a step both palms yield together
+    # along the faces, forward and up, to keep the forces they had when the step began: an
+    # admittance on the raw forces (on the grip's 20-sample mean with c = 300 N s/m it
+    # oscillated against the stiff contact), springing back to the plan afterwards. The
+    # lift then stayed within 8-23 N.
+    stepping_face_mass: float = 10.0          # [kg] (c dt / m < 1: the Euler step is stable)
+    stepping_face_damping: float = 1000.0     # [N s/m]
+    stepping_face_stiffness: float = 2000.0   # [N/m]
+    max_stepping_face_m: float = 0.005
+    # a swing foot lands up to 80 ms before its plan ends, the stance leg sagging under the
+    # weight; the plan's last 1-2 mm of descent then pushed the leg into the floor (10 kN/s
+    # at the contact). In a step with the hands on an object, a swing foot whose ankle reads
+    # more than this no longer descends, and its servo correction stops integrating.
+    touchdown_force_n: float = 20.0
     end_hold_s: float = 30.0              # a plan that ends with the hands on an object
                                           # holds its last sample this long for the next
                                           # plan (see ControllerCore.holds_its_end)
@@ -140,6 +156,16 @@ class ControllerCore:
         self.sideways = HandImpedance(dt=config.gains.dt, desired_force=0.0,
                                       stiffness=config.sideways_stiffness,
                                       max_offset=config.max_sideways_m)
+        # in a step: both palms along the faces (the box's horizontal tangent and the
+        # vertical), each driven by the sum of the palms' forces along it
+        self.along_faces = [HandImpedance(dt=config.gains.dt, desired_force=0.0, window=1,
+                                          mass=config.stepping_face_mass,
+                                          damping=config.stepping_face_damping,
+                                          stiffness=config.stepping_face_stiffness,
+                                          max_offset=config.max_stepping_face_m)
+                            for _ in range(2)]
+        self._was_stepping = False
+        self._touched_z: dict[str, float] = {}   # swing foot -> target height at touch-down
         self.balance_shift = np.zeros(2)
         self._posture_indices: dict[tuple[str, ...], list[int]] = {}
         self._polygon_cache: tuple = (None, None, None)  # key, polygon, centre
@@ -464,6 +490,13 @@ class ControllerCore:
         """Inward grasp normal of a gripper frame (world): -y of the left, +y of the right."""
         return frame.rotation @ np.array([0.0, -1.0 if side == 'l' else 1.0, 0.0])
 
+    def _face_axes(self, left_gripper: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
+        """Two unit vectors along the grasped side faces: horizontal (forward for the
+        robot: the vertical crossed with the left palm's inward normal) and vertical."""
+        up = np.array([0.0, 0.0, 1.0])
+        t = np.cross(up, self._inward(left_gripper, 'l'))
+        return t / max(np.linalg.norm(t), 1e-9), up
+
     def _limit_impedance(self, hands: dict) -> None:
         """Keep x_H within reach of where the reference hands really got (anti-windup)."""
         if not self._grip_on(hands):
@@ -501,6 +534,7 @@ class ControllerCore:
             points, forces, normal = np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2)
         # the balancing point uses the averaged hand forces, like the impedance (paper: the
         # sensor is noisy, 20 samples at 5 ms are averaged)
+        raw_forces = forces
         self._force_history.append(forces)
         forces = np.mean(np.array(self._force_history), axis=0)
         # static balancing point: shift the CoM reference so that the balancing point sits
@@ -536,14 +570,26 @@ class ControllerCore:
             offset = self.grip.update(float(np.mean(normal)))
             sideways = self.sideways.update(0.5 * float(normal[0] - normal[1])) \
                 if self.config.sideways_compliance else 0.0
+            # along the faces: the object's push on the palms moves them with it; outside a
+            # step the springs bring them back to the plan
+            along = np.zeros(3)
+            for axis, impedance in zip(self._face_axes(targets.frames['l_gripper']),
+                                       self.along_faces):
+                if stepping and not self._was_stepping:   # the push the step starts with
+                    impedance.desired_force = -float(axis @ forces.sum(axis=0))
+                push = -float(axis @ raw_forces.sum(axis=0))
+                along += axis * impedance.update(push if stepping else impedance.desired_force)
             for side, sign in (('l', 1.0), ('r', -1.0)):
                 frame = targets.frames[f'{side}_gripper']
                 targets.frames[f'{side}_gripper'] = pin.SE3(
                     frame.rotation,
-                    frame.translation + (offset + sign * sideways) * self._inward(frame, side))
+                    frame.translation + (offset + sign * sideways) * self._inward(frame, side)
+                    + along)
         else:
             self.grip.reset()
             self.sideways.reset()
+            for impedance in self.along_faces:
+                impedance.reset()
         # swing feet: integrate the measured position error into the reference target. A
         # landed foot keeps the horizontal part until it carries weight: dropped at the
         # touch-down, it pulled the barely loaded foot back along the floor (2.5-3.9 mm
@@ -560,7 +606,11 @@ class ControllerCore:
                 half = 0.5 * self.foot_height_difference * (1.0 if name == 'l_sole' else -1.0)
                 targets.frames[name] = pin.SE3(frame.rotation,
                                                frame.translation + np.array([0.0, 0.0, half]))
-            if name in targets.tracked:
+            landed_early = name in targets.tracked and stepping and float(wrenches.get(
+                f'{name[0]}_ankle', np.zeros(3))[2]) > self.config.touchdown_force_n
+            if landed_early:
+                pass                                  # its correction as at the touch-down
+            elif name in targets.tracked:
                 measured = self.data_meas.oMf[self.model.getFrameId(name)].translation
                 error = targets.frames[name].translation - measured
                 c = self.swing_correction[name] + self.config.swing_feedback * error
@@ -576,8 +626,17 @@ class ControllerCore:
                     # included) or the hands hold an object: dropped
                 self.swing_correction[name] = np.zeros(3)
             frame = targets.frames[name]
-            targets.frames[name] = pin.SE3(frame.rotation,
-                                           frame.translation + self.swing_correction[name])
+            position = frame.translation + self.swing_correction[name]
+            if landed_early:                          # no lower than at the touch-down
+                position[2] = max(position[2], self._touched_z.setdefault(
+                    name, float(position[2])))
+                velocity = targets.frame_velocities.get(name)
+                if velocity is not None and velocity[2] < 0.0:
+                    targets.frame_velocities[name] = velocity * np.array([1, 1, 0, 1, 1, 1])
+            elif name not in targets.tracked:
+                self._touched_z.pop(name, None)
+            targets.frames[name] = pin.SE3(frame.rotation, position)
+        self._was_stepping = stepping
         qp = self.wbc.step(targets)
         self._limit_impedance(hands)
         margin = polygon_margin(com_meas[:2], polygon)
