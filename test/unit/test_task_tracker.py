@@ -97,8 +97,9 @@ def test_a_silent_sim_is_named_as_the_cause():
     t.heard(10.0)
     t.heard_sim(10.0)
     when, failed = _checks(t, 10.0, 15.0)
-    assert 10.0 + SIM_SILENT_S < when <= 10.0 + SIM_SILENT_S + 0.15
-    assert 'no message from the sim for 1.1 s: sim_bridge died or hangs' in failed.message
+    assert 10.0 + SIM_SILENT_S - 1e-9 < when <= 10.0 + SIM_SILENT_S + 0.15
+    assert (f'no message from the sim for {when - 10.0:.1f} s: sim_bridge died or hangs'
+            in failed.message)
 
 
 def test_a_stall_of_this_process_is_not_taken_for_a_silent_controller():

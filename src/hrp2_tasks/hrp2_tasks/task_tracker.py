@@ -18,8 +18,10 @@ RESET_TOLERANCE_S = 0.0025   # controller states older than the newest by more: 
 # dead or hung controller or sim, and the FAILED status goes out within 2 s (issue #12)
 CONTROLLER_SILENT_S = 1.5
 # Wall time without a message from the sim that fails a running task: the sim publishes /clock
-# every tick, at least every lockstep_timeout_s (0.5 s) when no command comes
-SIM_SILENT_S = 1.0
+# every tick, at least every lockstep_timeout_s (0.5 s) when no command comes. At 1.0 s a
+# loaded CI run once took a dead controller for a dead sim (a 1.1 s gap between the held
+# ticks); below CONTROLLER_SILENT_S, so that a dead sim is not taken for a dead controller
+SIM_SILENT_S = 1.3
 # The silence check itself late by more than this: this process was stalled (a long callback),
 # and what arrived meanwhile is not read yet; the check then waits STALL_GRACE_S more
 CHECK_STALL_S = 0.5

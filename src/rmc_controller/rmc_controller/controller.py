@@ -89,7 +89,8 @@ class ControllerConfig:
     # a swing foot lands up to 80 ms before its plan ends, the stance leg sagging under the
     # weight; the plan's last 1-2 mm of descent then pushed the leg into the floor (10 kN/s
     # at the contact). In a step with the hands on an object, a swing foot whose ankle reads
-    # more than this no longer descends, and its servo correction stops integrating.
+    # more than this while its plan still lowers it descends no further, and its servo
+    # correction stops integrating.
     touchdown_force_n: float = 20.0
     end_hold_s: float = 30.0              # a plan that ends with the hands on an object
                                           # holds its last sample this long for the next
@@ -497,6 +498,16 @@ class ControllerCore:
         t = np.cross(up, self._inward(left_gripper, 'l'))
         return t / max(np.linalg.norm(t), 1e-9), up
 
+    def _landed_early(self, name: str, targets: Targets, stepping: bool,
+                      wrenches: dict) -> bool:
+        """Whether swing foot ``name`` is on the floor while its plan still lowers it, in a
+        step with the hands on an object (its ankle reads more than ``touchdown_force_n``)."""
+        velocity = targets.frame_velocities.get(name)
+        return bool(stepping and name in targets.tracked and velocity is not None
+                    and velocity[2] < 0.0
+                    and float(wrenches.get(f'{name[0]}_ankle', np.zeros(3))[2])
+                    > self.config.touchdown_force_n)
+
     def _limit_impedance(self, hands: dict) -> None:
         """Keep x_H within reach of where the reference hands really got (anti-windup)."""
         if not self._grip_on(hands):
@@ -606,16 +617,14 @@ class ControllerCore:
                 half = 0.5 * self.foot_height_difference * (1.0 if name == 'l_sole' else -1.0)
                 targets.frames[name] = pin.SE3(frame.rotation,
                                                frame.translation + np.array([0.0, 0.0, half]))
-            landed_early = name in targets.tracked and stepping and float(wrenches.get(
-                f'{name[0]}_ankle', np.zeros(3))[2]) > self.config.touchdown_force_n
-            if landed_early:
-                pass                                  # its correction as at the touch-down
-            elif name in targets.tracked:
-                measured = self.data_meas.oMf[self.model.getFrameId(name)].translation
-                error = targets.frames[name].translation - measured
-                c = self.swing_correction[name] + self.config.swing_feedback * error
-                limit = self.config.max_swing_correction_m
-                self.swing_correction[name] = np.clip(c, -limit, limit)
+            landed_early = self._landed_early(name, targets, stepping, wrenches)
+            if name in targets.tracked:
+                if not landed_early:                  # else kept as at the touch-down
+                    measured = self.data_meas.oMf[self.model.getFrameId(name)].translation
+                    error = targets.frames[name].translation - measured
+                    c = self.swing_correction[name] + self.config.swing_feedback * error
+                    limit = self.config.max_swing_correction_m
+                    self.swing_correction[name] = np.clip(c, -limit, limit)
             elif self.plan is not None and not use_hands:
                 load = abs(float(wrenches.get(f'{name[0]}_ankle', np.zeros(3))[2])) / (
                     self.wbc.mass * GRAVITY)
@@ -630,9 +639,8 @@ class ControllerCore:
             if landed_early:                          # no lower than at the touch-down
                 position[2] = max(position[2], self._touched_z.setdefault(
                     name, float(position[2])))
-                velocity = targets.frame_velocities.get(name)
-                if velocity is not None and velocity[2] < 0.0:
-                    targets.frame_velocities[name] = velocity * np.array([1, 1, 0, 1, 1, 1])
+                targets.frame_velocities[name] = targets.frame_velocities[name] * np.array(
+                    [1.0, 1.0, 0.0, 1.0, 1.0, 1.0])
             elif name not in targets.tracked:
                 self._touched_z.pop(name, None)
             targets.frames[name] = pin.SE3(frame.rotation, position)
