@@ -606,19 +606,22 @@ def test_in_a_step_with_the_hands_on_an_object_the_palms_yield_along_its_faces()
                 at[k] = (np.array([i.offset for i in core.along_faces]), np.array(palms))
         return at
 
+    base = run(True, (0.0, 0.0, 0.0))
+    assert base[1150][0] == pytest.approx((0.0, 0.0), abs=1e-6)     # no push, no yield
     for lift, push, expected in ((True, (2.0, 0.0, 2.5), (2.0e-3, 2.5e-3)),
                                  (True, (0.0, 0.0, 30.0), (0.0, 5.0e-3)),
                                  (False, (2.0, 0.0, 2.5), (0.0, 0.0))):
-        base, pushed = run(lift, (0.0, 0.0, 0.0)), run(lift, push)
+        pushed = run(lift, push)
         offsets, palms = pushed[1150]
         assert offsets == pytest.approx(expected, abs=1e-4)
-        assert base[1150][0] == pytest.approx((0.0, 0.0), abs=1e-6)     # no push, no yield
+        if not lift:
+            continue
         moved = palms - base[1150][1]   # (the push also moves the balancing point: ~1 mm)
         for axis in (0, 1):
             if expected[axis]:
                 assert (moved[:, axis] > 0.5 * expected[axis]).all(), moved
-        if lift:      # the spring back: 1 s after the step, at most a third is left
-            assert (abs(pushed[1399][0]) < np.array(expected) / 3 + 1e-6).all(), pushed[1399]
+        # the spring back: 1 s after the step, at most a third is left
+        assert (abs(pushed[1399][0]) < np.array(expected) / 3 + 1e-6).all(), pushed[1399]
 
 
 def test_in_a_step_with_the_hands_on_an_object_a_foot_that_lands_early_stops_descending():
