@@ -650,3 +650,28 @@ def test_in_a_step_with_the_hands_on_an_object_a_foot_that_lands_early_stops_des
     # load: +2.5 mm, half its 5 mm limit), not the held height
     assert heights[True, 699] == pytest.approx(
         0.5 * core.config.max_foot_height_difference_m, abs=2e-4), heights
+
+
+def test_in_a_step_with_the_hands_on_an_object_the_measured_com_error_feeds_back():
+    """Stepping with the hands on the box, the measured base (and so the measured CoM) sits
+    5 mm to the left of the reference model's: 60 % of the measured CoM error is added to
+    the CoM reference, which moves the model and with it the measured CoM, so the offset
+    settles where f = 0.6 (-5 mm - f), at -1.875 mm; after the step it fades out. Not
+    outside a step: the same offset leaves the reference alone."""
+    from rmc_controller.controller import ControllerCore
+    quiet = {n: np.zeros(3) for n in ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')}
+    for lift in (True, False):
+        core = ControllerCore()
+        core.wbc.update_kinematics()
+        plan = _holding_plan_with_a_step(core, lift)
+        for k in range(1400):
+            measured = core.wbc.q.copy()
+            measured[1] += 0.005                      # free-flyer y
+            core.tick(k * plan.dt, measured, quiet)
+            if k == 1150:                             # in the step (its window ends at 1200)
+                in_step = core.com_feedback.copy()
+        if not lift:
+            assert np.all(in_step == 0.0) and np.all(core.com_feedback == 0.0)
+            continue
+        assert in_step == pytest.approx((0.0, -0.001875), abs=3e-4), in_step
+        assert np.all(abs(core.com_feedback) < 0.2 * abs(in_step) + 1e-6), core.com_feedback

@@ -92,6 +92,17 @@ class ControllerConfig:
     # more than this while its plan still lowers it descends no further, and its servo
     # correction stops integrating.
     touchdown_force_n: float = 20.0
+    # in a step with the hands on an object the measured CoM trailed its reference sideways
+    # by up to 12 mm after a touch-down and sagged 5 mm off it in single support (servo and
+    # ankle compliance: the reference model does not see it). There, this share of the
+    # measured error is added to the reference, low-passed per tick and limited; outside a
+    # step it fades out at com_feedback_fade per tick. (Integrated instead, 0.005 per tick,
+    # it overshot: 14.0 mm; a share of 0.3: 10.3 mm, 0.6: 9.1-9.3, 0.8-1.0: 10.1-10.2 and
+    # 11.3-11.7 mm in the hold after the steps; 3-sequence runs.)
+    com_feedback: float = 0.6
+    com_feedback_filter: float = 0.1
+    max_com_feedback_m: float = 0.01
+    com_feedback_fade: float = 0.01
     end_hold_s: float = 30.0              # a plan that ends with the hands on an object
                                           # holds its last sample this long for the next
                                           # plan (see ControllerCore.holds_its_end)
@@ -167,6 +178,7 @@ class ControllerCore:
                             for _ in range(2)]
         self._was_stepping = False
         self._touched_z: dict[str, float] = {}   # swing foot -> target height at touch-down
+        self.com_feedback = np.zeros(2)   # CoM reference offset for the measured error [m]
         self.balance_shift = np.zeros(2)
         self._posture_indices: dict[tuple[str, ...], list[int]] = {}
         self._polygon_cache: tuple = (None, None, None)  # key, polygon, centre
@@ -498,6 +510,19 @@ class ControllerCore:
         t = np.cross(up, self._inward(left_gripper, 'l'))
         return t / max(np.linalg.norm(t), 1e-9), up
 
+    def _com_feedback_update(self, stepping: bool, error: np.ndarray) -> None:
+        """In a step with the hands on an object, low-pass ``com_feedback`` times the
+        measured CoM error (reference minus measured, xy) into the reference offset;
+        elsewhere let the offset fade (see :class:`ControllerConfig`)."""
+        cfg = self.config
+        if stepping:
+            limit = cfg.max_com_feedback_m
+            wanted = np.clip(cfg.com_feedback * error, -limit, limit)
+            self.com_feedback = self.com_feedback + cfg.com_feedback_filter * (
+                wanted - self.com_feedback)
+        else:
+            self.com_feedback = self.com_feedback * (1.0 - cfg.com_feedback_fade)
+
     def _landed_early(self, name: str, targets: Targets, stepping: bool,
                       wrenches: dict) -> bool:
         """Whether swing foot ``name`` is on the floor while its plan still lowers it, in a
@@ -570,6 +595,8 @@ class ControllerCore:
             self.balance_shift = (1 - a) * self.balance_shift
         # the shifted reference and its rate: without the rate the CoM trails the shift
         targets.com[:2] += self.balance_shift
+        self._com_feedback_update(stepping, targets.com[:2] - com_meas[:2])
+        targets.com[:2] += self.com_feedback
         targets.com_velocity = targets.com_velocity.copy()
         targets.com_velocity[:2] += (self.balance_shift - previous_shift) / self.config.gains.dt
         # grip impedance (eq. 4) on the internal force: x_H inward on both palms
