@@ -10,6 +10,7 @@ from fuzzing import ANY_FLOAT, EXAMPLES, FRAMES, FUZZ, internal_error, quaternio
 from hrp2_bringup.graph import NodeSpec
 from hrp2_interfaces.msg import ContactArray, Obstacle, SimStatus, TaskStatus, WbcState
 from hrp2_interfaces.srv import RequestStepOver
+from hrp2_tasks.stamps import header_seconds
 from hypothesis import assume, given, settings
 from hypothesis import example as hypothesis_example
 from hypothesis import strategies as st
@@ -117,8 +118,11 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
     until the feet are side by side again, the robot ends balanced on both feet, the task
     ends CANCELED, and a new request is accepted (it needs the feet side by side)."""
     graph, request, seen = stack
-    wbc, touches = [], []
+    wbc, touches, stamps = [], [], []
     graph.node.create_subscription(WbcState, '/wbc/state', wbc.append, QOS)
+    # each status's stamp against the simulated time when it arrives (the newest /odom)
+    graph.node.create_subscription(TaskStatus, '/task/status', lambda m: stamps.append(
+        (header_seconds(m), header_seconds(seen['odom'][-1]))), QOS)
     graph.node.create_subscription(ContactArray, '/sim/contacts', lambda m: touches.extend(
         c for c in m.contacts if c.kind == 'robot_obstacle'), QOS)
     nothing = graph.call(Trigger, '/stepover/cancel', Trigger.Request(), timeout_s=10)
@@ -163,6 +167,35 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
     assert not touches, touches[:3]       # the foot came back over the box without touching it
     again = request(_obstacle(0.05, 0.15), dry_run=True)
     assert again.accepted, again.message
+    # stamped with the simulated time, though the planner follows no /clock (below)
+    assert len(stamps) > 5
+    assert max(abs(status - sim) for status, sim in stamps) < 0.25, stamps
+
+
+def test_the_sim_and_the_task_nodes_follow_no_clock(graph):
+    """Started with ``use_sim_time`` true, neither the sim (the clock's source) nor the task
+    nodes nor their helper nodes subscribe ``/clock``: each /clock message woke their
+    executors (18 % and 13 % of a core in a lockstep step-over). The task nodes still stamp
+    with the simulated time (the planner: above)."""
+    graph.start_all([
+        NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'stepover'},
+                 use_sim_time=True, wait_for_topics=('/clock',)),
+        NodeSpec('feasibility_service', 'feasibility_server', use_sim_time=True,
+                 wait_for_services=('/feasibility/check',)),
+        NodeSpec('stepover_planner', 'stepover_planner', use_sim_time=True,
+                 wait_for_services=('/stepover/request',)),
+        NodeSpec('pivot_manager', 'pivot_manager', use_sim_time=True,
+                 wait_for_services=('/pivot/request',))])
+
+    def subscribers():
+        return {i.node_name for i in graph.node.get_subscriptions_info_by_topic('/clock')}
+    # what use_sim_time does to a node, and the task nodes' watchdogs sampling /clock
+    assert graph.spin_until(lambda: {'feasibility_server', 'stepover_planner_sampled',
+                                     'pivot_manager_sampled'} <= subscribers(),
+                            timeout_s=30), subscribers()
+    assert not subscribers() & {'sim_bridge', 'sim_bridge_commands', 'stepover_planner',
+                                'stepover_planner_client', 'pivot_manager',
+                                'pivot_manager_client'}, subscribers()
 
 
 def _cpu_seconds(pid: int) -> float:

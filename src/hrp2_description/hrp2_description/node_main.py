@@ -11,6 +11,7 @@ from typing import Any, Callable
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from hrp2_description.parameters import ParameterError, help_text
 
@@ -33,6 +34,12 @@ def answered_help(doc: str, argv: list[str], parameters: tuple = ()) -> bool:
         sys.stdout = open(os.devnull, 'w')
     return True
 
+
+# ``parameter_overrides`` of a node that must not follow ``/clock`` whatever its parameters
+# say: with ``use_sim_time`` rclpy subscribes ``/clock`` (200 Hz) on the node and every message
+# wakes its executor. In the sim (the clock's source) that took 18 % of a core and in the
+# step-over planner 13 %, on two cores that the lockstep graph is short of.
+NO_SIM_TIME = [Parameter('use_sim_time', Parameter.Type.BOOL, False)]
 
 REFUSAL_FLAGS = ('accepted', 'success', 'feasible')   # response fields set False on an error
 

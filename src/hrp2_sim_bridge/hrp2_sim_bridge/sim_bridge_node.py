@@ -18,6 +18,9 @@ counted, the last valid command is held); out-of-limit targets are clamped and c
 A diverged simulation stops stepping and says so on ``/sim/status`` until ``/sim/reset``.
 Latched: ``/robot_description``, ``/scene/obstacle`` and ``/sim/scene`` (the whole scene as
 JSON, what a re-simulation of a recorded bag rebuilds).
+
+The bridge is the clock: it stamps everything with the simulated time and publishes
+``/clock``, and never follows a ``/clock`` itself (``use_sim_time`` is ignored).
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from hrp2_interfaces.msg import ContactArray, Obstacle, RobotState, SimStatus
 from hrp2_interfaces.srv import ResetSim
 from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -47,7 +50,8 @@ from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
 from hrp2_description.mujoco_scene import (
     CLEAR_OF_TOES_X, OBJECT_RANGES, OBSTACLE_RANGES, SCENARIOS, ObjectSpec, ObstacleSpec,
     SceneError, SceneSpec, default_scene, validate_scene)
-from hrp2_description.node_main import run_node, service_guard
+from hrp2_description.direct_subscription import DirectSubscription
+from hrp2_description.node_main import NO_SIM_TIME, run_node, service_guard
 from hrp2_description.parameters import Param, ParameterError, declare
 from hrp2_description.quaternion import (
     level_yaw, quat_xyzw_to_matrix, wxyz_to_xyzw, yaw_quat_xyzw)
@@ -200,7 +204,7 @@ class SimBridge(Node):
         Args:
             start_loop: start the stepping thread (benchmarks call :meth:`tick` themselves).
         """
-        super().__init__('sim_bridge')
+        super().__init__('sim_bridge', parameter_overrides=NO_SIM_TIME)
         v = declare(self, PARAMETERS)
         self.config = BridgeConfig(
             scenario=v['scenario'], lockstep=v['lockstep'],
@@ -254,14 +258,14 @@ class SimBridge(Node):
         self._tick_publishers = (self.pub_clock, self.pub_robot_state, self.pub_joints,
                                  self.pub_odom, *self.pub_ft.values(), self.pub_imu,
                                  self.pub_object, self.pub_contacts, self.pub_status)
-        # the commands are taken on the sim thread itself, by an executor of its own: handing
-        # each one over from this node's executor cost 0.65 ms per tick (median, measured)
+        # the commands are taken on the sim thread itself, from a node no executor spins:
+        # handing each one over from this node's executor cost 0.65 ms per tick (median,
+        # measured), and an executor of its own a quarter of the sim's CPU
         self._command_node = Node('sim_bridge_commands', context=self.context,
-                                  start_parameter_services=False)
-        self._command_node.create_subscription(JointState, '/joint_commands', self._on_command,
-                                               STATE_QOS)
-        self._command_executor = SingleThreadedExecutor(context=self.context)
-        self._command_executor.add_node(self._command_node)
+                                  start_parameter_services=False,
+                                  parameter_overrides=NO_SIM_TIME)
+        self._commands = DirectSubscription(self._command_node, JointState, '/joint_commands',
+                                            STATE_QOS)
         self.create_service(ResetSim, '/sim/reset', service_guard(
                                 self.get_logger(), '/sim/reset', self._on_reset),
                             callback_group=MutuallyExclusiveCallbackGroup())
@@ -365,8 +369,7 @@ class SimBridge(Node):
                 with self._lock:
                     self.lockstep_misses += 1
         elif self._running:
-            for _ in range(3):   # whatever commands came meanwhile (one per tick, normally)
-                self._command_executor.spin_once(timeout_sec=0.0)
+            self._take_commands()   # whatever came meanwhile (one per tick, normally)
         with self._lock:
             try:
                 self.sim.step()
@@ -401,8 +404,13 @@ class SimBridge(Node):
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 break
-            self._command_executor.spin_once(timeout_sec=remaining)
+            if self._commands.wait(remaining):
+                self._take_commands()
         return self._command_event.is_set()
+
+    def _take_commands(self) -> None:
+        for msg in self._commands.take_all():
+            self._on_command(msg)
 
     # -- publishing ---------------------------------------------------------------------
     def _prepare_messages(self) -> None:
@@ -532,9 +540,9 @@ class SimBridge(Node):
         """Stop the simulation thread."""
         self._running = False
         self._command_event.set()
+        self._commands.wake()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
-        self._command_executor.shutdown(timeout_sec=0.5)
         self._command_node.destroy_node()
 
 

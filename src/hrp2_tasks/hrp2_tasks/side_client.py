@@ -46,7 +46,8 @@ class SideClient:
     def __init__(self, name: str) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-        self.node = rclpy.create_node(name)
+        from hrp2_description.node_main import NO_SIM_TIME
+        self.node = rclpy.create_node(name, parameter_overrides=NO_SIM_TIME)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self._probes: dict = {}      # client -> its probe request
@@ -134,7 +135,8 @@ class SampledTopics:
     def __init__(self, name: str, topics: dict[str, tuple[type, str]]) -> None:
         from rclpy.node import Node
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        self.node = Node(name, start_parameter_services=False)
+        from hrp2_description.node_main import NO_SIM_TIME
+        self.node = Node(name, start_parameter_services=False, parameter_overrides=NO_SIM_TIME)
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self._subscriptions = {
             key: self.node.create_subscription(cls, topic, lambda _: None, qos, raw=True)
@@ -156,7 +158,9 @@ class SampledTopics:
 class TaskSamples:
     """``/wbc/state`` and ``/clock`` of a task node, sampled every :attr:`PERIOD_S` on a
     timer of that node: they come at 200 Hz and carry the running task's progress and its
-    watchdog (a :class:`~hrp2_tasks.task_tracker.TaskTracker`).
+    watchdog (a :class:`~hrp2_tasks.task_tracker.TaskTracker`). The task node runs without
+    ``use_sim_time`` (it would subscribe ``/clock`` on the node itself); :meth:`sim_time` is
+    the simulated time it stamps its messages with.
 
     Args:
         owner: the task node (its executor runs the timer).
@@ -177,6 +181,7 @@ class TaskSamples:
                                            'clock': (Clock, '/clock')})
         self._owner, self._tracker = owner, tracker
         self._on_state, self._on_failed = on_state, on_failed
+        self._sim_time = 0.0
         owner.create_timer(self.PERIOD_S, self._sample,
                            clock=WallClock(clock_type=ClockType.STEADY_TIME))
 
@@ -184,8 +189,7 @@ class TaskSamples:
         """What was heard since the last period: the newest state while a task runs, and a
         failure when the controller or the sim went silent."""
         now = time.monotonic()
-        if self.topics.latest('clock') is not None:
-            self._tracker.heard_sim(now)
+        self._read_clock(now)
         state = self.newest_state(now) if self._tracker.running else None
         silent = self._tracker.check_silence(now)
         if state is not None:
@@ -193,6 +197,22 @@ class TaskSamples:
         if silent is not None:
             self._owner.get_logger().error(silent.message)
             self._on_failed(silent)
+
+    def sim_time(self) -> float:
+        """The newest simulated time on ``/clock`` [s] (0 before the first), read now: what
+        ``get_clock().now()`` gives a node with ``use_sim_time``."""
+        self._read_clock(time.monotonic())
+        return self._sim_time
+
+    def _read_clock(self, wall_s: float) -> None:
+        from rclpy.serialization import deserialize_message
+        from rosgraph_msgs.msg import Clock
+
+        from hrp2_tasks.stamps import stamp_to_seconds
+        raw = self.topics.latest('clock')
+        if raw is not None:
+            self._sim_time = stamp_to_seconds(deserialize_message(raw, Clock).clock)
+            self._tracker.heard_sim(wall_s)
 
     def newest_state(self, wall_s: float):
         """The newest controller state since the last read (None if none came), told to

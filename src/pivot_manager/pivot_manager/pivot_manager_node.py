@@ -37,14 +37,14 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from hrp2_description.joint_names import JOINT_NAMES
-from hrp2_description.node_main import run_node, service_guard
+from hrp2_description.node_main import NO_SIM_TIME, run_node, service_guard
 from hrp2_description.parameters import Param, declare
 from hrp2_description.quaternion import quat_xyzw_to_matrix
 from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
 from hrp2_tasks.side_client import SideClient, SideClientError, TaskSamples, execute_probe
 from hrp2_tasks.start_state import start_state_from_configuration
-from hrp2_tasks.stamps import header_seconds
+from hrp2_tasks.stamps import header_seconds, seconds_to_stamp
 from hrp2_tasks.task_action import TaskAction
 from hrp2_tasks.task_tracker import FAILED, TaskTracker
 from pivot_manager.pivot_geometry import Box, displacement
@@ -65,7 +65,7 @@ class PivotManagerNode(Node):
     """See the module docstring."""
 
     def __init__(self) -> None:
-        super().__init__('pivot_manager')
+        super().__init__('pivot_manager', parameter_overrides=NO_SIM_TIME)
         v = declare(self, PARAMETERS)
         self.box_size = (v['object_width'], v['object_depth'], v['object_height'])
         self.planner = PivotPlanner()
@@ -142,7 +142,7 @@ class PivotManagerNode(Node):
         msg = TaskStatus(task_id=status.task_id, task='pivot', state=status.state,
                          phase=status.phase, progress=float(status.progress),
                          message=status.message)
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = seconds_to_stamp(self.sampled.sim_time())
         self.pub_status.publish(msg)
         self.action.update(status)
 

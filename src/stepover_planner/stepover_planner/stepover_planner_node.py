@@ -49,12 +49,12 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
-from hrp2_description.node_main import run_node, service_guard
+from hrp2_description.node_main import NO_SIM_TIME, run_node, service_guard
 from hrp2_description.quaternion import level_yaw
 from hrp2_description.robot_model import configuration, load_pinocchio_model
 from hrp2_tasks.plan import plan_to_msg
 from hrp2_tasks.side_client import SideClient, SideClientError, TaskSamples, execute_probe
-from hrp2_tasks.stamps import header_seconds
+from hrp2_tasks.stamps import header_seconds, seconds_to_stamp
 from hrp2_tasks.task_action import TaskAction
 from hrp2_tasks.task_tracker import RUNNING, Status, TaskTracker
 from hrp2_tasks.start_state import start_state_from_configuration
@@ -73,7 +73,7 @@ class StepOverPlannerNode(Node):
     """See the module docstring."""
 
     def __init__(self) -> None:
-        super().__init__('stepover_planner')
+        super().__init__('stepover_planner', parameter_overrides=NO_SIM_TIME)
         self.planner = StepOverPlanner()
         self.model = load_pinocchio_model()
         self.obstacle: ObstacleMsg | None = None
@@ -135,7 +135,7 @@ class StepOverPlannerNode(Node):
         msg = TaskStatus(task_id=status.task_id, task='stepover', state=status.state,
                          phase=status.phase, progress=float(status.progress),
                          message=status.message)
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = seconds_to_stamp(self.sampled.sim_time())
         self.pub_status.publish(msg)
         self.action.update(status)
 

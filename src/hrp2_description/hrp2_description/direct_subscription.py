@@ -1,0 +1,58 @@
+"""A subscription read without an executor: wait for it, take what came.
+
+rclpy's executors rebuild a wait set from every entity of their nodes on each pass, in
+Python: for the sim's one ``/joint_commands`` subscription that was a quarter of the sim's
+CPU in a lockstep step-over (py-spy, 2026-12-18). Here the wait set holds that one
+subscription and is waited on directly; no callback runs, the caller takes the messages.
+"""
+
+from __future__ import annotations
+
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.utilities import timeout_sec_to_nsec
+
+
+class DirectSubscription:
+    """One subscription of ``node`` (which no executor may spin).
+
+    Args:
+        node: owns the subscription.
+        msg_type: message class.
+        topic: topic name.
+        qos: QoS profile or depth.
+        raw: take serialized bytes instead of message objects.
+    """
+
+    def __init__(self, node: Node, msg_type, topic: str, qos, raw: bool = False) -> None:
+        self.subscription = node.create_subscription(msg_type, topic, lambda _: None, qos,
+                                                     raw=raw)
+        self._wake = GuardCondition(None, None, context=node.context)
+        self._wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, node.context.handle)
+
+    def wait(self, timeout_s: float) -> bool:
+        """Block until a message is ready, :meth:`wake` is called or ``timeout_s`` passed;
+        True when a message is ready."""
+        handle = self.subscription.handle
+        with handle, self._wake.handle:
+            self._wait_set.clear_entities()
+            self._wait_set.add_subscription(handle)
+            self._wait_set.add_guard_condition(self._wake.handle)
+            self._wait_set.wait(timeout_sec_to_nsec(max(0.0, timeout_s)))
+            return handle.pointer in self._wait_set.get_ready_entities('subscription')
+
+    def wake(self) -> None:
+        """End a :meth:`wait` of another thread now (e.g. to stop it)."""
+        self._wake.trigger()
+
+    def take_all(self) -> list:
+        """Every message that came since the last take, oldest first (maybe none)."""
+        out = []
+        handle = self.subscription.handle
+        with handle:
+            while True:
+                got = handle.take_message(self.subscription.msg_type, self.subscription.raw)
+                if got is None:
+                    return out
+                out.append(got[0])
