@@ -185,7 +185,9 @@ def test_the_sim_and_the_task_nodes_follow_no_clock(graph):
         NodeSpec('stepover_planner', 'stepover_planner', use_sim_time=True,
                  wait_for_services=('/stepover/request',)),
         NodeSpec('pivot_manager', 'pivot_manager', use_sim_time=True,
-                 wait_for_services=('/pivot/request',))])
+                 wait_for_services=('/pivot/request',)),
+        NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=True,
+                 wait_for_services=('/wbc/execute',))])
 
     def subscribers():
         return {i.node_name for i in graph.node.get_subscriptions_info_by_topic('/clock')}
@@ -195,7 +197,7 @@ def test_the_sim_and_the_task_nodes_follow_no_clock(graph):
                             timeout_s=30), subscribers()
     assert not subscribers() & {'sim_bridge', 'sim_bridge_commands', 'stepover_planner',
                                 'stepover_planner_client', 'pivot_manager',
-                                'pivot_manager_client'}, subscribers()
+                                'pivot_manager_client', 'rmc_controller'}, subscribers()
 
 
 def _cpu_seconds(pid: int) -> float:

@@ -30,7 +30,7 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
-from hrp2_description.node_main import run_node, service_guard
+from hrp2_description.node_main import NO_SIM_TIME, run_node, service_guard
 from hrp2_description.parameters import Param, declare
 from hrp2_description.wire import (
     FixedLayout, RobotStateView, read_robot_state, set_array, wbc_state_bytes)
@@ -90,7 +90,7 @@ class RmcControllerNode(Node):
     """Thin ROS shell around :class:`ControllerCore`."""
 
     def __init__(self) -> None:
-        super().__init__('rmc_controller')
+        super().__init__('rmc_controller', parameter_overrides=NO_SIM_TIME)
         self.config = NodeConfig(**declare(self, PARAMETERS))
         self._restart()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
