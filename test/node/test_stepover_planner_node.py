@@ -172,11 +172,11 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
     assert max(abs(status - sim) for status, sim in stamps) < 0.25, stamps
 
 
-def test_the_sim_and_the_task_nodes_follow_no_clock(graph):
-    """Started with ``use_sim_time`` true, neither the sim (the clock's source) nor the task
-    nodes nor their helper nodes subscribe ``/clock``: each /clock message woke their
-    executors (18 % and 13 % of a core in a lockstep step-over). The task nodes still stamp
-    with the simulated time (the planner: above)."""
+def test_the_sim_the_controller_and_the_task_nodes_follow_no_clock(graph):
+    """Started with ``use_sim_time`` true, neither the sim (the clock's source) nor the
+    controller nor the task nodes nor their helper nodes subscribe ``/clock``: each /clock
+    message woke their executors (18 % and 13 % of a core in a lockstep step-over). The task
+    nodes still stamp with the simulated time (the planner: above)."""
     graph.start_all([
         NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={'scenario': 'stepover'},
                  use_sim_time=True, wait_for_topics=('/clock',)),
