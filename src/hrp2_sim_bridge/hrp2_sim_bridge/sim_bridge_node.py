@@ -59,7 +59,7 @@ from hrp2_description.robot_model import urdf_text
 from hrp2_description.wire import (
     FixedLayout, contact_array_bytes, set_array, set_point, set_pose, set_quaternion)
 from hrp2_description.world_constants import STATE_HISTORY_DEPTH
-from hrp2_tasks.stamps import header_seconds, seconds_to_stamp
+from hrp2_tasks.stamps import header_seconds, seconds_to_sec_nanosec, seconds_to_stamp
 from hrp2_sim_bridge.simulation import FT_SITES, CommandError, Simulation, SimulationDiverged
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -460,10 +460,8 @@ class SimBridge(Node):
         soles on the floor count) and once when they end (an empty array), not on every
         contact-free tick.
         """
-        stamp = seconds_to_stamp(s.time)
-        sec, nanosec = stamp.sec, stamp.nanosec
-        wrenches = np.concatenate([np.concatenate((w.force, w.torque))
-                                   for w in s.wrenches.values()])
+        sec, nanosec = seconds_to_sec_nanosec(s.time)
+        wrenches = s.wrench_array.reshape(-1)
         base = np.concatenate((s.base_position, s.base_quat_xyzw))
         # the controller's one message first: it starts while the standard topics go out
         self.pub_robot_state.publish(self._wire_robot_state.filled(

@@ -70,6 +70,7 @@ class SimState:
     base_linear_velocity: np.ndarray  # world frame [m/s]
     base_angular_velocity: np.ndarray  # base frame [rad/s]
     wrenches: dict[str, Wrench]       # 'l_ankle', 'r_ankle', 'l_wrist', 'r_wrist'
+    wrench_array: np.ndarray          # the same, (4, 6): force then torque per row
     imu_gyro: np.ndarray              # base frame [rad/s]
     imu_accel: np.ndarray             # base frame [m/s^2], includes gravity reaction
     contacts: list[ContactInfo]
@@ -124,13 +125,17 @@ class Simulation:
         self.joint_upper = model.jnt_range[[model.joint(n).id for n in JOINT_NAMES], 1].copy()
         base = model.joint('base_free')
         self._base_qpos, self._base_dof = base.qposadr[0], base.dofadr[0]
-        self._sensor = {name: (model.sensor(f'{name}_force').adr[0],
-                               model.sensor(f'{name}_torque').adr[0]) for name in FT_SITES}
+        # every sensor's force then torque, FT_SITES order: one gather per state
+        self._wrench_index = np.concatenate([
+            np.arange(model.sensor(f'{name}_{part}').adr[0],
+                      model.sensor(f'{name}_{part}').adr[0] + 3)
+            for name in FT_SITES for part in ('force', 'torque')])
         self._gyro = model.sensor('imu_gyro').adr[0]
         self._accel = model.sensor('imu_accelerometer').adr[0]
         self._object_body = model.body('object').id if scene.object is not None else None
         self._geom_kind = self._classify_geoms()
         self._geom_names = [model.geom(g).name for g in range(model.ngeom)]
+        self._box_geoms = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_BOX)
         self._geom_body_names = [model.body(model.geom_bodyid[g]).name
                                  for g in range(model.ngeom)]
         self._pair_kind: dict[tuple[int, int], str | None] = {}
@@ -215,12 +220,13 @@ class Simulation:
         return float(self.data.time)
 
     # -- state ----------------------------------------------------------------------------
-    def _wrench(self, name: str) -> Wrench:
-        f_adr, t_adr = self._sensor[name]
-        # MuJoCo reports what the parent exerts on the sensor's child body; negate to get what
-        # the outer side (sole or hand, and what it touches) exerts on the robot.
-        return Wrench(force=-self.data.sensordata[f_adr:f_adr + 3].copy(),
-                      torque=-self.data.sensordata[t_adr:t_adr + 3].copy())
+    def wrench_array(self) -> np.ndarray:
+        """(len(FT_SITES), 6): each sensor's force [N] and torque [N*m] on the robot.
+
+        MuJoCo reports what the parent exerts on the sensor's child body; negated, it is what
+        the outer side (sole or hand, and what it touches) exerts on the robot.
+        """
+        return (-self.data.sensordata[self._wrench_index]).reshape(len(FT_SITES), 6)
 
     def _contact_kind(self, g1: int, g2: int) -> str | None:
         """What a contact between two geoms is (None: not reported), cached per pair."""
@@ -270,6 +276,7 @@ class Simulation:
         """A snapshot of the world (arrays are copies)."""
         d = self.data
         b = self._base_qpos
+        wrench_array = self.wrench_array()
         obj = None
         if self._object_body is not None:
             obj = (d.xpos[self._object_body].copy(), wxyz_to_xyzw(d.xquat[self._object_body]))
@@ -282,7 +289,9 @@ class Simulation:
             base_quat_xyzw=wxyz_to_xyzw(d.qpos[b + 3:b + 7]),
             base_linear_velocity=d.qvel[self._base_dof:self._base_dof + 3].copy(),
             base_angular_velocity=d.qvel[self._base_dof + 3:self._base_dof + 6].copy(),
-            wrenches={name: self._wrench(name) for name in FT_SITES},
+            wrenches={name: Wrench(force=w[:3], torque=w[3:])
+                      for name, w in zip(FT_SITES, wrench_array)},
+            wrench_array=wrench_array,
             imu_gyro=d.sensordata[self._gyro:self._gyro + 3].copy(),
             imu_accel=d.sensordata[self._accel:self._accel + 3].copy(),
             contacts=self.contacts(),
@@ -295,11 +304,6 @@ class Simulation:
 
     def geom_boxes(self) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
         """(name, world position, world rotation matrix, full size) of every box geom."""
-        boxes = []
-        for gid in range(self.model.ngeom):
-            if self.model.geom_type[gid] != mujoco.mjtGeom.mjGEOM_BOX:
-                continue
-            boxes.append((self.model.geom(gid).name, self.data.geom_xpos[gid].copy(),
-                          self.data.geom_xmat[gid].reshape(3, 3).copy(),
-                          2.0 * self.model.geom_size[gid].copy()))
-        return boxes
+        return [(self._geom_names[gid], self.data.geom_xpos[gid].copy(),
+                 self.data.geom_xmat[gid].reshape(3, 3).copy(), 2.0 * self.model.geom_size[gid])
+                for gid in self._box_geoms]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 
 def stamp_to_seconds(stamp) -> float:
     """Seconds of a builtin_interfaces/Time (or anything with sec and nanosec)."""
@@ -13,10 +15,15 @@ def header_seconds(msg) -> float:
     return stamp_to_seconds(msg.header.stamp)
 
 
+def seconds_to_sec_nanosec(t: float) -> tuple[int, int]:
+    """(sec, nanosec) of ``t`` seconds, rounded to the nanosecond (no message object: the
+    sim's per-tick stamps)."""
+    sec = math.floor(t + 1e-9)
+    return sec, round((t - sec) * 1e9) % 1_000_000_000
+
+
 def seconds_to_stamp(t: float):
     """builtin_interfaces/Time of ``t`` seconds (rounded to the nanosecond)."""
-    import math
-
     from builtin_interfaces.msg import Time
-    sec = int(math.floor(t + 1e-9))
-    return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+    sec, nanosec = seconds_to_sec_nanosec(t)
+    return Time(sec=sec, nanosec=nanosec)
