@@ -53,14 +53,16 @@ def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(task
     for name in ('pivot_footprints.png', 'pivot_grasp_forces.png', 'pivot_balance.png'):
         assert (out / name).stat().st_size > 10_000
     # the bag alone gives the same numbers and figures (scripts/replay.py)
+    # (both at once: each decodes the whole bag on one core, 31 s one after the other)
     replay = REPO_ROOT / 'scripts' / 'replay.py'
-    check = subprocess.run([sys.executable, str(replay), str(out), '--check'],
-                           capture_output=True, text=True, timeout=600)
-    print(check.stdout[-3000:], check.stderr[-2000:])
-    assert check.returncode == 0 and 'object_displacement_m.x' in check.stdout
-    plot = subprocess.run([sys.executable, str(replay), str(out), '--plot', str(tmp_path / 'f')],
-                          capture_output=True, text=True, timeout=600)
-    assert plot.returncode == 0, plot.stderr
+    check, plot = [subprocess.Popen([sys.executable, str(replay), str(out), *mode],
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                   for mode in (['--check'], ['--plot', str(tmp_path / 'f')])]
+    check_out, check_err = check.communicate(timeout=600)
+    plot_err = plot.communicate(timeout=600)[1]
+    print(check_out[-3000:], check_err[-2000:])
+    assert check.returncode == 0 and 'object_displacement_m.x' in check_out
+    assert plot.returncode == 0, plot_err
     import matplotlib.image as mpimg
     import numpy as np
     for name in ('pivot_footprints.png', 'pivot_grasp_forces.png', 'pivot_balance.png'):
