@@ -135,24 +135,19 @@ class SampledTopics:
     def __init__(self, name: str, topics: dict[str, tuple[type, str]]) -> None:
         from rclpy.node import Node
         from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        from hrp2_description.direct_subscription import DirectSubscription
         from hrp2_description.node_main import NO_SIM_TIME
         self.node = Node(name, start_parameter_services=False, parameter_overrides=NO_SIM_TIME)
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self._subscriptions = {
-            key: self.node.create_subscription(cls, topic, lambda _: None, qos, raw=True)
-            for key, (cls, topic) in topics.items()}
+        self._subscriptions = {key: DirectSubscription(self.node, cls, topic, qos, raw=True)
+                               for key, (cls, topic) in topics.items()}
 
     def latest(self, key: str) -> bytes | None:
         """The newest message of that topic since the last call (serialized), None if none
         came."""
-        subscription = self._subscriptions[key]
-        newest = None
-        with subscription.handle:
-            while True:
-                got = subscription.handle.take_message(subscription.msg_type, True)
-                if got is None:
-                    return newest
-                newest = got[0]
+        taken = self._subscriptions[key].take_all()
+        return taken[-1] if taken else None
 
 
 class TaskSamples:
