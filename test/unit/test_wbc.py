@@ -586,7 +586,7 @@ def test_in_a_step_with_the_hands_on_an_object_the_palms_yield_along_its_faces()
     """Stepping with the hands on the box, the box pushes both palms forward (2 N each) and
     up (2.5 N each) more than when the step began: both palms go with it along the faces
     by the sum over the spring (4 N and 5 N at 2000 N/m: 2.0 and 2.5 mm), and no further
-    than 5 mm for a push beyond that; the reference palms are that much further along the
+    than 3 mm for a push beyond that; the reference palms are that much further along the
     push than without it (less the whole-body QP's compromise); once the step is over the
     spring takes them back. Not outside a step: no yield."""
     from rmc_controller.controller import ControllerCore
@@ -609,7 +609,7 @@ def test_in_a_step_with_the_hands_on_an_object_the_palms_yield_along_its_faces()
     base = run(True, (0.0, 0.0, 0.0))
     assert base[1150][0] == pytest.approx((0.0, 0.0), abs=1e-6)     # no push, no yield
     for lift, push, expected in ((True, (2.0, 0.0, 2.5), (2.0e-3, 2.5e-3)),
-                                 (True, (0.0, 0.0, 30.0), (0.0, 5.0e-3)),
+                                 (True, (0.0, 0.0, 30.0), (0.0, 3.0e-3)),
                                  (False, (2.0, 0.0, 2.5), (0.0, 0.0))):
         pushed = run(lift, push)
         offsets, palms = pushed[1150]

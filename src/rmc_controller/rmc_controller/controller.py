@@ -81,11 +81,13 @@ class ControllerConfig:
     # along the faces, forward and up, to keep the forces they had when the step began: an
     # admittance on the raw forces (on the grip's 20-sample mean with c = 300 N s/m it
     # oscillated against the stiff contact), springing back to the plan afterwards. The
-    # lift then stayed within 8-23 N.
+    # lift then stayed within 8-23 N. Limited to 3 mm: at 5 mm a 7-degree pivot's steps
+    # reached 12.3 mm of balancing-point error (the palms came to carry 27 of the box's
+    # 29 N, then 8 N 30 ms later), 10.4-10.5 mm at 3 mm, 15.3 mm at 10 mm (4-sequence runs).
     stepping_face_mass: float = 10.0          # [kg] (c dt / m < 1: the Euler step is stable)
     stepping_face_damping: float = 1000.0     # [N s/m]
     stepping_face_stiffness: float = 2000.0   # [N/m]
-    max_stepping_face_m: float = 0.005
+    max_stepping_face_m: float = 0.003
     # a swing foot lands up to 80 ms before its plan ends, the stance leg sagging under the
     # weight; the plan's last 1-2 mm of descent then pushed the leg into the floor (10 kN/s
     # at the contact). In a step with the hands on an object, a swing foot whose ankle reads
