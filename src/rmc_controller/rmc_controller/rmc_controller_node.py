@@ -17,9 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import os
 import threading
-import traceback
 
 import numpy as np
 from hrp2_interfaces.msg import RobotState, WbcState
@@ -31,7 +29,6 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
-from hrp2_description.direct_subscription import DirectSubscription
 from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
 from hrp2_description.node_main import NO_SIM_TIME, run_node, service_guard
 from hrp2_description.parameters import Param, declare
@@ -100,16 +97,8 @@ class RmcControllerNode(Node):
         self._last_state_wall = self._wall.now()
         self.pub_command = self.create_publisher(JointState, '/joint_commands', PUBLISHER_QOS)
         self.pub_state = self.create_publisher(WbcState, '/wbc/state', PUBLISHER_QOS)
-        # the ticks run on a control thread of their own that waits on /sim/robot_state alone
-        # (a node no executor spins); the executor (the services, the watchdog, the parameter
-        # services) woke for every state and rebuilt its wait set from all of them. _lock keeps
-        # the ticks and the executor's callbacks apart. Raw: read by hrp2_description.wire
-        # without message objects (45 µs per message).
-        self._lock = threading.Lock()
-        self._state_node = Node('rmc_controller_states', context=self.context,
-                                start_parameter_services=False, parameter_overrides=NO_SIM_TIME)
-        self._states = DirectSubscription(self._state_node, RobotState, '/sim/robot_state', QOS,
-                                          raw=True)
+        # raw: read by hrp2_description.wire without message objects (45 µs per message)
+        self.create_subscription(RobotState, '/sim/robot_state', self._on_state, QOS, raw=True)
         # the command goes out as serialized bytes too: names fixed, the numbers written in
         self._command = FixedLayout(JointState(name=list(JOINT_NAMES)), {
             'position': (len(JOINT_NAMES), set_array('position'))})
@@ -119,34 +108,7 @@ class RmcControllerNode(Node):
             self.get_logger(), '/wbc/execute', self._on_execute),
             callback_group=MutuallyExclusiveCallbackGroup())
         self.create_timer(0.1, self._watchdog, clock=self._wall)
-        self._running = True
-        self._thread = threading.Thread(target=self._control_loop, name='control', daemon=True)
-        self._thread.start()
         self.get_logger().info('rmc_controller ready: holding half-sitting')
-
-    def _control_loop(self) -> None:
-        """Tick on every robot state, in order, until :meth:`close` or shutdown. An error
-        here ends the process, as an error in an executor's callback would."""
-        try:
-            while self._running and self.context.ok():
-                if not self._states.wait(0.1):
-                    continue
-                for blob in self._states.take_all():
-                    with self._lock:
-                        self._on_state(blob)
-        except Exception:  # noqa: BLE001 - reported, then the process ends
-            if not self.context.ok() or not self._running:
-                return      # shut down under a running tick: what was asked for
-            self.get_logger().fatal(f'control thread failed:\n{traceback.format_exc()}')
-            os._exit(1)
-
-    def close(self) -> None:
-        """Stop the control thread (the node's own shutdown calls this)."""
-        self._running = False
-        self._states.wake()
-        if self._thread.is_alive():
-            self._thread.join(timeout=2.0)
-        self._state_node.destroy_node()
 
     def _restart(self) -> None:
         """A fresh controller core holding half-sitting, no state kept (start, /sim/reset)."""
@@ -283,10 +245,10 @@ class RmcControllerNode(Node):
         threading.Thread(target=check, name='plan-check', daemon=True).start()
         try:
             plan = await checked
-            with self._lock:
-                response.message = self.core.start_plan(
-                    plan, self._last_tick + CONTROL_PERIOD_S, replace=request.replace,
-                    replace_from=request.replace_from, checked=True)
+            response.message = self.core.start_plan(plan, self._last_tick + CONTROL_PERIOD_S,
+                                                    replace=request.replace,
+                                                    replace_from=request.replace_from,
+                                                    checked=True)
             response.accepted = True
         except PlanError as exc:
             response.accepted = False
@@ -295,11 +257,10 @@ class RmcControllerNode(Node):
         return response
 
     def _watchdog(self) -> None:
-        with self._lock:
-            silent = (self._wall.now() - self._last_state_wall).nanoseconds * 1e-9
-            if self.core.mode == 'executing' and silent > self.config.state_timeout_s:
-                self.core.abort(f'state messages stopped for {silent:.1f} s')
-                self.get_logger().error(self.core.reason)
+        silent = (self._wall.now() - self._last_state_wall).nanoseconds * 1e-9
+        if self.core.mode == 'executing' and silent > self.config.state_timeout_s:
+            self.core.abort(f'state messages stopped for {silent:.1f} s')
+            self.get_logger().error(self.core.reason)
 
 
 def main(args: list[str] | None = None) -> None:
