@@ -24,12 +24,32 @@ def graph(tmp_path):
     g.stop()
 
 
+def pytest_collection_modifyitems(items):
+    """The task runs (task_runs.BackgroundRuns) overlap the tests that need neither them nor
+    a quiet machine: those first, then the tests that take the task runs, then those marked
+    ``wall_clock`` (they assert wall-clock latencies)."""
+    takes_runs = [i for i in items if 'task_runs' in getattr(i, 'fixturenames', ())]
+    wall_clock = [i for i in items if i.get_closest_marker('wall_clock') and i not in takes_runs]
+    rest = [i for i in items if i not in takes_runs and i not in wall_clock]
+    items[:] = rest + takes_runs + wall_clock
+
+
+@pytest.fixture(scope='session', autouse=True)
+def background_task_runs(request, tmp_path_factory):
+    """The task runs, started with the session when a selected test takes them."""
+    from task_runs import BackgroundRuns
+    runs = None
+    if any('task_runs' in getattr(i, 'fixturenames', ()) for i in request.session.items):
+        runs = BackgroundRuns(tmp_path_factory.mktemp('task_runs')).start()
+    yield runs
+    if runs is not None:
+        runs.stop()
+
+
 @pytest.fixture(scope='session')
-def task_runs(tmp_path_factory):
-    """Every e2e task run, made the first time a test asks (see task_runs):
-    key -> (completed process, report, run dir)."""
-    from task_runs import run_all
-    return run_all(tmp_path_factory.mktemp('task_runs'))
+def task_runs(background_task_runs):
+    """Every e2e task run (see task_runs): key -> (completed process, report, run dir)."""
+    return background_task_runs.results()
 
 
 @pytest.fixture(scope='session')

@@ -2,41 +2,39 @@
 and pivots the paper's box (0.35 x 0.20 x 1.20 m, 3 kg, held by friction only) with the
 paper's values: two sequences (-15 deg at the near-right vertex, +15 deg at the near-left
 one), the robot motion phase (the box is then 91 mm ahead, more than D = 50 mm), and two
-more sequences that continue the transport. report.json is checked against the promises of
-issue #10 with the sim's own measurements: the box pose, the wrist F/T sensors, the
-recorded robot state.
+more sequences that continue the transport; and two sequences at other rotation angles.
+report.json is checked against the promises of issue #10 with the sim's own measurements:
+the box pose, the wrist F/T sensors, the recorded robot state.
 """
 
 import math
 import subprocess
 import sys
 
+import pytest
+
 from conftest import REPO_ROOT
-from task_runs import PIVOT_KEY
+from task_runs import OTHER_ROTATIONS_DEG, PIVOT_KEY, pivot_key
 
 
-def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(task_runs,
-                                                                            tmp_path):
-    proc, r, out = task_runs[PIVOT_KEY]
+def _assert_pivoted(r: dict, checked_sequences: tuple[int, ...]) -> None:
+    """The promises every pivot run keeps (report.json ``r``); the footprint is checked
+    after each sequence of ``checked_sequences`` (0-based) and at the end."""
     assert r['success'], r['reason']
-    assert proc.returncode == 0
     # the box's footprint (bottom-face centre, sim pose) within 20 % of the rigid-body
-    # prediction after the paper's two sequences (90.6 mm forward), after all four
-    # (181.2 mm) and at the end, flat on the floor
+    # prediction after the sequences checked, and at the end, flat on the floor
     after, predicted_after = r['object_after_each_sequence'], r['predicted_after_each_sequence']
-    for measured, predicted in ((after[1], predicted_after[1]), (after[3], predicted_after[3]),
-                                (r['object_displacement_m'], r['predicted_displacement_m'])):
+    pairs = [(after[i], predicted_after[i]) for i in checked_sequences]
+    for measured, predicted in pairs + [(r['object_displacement_m'],
+                                         r['predicted_displacement_m'])]:
         assert abs(measured['x'] - predicted['x']) <= 0.2 * abs(predicted['x']), (measured,
                                                                                  predicted)
         assert abs(measured['y'] - predicted['y']) <= 0.2 * abs(predicted['x'])
         assert abs(math.degrees(measured['yaw'] - predicted['yaw'])) < 3.0
-    # grip: mean within +-3 N of 25 N per hand while held; contact never lost; >= 10 N on
-    # both wrists while the robot steps with its hands on the box
+    # grip: mean within +-3 N of 25 N per hand while held; contact never lost
     for side in ('l', 'r'):
         assert abs(r['grasp_force'][side]['mean_n'] - 25.0) <= 3.0, r['grasp_force']
     assert r['grasp_force_min_n'] > 1.0
-    assert r['grasp_force_min_motion_phase_n'] >= 10.0, r['grasp_force']
-    assert r['steps_taken'] == 2      # after the second sequence: left foot, then right foot
     # the box never tipped over and ends standing flat; the robot never fell; the CoM (from
     # the recorded state) stays inside the hull of the soles on the floor
     assert r['object_max_tilt_deg'] < 10.0 and r['object_final_tilt_deg'] < 2.0
@@ -46,10 +44,21 @@ def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(task
     assert r['collisions'] == 0, r['collision_geoms']
     # the static balancing point (from the measured CoM and wrist forces) stays on its
     # reference within 10 mm on average and 95 % of the time the box is held (its peaks do
-    # not: README), sequences and steps together
+    # not: README)
     assert r['sbp_error_mean_m'] <= 0.010, r['sbp_error_mean_m']
     assert r['sbp_error_p95_m'] <= 0.010, r['sbp_error_p95_m']
     assert r['lockstep_misses'] == 0
+
+
+def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(task_runs,
+                                                                            tmp_path):
+    proc, r, out = task_runs[PIVOT_KEY]
+    assert proc.returncode == 0
+    # after the paper's two sequences (90.6 mm forward predicted) and after all four (181.2)
+    _assert_pivoted(r, (1, 3))
+    # >= 10 N on both wrists while the robot steps with its hands on the box
+    assert r['grasp_force_min_motion_phase_n'] >= 10.0, r['grasp_force']
+    assert r['steps_taken'] == 2      # after the second sequence: left foot, then right foot
     for name in ('pivot_footprints.png', 'pivot_grasp_forces.png', 'pivot_balance.png'):
         assert (out / name).stat().st_size > 10_000
     # the bag alone gives the same numbers and figures (scripts/replay.py)
@@ -67,3 +76,12 @@ def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(task
     import numpy as np
     for name in ('pivot_footprints.png', 'pivot_grasp_forces.png', 'pivot_balance.png'):
         assert np.array_equal(mpimg.imread(out / name), mpimg.imread(tmp_path / 'f' / name))
+
+
+@pytest.mark.parametrize('rotation_deg', OTHER_ROTATIONS_DEG)
+def test_two_sequences_at_other_rotation_angles(task_runs, rotation_deg):
+    proc, r, _ = task_runs[pivot_key(rotation_deg)]
+    assert proc.returncode == 0
+    assert (r['request']['sequences'], r['request']['rotation_deg']) == (2, rotation_deg)
+    _assert_pivoted(r, (1,))
+    assert r['steps_taken'] == 0      # no sequence follows the second: nothing to step for

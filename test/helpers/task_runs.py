@@ -1,18 +1,23 @@
-"""Task script runs for the e2e tests, all made the first time a test asks (session fixture
-``task_runs`` in conftest): the paper's step-over (the step-over e2e checks it, the replay tests read its bag
-back), the step-overs at the envelope's edge, and the pivot.
+"""Task script runs for the e2e tests (session fixture ``task_runs`` in conftest): the
+paper's step-over (the step-over e2e checks it, the replay tests read its bag back), the
+step-overs at the envelope's edge, the paper's pivot continued (four sequences) and two
+sequences at other rotation angles.
 
-They run one after another (AT_ONCE = 1). Three at a time was faster (271 s against 321 s
-in one window) but not safe: in one clean-clone run the pivot had a lockstep miss (the sim
+They run one after another, in a background thread that conftest starts when collection
+ends (:class:`BackgroundRuns`), while the tests that need neither them nor a quiet machine
+run in the foreground; the tests that take them come next, then those marked ``wall_clock``
+(they assert wall-clock latencies). Two graphs side by side share the two cores; three task
+runs at a time were not safe: in one clean-clone run the pivot had a lockstep miss (the sim
 waited more than 0.5 s for a command) and the paper step-over's bag no longer re-simulated
 bit-identically (first difference at 45.15 s).
 """
 
 import json
+import signal
 import subprocess
 import sys
+import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 SCRIPTS = Path(__file__).resolve().parents[2] / 'scripts'
@@ -21,7 +26,7 @@ PIVOT = SCRIPTS / 'pivot.py'
 PAPER_BOX = (0.05, 0.15)    # depth, height [m]
 EDGE_BOXES = [(0.02, 0.21), (0.05, 0.20), (0.11, 0.16)]   # besides the paper's
 PIVOT_SEQUENCES = 4         # the paper's two, the robot motion phase, two more
-AT_ONCE = 1                 # graphs running at the same time (see above)
+OTHER_ROTATIONS_DEG = (10.0, 5.0)   # two sequences each, besides the paper's 15 deg
 
 
 def stepover_key(depth: float, height: float) -> str:
@@ -31,25 +36,47 @@ def stepover_key(depth: float, height: float) -> str:
 PIVOT_KEY = f'pivot {PIVOT_SEQUENCES} sequences'
 
 
+def pivot_key(rotation_deg: float) -> str:
+    return f'pivot 2 x {rotation_deg:g} deg'
+
+
 def _stepover_args(depth: float, height: float) -> list[str]:
     return [str(STEPOVER), '--depth', str(depth), '--height', str(height)]
 
 
 def _commands() -> dict:
-    """key -> the script's arguments (longest first: the pool ends sooner)."""
+    """key -> the script's arguments (the longest first)."""
     out = {PIVOT_KEY: [str(PIVOT), '--sequences', str(PIVOT_SEQUENCES)]}
+    for rotation in OTHER_ROTATIONS_DEG:
+        out[pivot_key(rotation)] = [str(PIVOT), '--sequences', '2', '--rotation-deg',
+                                    str(rotation)]
     for depth, height in [PAPER_BOX] + EDGE_BOXES:
         out[stepover_key(depth, height)] = _stepover_args(depth, height)
     return out
 
 
-def run_script(args: list[str], out: Path, timeout_s: float = 900.0):
-    """One task script into ``out``; (completed process, report, run dir)."""
+class _Stopped(Exception):
+    """The background runs were stopped before this one started."""
+
+
+def run_script(args: list[str], out: Path, timeout_s: float = 900.0, started=None,
+               log=print):
+    """One task script into ``out``: (completed process, report, run dir). ``started`` is
+    called with the Popen (so that it can be stopped); ``log`` takes the summary (the time
+    and the script's output tails)."""
     t0 = time.monotonic()
-    proc = subprocess.run([sys.executable, *args, '--out', str(out)], capture_output=True,
-                          text=True, timeout=timeout_s)
-    print(f'--- {" ".join(Path(a).name for a in args)}: {time.monotonic() - t0:.0f} s\n',
-          proc.stdout[-3000:], proc.stderr[-3000:])
+    popen = subprocess.Popen([sys.executable, *args, '--out', str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if started is not None:
+        started(popen)
+    try:
+        stdout, stderr = popen.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        popen.send_signal(signal.SIGINT)     # the scripts stop their graph on SIGINT
+        stdout, stderr = popen.communicate(timeout=60)
+    proc = subprocess.CompletedProcess(popen.args, popen.returncode, stdout, stderr)
+    log(f'--- {" ".join(Path(a).name for a in args)}: {time.monotonic() - t0:.0f} s\n'
+        f'{stdout[-3000:]}\n{stderr[-3000:]}')
     report = json.loads((out / 'report.json').read_text())
     return proc, report, out
 
@@ -59,11 +86,58 @@ def run_stepover(out, depth, height):
     return run_script(_stepover_args(depth, height), out)
 
 
-def run_all(base: Path) -> dict:
-    """Every run of :func:`_commands`, :data:`AT_ONCE` at a time; key -> (completed process,
-    report, run dir)."""
-    commands = _commands()
-    with ThreadPoolExecutor(max_workers=AT_ONCE) as pool:
-        futures = {key: pool.submit(run_script, args, base / key.replace(' ', '_'))
-                   for key, args in commands.items()}
-        return {key: future.result() for key, future in futures.items()}
+class TaskRuns(dict):
+    """key -> (completed process, report, run dir); a run that failed raises when asked for."""
+
+    def __getitem__(self, key):
+        value = super().__getitem__(key)
+        if isinstance(value, Exception):
+            raise RuntimeError(f'the task run {key!r} failed: {value!r}') from value
+        return value
+
+
+class BackgroundRuns:
+    """Every run of :func:`_commands`, one after another on a thread of its own (their
+    summaries kept, not printed into whichever test runs meanwhile); :meth:`results` waits
+    for them, :meth:`stop` interrupts the one running and skips the rest."""
+
+    def __init__(self, base: Path):
+        self._base = base
+        self._results = TaskRuns()
+        self._logs: list[str] = []
+        self._popen = None
+        self._stopping = threading.Event()
+        self._thread = threading.Thread(target=self._run_all, name='task runs', daemon=True)
+
+    def start(self) -> 'BackgroundRuns':
+        self._thread.start()
+        return self
+
+    def _started(self, popen) -> None:
+        self._popen = popen
+        if self._stopping.is_set():
+            popen.send_signal(signal.SIGINT)
+
+    def _run_all(self) -> None:
+        for key, args in _commands().items():
+            try:
+                if self._stopping.is_set():
+                    raise _Stopped(key)
+                self._results[key] = run_script(args, self._base / key.replace(' ', '_'),
+                                                started=self._started,
+                                                log=self._logs.append)
+            except Exception as e:   # kept for the test that asks for this run
+                self._results[key] = e
+
+    def results(self) -> TaskRuns:
+        """Wait for every run; print their summaries (once)."""
+        self._thread.join()
+        while self._logs:
+            print(self._logs.pop(0))
+        return self._results
+
+    def stop(self) -> None:
+        self._stopping.set()
+        if self._popen is not None and self._popen.poll() is None:
+            self._popen.send_signal(signal.SIGINT)
+        self._thread.join(timeout=120)

@@ -5,6 +5,7 @@ import signal
 import sys
 import time
 
+import pytest
 from hrp2_bringup.graph import NodeSpec
 from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
@@ -57,6 +58,7 @@ def _wait_exit(proc, timeout):
     assert not proc.alive
 
 
+@pytest.mark.wall_clock
 def test_records_every_message_at_200_hz(graph, tmp_path):
     bag = tmp_path / 'bag'
     recorder = graph.start(_recorder(bag))

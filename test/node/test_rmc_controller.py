@@ -3,6 +3,7 @@ box squeeze with impedance, refused plans."""
 
 import numpy as np
 import pinocchio as pin
+import pytest
 from hrp2_bringup.graph import NodeSpec
 from hrp2_interfaces.msg import ContactArray, WbcState
 from hrp2_interfaces.srv import ExecutePlan
@@ -347,6 +348,7 @@ def test_a_malformed_robot_state_is_ignored_not_fatal(graph):
     assert commands[0].header.stamp.nanosec == 50_000_000 and controller.alive
 
 
+@pytest.mark.wall_clock
 def test_a_long_plan_is_checked_off_the_control_path(graph):
     """Issue #12 item 4: a plan's arrays are flat (a 9200-sample plan decodes in 4 ms; as
     Point[]/Pose[] it took 0.26 s on the executor, 0.38 s with hands) and /wbc/execute checks

@@ -112,6 +112,7 @@ def test_dry_run_gives_the_numbers_and_nothing_moves(stack):
     assert not [s for s in seen['status'] if s.state == TaskStatus.RUNNING]
 
 
+@pytest.mark.wall_clock
 def test_busy_refusal_status_and_cancel_mid_swing(stack):
     """Start the paper's step-over; a second request is refused as busy; cancel while the
     front foot is in the air: the swing finishes beyond the obstacle, the plan plays back
@@ -236,6 +237,7 @@ def _kill_and_wait_failed(graph, arrivals, executable: str):
     return when - killed, failed
 
 
+@pytest.mark.wall_clock
 def test_a_dead_controller_fails_the_task_within_2_s_and_the_sim_holds(stack, tmp_path):
     """The recorder, then the controller, are SIGKILLed mid-task: the bag is readable as far
     as it goes; the step-over ends FAILED within 2 s (wall) naming the controller; the sim
@@ -276,6 +278,7 @@ def test_a_dead_controller_fails_the_task_within_2_s_and_the_sim_holds(stack, tm
     assert sum(1 for _ in raw_messages(mcap)) == info.message_count
 
 
+@pytest.mark.wall_clock
 def test_a_dead_sim_fails_the_task_within_2_s_and_nothing_spins(stack):
     """sim_bridge is SIGKILLed mid-task: the step-over ends FAILED within 2 s (wall) naming
     the sim; the controller reports the silence and, like the planner, idles (CPU time
