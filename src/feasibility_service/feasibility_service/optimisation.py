@@ -36,7 +36,6 @@ import math
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy.optimize import minimize
 
 from feasibility_service.sagittal_model import (
     Leg, SagittalModel, build_sagittal_model, com, foot_extent, leg_from_hip, leg_ik,
@@ -374,6 +373,9 @@ def solve_multistart(objective: Callable[[np.ndarray], float],
     Returns:
         The best feasible solution (None if none) and how many starts converged feasibly.
     """
+    # imported here: scipy.optimize takes 0.8 s of CPU to import, and the feasibility server
+    # and the step-over planner import this module but answer from the database
+    from scipy.optimize import minimize
     best, best_f, converged = None, math.inf, 0
     for x0 in starts:
         res = minimize(objective, x0, method='SLSQP', bounds=bounds,
