@@ -25,25 +25,31 @@ def graph(tmp_path):
 
 
 def pytest_collection_modifyitems(items):
-    """The task runs (task_runs.BackgroundRuns) overlap the tests that need neither them nor
-    a quiet machine: those first, then the tests that take the task runs, then those marked
-    ``wall_clock`` (they assert wall-clock latencies)."""
+    """The tests marked ``wall_clock`` (they assert wall-clock latencies) first, on a quiet
+    machine; then the others that do not take the task runs, while those run in the
+    background (task_runs.BackgroundRuns); then the tests that take them."""
     takes_runs = [i for i in items if 'task_runs' in getattr(i, 'fixturenames', ())]
     wall_clock = [i for i in items if i.get_closest_marker('wall_clock') and i not in takes_runs]
     rest = [i for i in items if i not in takes_runs and i not in wall_clock]
-    items[:] = rest + takes_runs + wall_clock
+    items[:] = wall_clock + rest + takes_runs
 
 
-@pytest.fixture(scope='session', autouse=True)
+@pytest.fixture(scope='session')
 def background_task_runs(request, tmp_path_factory):
-    """The task runs, started with the session when a selected test takes them."""
+    """The task runs when a selected test takes them (else None), stopped at the end."""
     from task_runs import BackgroundRuns
     runs = None
     if any('task_runs' in getattr(i, 'fixturenames', ()) for i in request.session.items):
-        runs = BackgroundRuns(tmp_path_factory.mktemp('task_runs')).start()
+        runs = BackgroundRuns(tmp_path_factory.mktemp('task_runs'))
     yield runs
     if runs is not None:
         runs.stop()
+
+
+@pytest.fixture(autouse=True)
+def _task_runs_start_after_the_wall_clock_tests(request, background_task_runs):
+    if background_task_runs is not None and not request.node.get_closest_marker('wall_clock'):
+        background_task_runs.start()
 
 
 @pytest.fixture(scope='session')

@@ -3,11 +3,11 @@ paper's step-over (the step-over e2e checks it, the replay tests read its bag ba
 step-overs at the envelope's edge, the paper's pivot continued (four sequences) and two
 sequences at other rotation angles.
 
-They run one after another, in a background thread that conftest starts when collection
-ends (:class:`BackgroundRuns`), while the tests that need neither them nor a quiet machine
-run in the foreground; the tests that take them come next, then those marked ``wall_clock``
-(they assert wall-clock latencies). Two graphs side by side share the two cores; three task
-runs at a time were not safe: in one clean-clone run the pivot had a lockstep miss (the sim
+They run one after another, in a background thread (:class:`BackgroundRuns`) that conftest
+starts after the tests marked ``wall_clock`` (they assert wall-clock latencies and run
+first, on a quiet machine), while the tests that need neither them nor a quiet machine run
+in the foreground; the tests that take them come last. Two graphs side by side share the
+two cores; three task runs at a time were not safe: in one clean-clone run the pivot had a lockstep miss (the sim
 waited more than 0.5 s for a command) and the paper step-over's bag no longer re-simulated
 bit-identically (first difference at 45.15 s).
 """
@@ -109,9 +109,10 @@ class BackgroundRuns:
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=self._run_all, name='task runs', daemon=True)
 
-    def start(self) -> 'BackgroundRuns':
-        self._thread.start()
-        return self
+    def start(self) -> None:
+        """Start the runs (again: nothing happens)."""
+        if self._thread.ident is None:
+            self._thread.start()
 
     def _started(self, popen) -> None:
         self._popen = popen
@@ -131,12 +132,15 @@ class BackgroundRuns:
 
     def results(self) -> TaskRuns:
         """Wait for every run; print their summaries (once)."""
+        self.start()
         self._thread.join()
         while self._logs:
             print(self._logs.pop(0))
         return self._results
 
     def stop(self) -> None:
+        if self._thread.ident is None:
+            return
         self._stopping.set()
         if self._popen is not None and self._popen.poll() is None:
             self._popen.send_signal(signal.SIGINT)
