@@ -6,10 +6,10 @@ sequences at other rotation angles.
 They run one after another, in a background thread (:class:`BackgroundRuns`) that conftest
 starts after the tests marked ``wall_clock`` (they assert wall-clock latencies and run
 first, on a quiet machine), while the tests that need neither them nor a quiet machine run
-in the foreground; the tests that take them come last. Two graphs side by side share the
-two cores; three task runs at a time were not safe: in one clean-clone run the pivot had a lockstep miss (the sim
-waited more than 0.5 s for a command) and the paper step-over's bag no longer re-simulated
-bit-identically (first difference at 45.15 s).
+in the foreground; the tests that take them come last. The background adds one graph to
+what the foreground runs. Three task runs at a time were not safe: in one clean-clone run
+the pivot had a lockstep miss (the sim waited more than 0.5 s for a command) and the paper
+step-over's bag no longer re-simulated bit-identically (first difference at 45.15 s).
 """
 
 import json
