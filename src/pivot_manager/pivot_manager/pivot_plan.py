@@ -160,8 +160,12 @@ class PivotTiming:
     # the box lifting off and landing shift its weight between the floor and the palms;
     # the CoM follows that shift with a lag, so both go slowly (paper run, balancing point
     # against its reference, max over the held phases: incline 1.5 s, lower 1.5 s: 21.8 mm;
-    # lower 3.0 s: 15.2 mm; lower 5.0 s: 13.2 mm; and incline 2.5 s: 14.2 mm, p95 7.9 mm)
-    incline: float = 2.5
+    # lower 3.0 s: 15.2 mm; lower 5.0 s: 13.2 mm; and incline 2.5 s: 14.2 mm, p95 7.9 mm).
+    # Incline 2.5 -> 3.5 s (2026-12-18, one or two runs each): 2 x 10 deg 11.8 -> 10.5 and
+    # 10.6 mm, mean 2.9 -> 2.7 mm, p95 6.6 -> 6.1-6.2 mm; 4 x 15 deg 9.5-9.8 -> 9.9 mm;
+    # 2 x 5 deg 9.1 -> 9.4 mm; 4 x 7 deg 10.4-10.5 -> 10.5 mm. At 4.5 s: 2 x 10 deg 9.6 and
+    # 9.9 mm but 4 x 15 deg 10.4 mm, and its box 12 mm less far sideways.
+    incline: float = 3.5
     rotate: float = 2.5
     lower: float = 5.0
     settle: float = 0.5
