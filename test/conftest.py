@@ -24,14 +24,19 @@ def graph(tmp_path):
     g.stop()
 
 
+def _takes_task_runs(item) -> bool:
+    return 'task_runs' in getattr(item, 'fixturenames', ())
+
+
 def pytest_collection_modifyitems(items):
     """The tests marked ``wall_clock`` (they assert wall-clock latencies) first, on a quiet
     machine; then the others that do not take the task runs, while those run in the
     background (task_runs.BackgroundRuns); then the tests that take them."""
-    takes_runs = [i for i in items if 'task_runs' in getattr(i, 'fixturenames', ())]
-    wall_clock = [i for i in items if i.get_closest_marker('wall_clock') and i not in takes_runs]
-    rest = [i for i in items if i not in takes_runs and i not in wall_clock]
-    items[:] = wall_clock + rest + takes_runs
+    def group(item) -> int:
+        if _takes_task_runs(item):
+            return 2
+        return 0 if item.get_closest_marker('wall_clock') else 1
+    items.sort(key=group)       # stable: each group keeps its collection order
 
 
 @pytest.fixture(scope='session')
@@ -39,7 +44,7 @@ def background_task_runs(request, tmp_path_factory):
     """The task runs when a selected test takes them (else None), stopped at the end."""
     from task_runs import BackgroundRuns
     runs = None
-    if any('task_runs' in getattr(i, 'fixturenames', ()) for i in request.session.items):
+    if any(_takes_task_runs(i) for i in request.session.items):
         runs = BackgroundRuns(tmp_path_factory.mktemp('task_runs'))
     yield runs
     if runs is not None:

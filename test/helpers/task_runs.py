@@ -121,9 +121,10 @@ class BackgroundRuns:
 
     def _run_all(self) -> None:
         for key, args in _commands().items():
+            if self._stopping.is_set():
+                self._results[key] = _Stopped(key)
+                continue
             try:
-                if self._stopping.is_set():
-                    raise _Stopped(key)
                 self._results[key] = run_script(args, self._base / key.replace(' ', '_'),
                                                 started=self._started,
                                                 log=self._logs.append)

@@ -4,6 +4,8 @@ rclpy's executors rebuild a wait set from every entity of their nodes on each pa
 Python: for the sim's one ``/joint_commands`` subscription that was a quarter of the sim's
 CPU in a lockstep step-over (py-spy, 2026-12-18). Here the wait set holds that one
 subscription and is waited on directly; no callback runs, the caller takes the messages.
+:func:`take_all` takes them from any subscription no executor spins (one that is only
+sampled, never waited on, needs no wait set of its own).
 """
 
 from __future__ import annotations
@@ -12,6 +14,18 @@ from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.utilities import timeout_sec_to_nsec
+
+
+def take_all(subscription) -> list:
+    """Every message that came to ``subscription`` since the last take, oldest first (maybe
+    none); serialized bytes for a raw subscription."""
+    out = []
+    with subscription.handle:
+        while True:
+            got = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+            if got is None:
+                return out
+            out.append(got[0])
 
 
 class DirectSubscription:
@@ -48,11 +62,4 @@ class DirectSubscription:
 
     def take_all(self) -> list:
         """Every message that came since the last take, oldest first (maybe none)."""
-        out = []
-        handle = self.subscription.handle
-        with handle:
-            while True:
-                got = handle.take_message(self.subscription.msg_type, self.subscription.raw)
-                if got is None:
-                    return out
-                out.append(got[0])
+        return take_all(self.subscription)

@@ -136,17 +136,18 @@ class SampledTopics:
         from rclpy.node import Node
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-        from hrp2_description.direct_subscription import DirectSubscription
         from hrp2_description.node_main import NO_SIM_TIME
         self.node = Node(name, start_parameter_services=False, parameter_overrides=NO_SIM_TIME)
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self._subscriptions = {key: DirectSubscription(self.node, cls, topic, qos, raw=True)
-                               for key, (cls, topic) in topics.items()}
+        self._subscriptions = {
+            key: self.node.create_subscription(cls, topic, lambda _: None, qos, raw=True)
+            for key, (cls, topic) in topics.items()}
 
     def latest(self, key: str) -> bytes | None:
         """The newest message of that topic since the last call (serialized), None if none
         came."""
-        taken = self._subscriptions[key].take_all()
+        from hrp2_description.direct_subscription import take_all
+        taken = take_all(self._subscriptions[key])
         return taken[-1] if taken else None
 
 
