@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import math
 
 from hrp2_tasks.stamps import header_seconds
@@ -14,8 +15,17 @@ def read_topics(path, topics) -> dict:
     a topic the bag lacks maps to an empty list."""
     from mcap_ros2.reader import read_ros2_messages
     out: dict = {t: [] for t in topics}
-    for m in read_ros2_messages(str(path), topics=list(topics)):
-        out[m.channel.topic].append(m.ros_msg)
+    # the cyclic garbage collector is off while the messages pile up: they hold no cycles,
+    # and its passes over the growing heap took a third of the time (a 4-sequence pivot's
+    # bag: 10.5 s against 7.2 s)
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        for m in read_ros2_messages(str(path), topics=list(topics)):
+            out[m.channel.topic].append(m.ros_msg)
+    finally:
+        if collecting:
+            gc.enable()
     return out
 
 
