@@ -8,13 +8,10 @@ the box pose, the wrist F/T sensors, the recorded robot state.
 """
 
 import math
-import subprocess
-import sys
 
 import pytest
 
-from conftest import REPO_ROOT
-from task_runs import OTHER_ROTATIONS_DEG, PIVOT_KEY, pivot_key
+from task_runs import OTHER_ROTATIONS_DEG, PIVOT_KEY, REPLOT_DIR, pivot_key
 
 
 def _assert_pivoted(r: dict, checked_sequences: tuple[int, ...]) -> None:
@@ -50,8 +47,7 @@ def _assert_pivoted(r: dict, checked_sequences: tuple[int, ...]) -> None:
     assert r['lockstep_misses'] == 0
 
 
-def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(task_runs,
-                                                                            tmp_path):
+def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(task_runs):
     proc, r, out = task_runs[PIVOT_KEY]
     assert proc.returncode == 0
     # after the paper's two sequences (90.6 mm forward predicted) and after all four (181.2)
@@ -61,21 +57,17 @@ def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(task
     assert r['steps_taken'] == 2      # after the second sequence: left foot, then right foot
     for name in ('pivot_footprints.png', 'pivot_grasp_forces.png', 'pivot_balance.png'):
         assert (out / name).stat().st_size > 10_000
-    # the bag alone gives the same numbers and figures (scripts/replay.py)
-    # (both at once: each decodes the whole bag on one core, 31 s one after the other)
-    replay = REPO_ROOT / 'scripts' / 'replay.py'
-    check, plot = [subprocess.Popen([sys.executable, str(replay), str(out), *mode],
-                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-                   for mode in (['--check'], ['--plot', str(tmp_path / 'f')])]
-    check_out, check_err = check.communicate(timeout=600)
-    plot_err = plot.communicate(timeout=600)[1]
-    print(check_out[-3000:], check_err[-2000:])
-    assert check.returncode == 0 and 'object_displacement_m.x' in check_out
-    assert plot.returncode == 0, plot_err
+    # the bag alone gives the same numbers and figures (scripts/replay.py --check and --plot,
+    # run in the background after the run: task_runs)
+    check = task_runs.follow_up(PIVOT_KEY, 'check')
+    assert check.returncode == 0 and 'object_displacement_m.x' in check.stdout, check.stderr
+    assert 'DIFFERS' not in check.stdout
+    plot = task_runs.follow_up(PIVOT_KEY, 'plot')
+    assert plot.returncode == 0, plot.stderr
     import matplotlib.image as mpimg
     import numpy as np
     for name in ('pivot_footprints.png', 'pivot_grasp_forces.png', 'pivot_balance.png'):
-        assert np.array_equal(mpimg.imread(out / name), mpimg.imread(tmp_path / 'f' / name))
+        assert np.array_equal(mpimg.imread(out / name), mpimg.imread(out / REPLOT_DIR / name))
 
 
 @pytest.mark.parametrize('rotation_deg', OTHER_ROTATIONS_DEG)

@@ -1,7 +1,9 @@
 """scripts/replay.py on the paper's step-over run (recorded once per session by the real
 graph): --info, --check (and a tampered report it must reject), --plot (the same figures
 as the task script), --resim (bit-identical, and a changed command it must notice), a bag
-cut short, and republishing into a running rmc_controller with use_sim_time.
+cut short, and republishing into a running rmc_controller with use_sim_time. The --check,
+--plot and --resim of the run's own bag run in the background right after the run
+(task_runs' follow-ups); the tests read their output.
 """
 
 import json
@@ -53,10 +55,19 @@ def test_info_lists_what_the_recorder_wrote(paper_stepover_run):
     assert 'volatile' in lines['/joint_states']
 
 
+def _follow_up(task_runs, name: str):
+    """scripts/replay.py ``--name`` on the paper step-over's run, run in the background
+    right after it (task_runs)."""
+    from task_runs import PAPER_BOX, stepover_key
+    proc = task_runs.follow_up(stepover_key(*PAPER_BOX), name)
+    assert 'Traceback' not in proc.stdout + proc.stderr
+    return proc
+
+
 def test_check_agrees_with_the_report_and_rejects_a_tampered_one(paper_stepover_run,
-                                                                 tmp_path):
+                                                                 task_runs, tmp_path):
     _, report, run = paper_stepover_run
-    proc = _replay(run, '--check')
+    proc = _follow_up(task_runs, 'check')
     assert proc.returncode == 0, proc.stdout
     assert 'DIFFERS' not in proc.stdout
     assert 'min_com_margin_m' in proc.stdout and 'min_clearance_m' in proc.stdout
@@ -105,24 +116,25 @@ def test_a_cut_anywhere_is_read_as_far_as_it_goes(paper_stepover_run, tmp_path):
     print(sorted(seen))
 
 
-def test_plot_redraws_the_task_scripts_figures(paper_stepover_run, tmp_path):
+def test_plot_redraws_the_task_scripts_figures(paper_stepover_run, task_runs):
     import matplotlib.image as mpimg
+    from task_runs import REPLOT_DIR
     _, report, run = paper_stepover_run
-    proc = _replay(run, '--plot', tmp_path / 'figures')
+    proc = _follow_up(task_runs, 'plot')
     assert proc.returncode == 0
     for path in report['figures']:
         name = os.path.basename(path)
-        again = mpimg.imread(tmp_path / 'figures' / name)
+        again = mpimg.imread(run / REPLOT_DIR / name)
         assert np.array_equal(mpimg.imread(run / name), again), name
 
 
-def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run):
+def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run, task_runs):
     from hrp2_sim_bridge.resimulate import resimulate
     from hrp2_tasks.run_statistics import read_topics
     from hrp2_tasks.stamps import header_seconds
     from replay import RESIM_TOPICS
     _, _, run = paper_stepover_run
-    proc = _replay(run, '--resim')
+    proc = _follow_up(task_runs, 'resim')
     assert proc.returncode == 0
     assert 'bit-identical' in proc.stdout
     bag = read_topics(run / 'bag' / 'bag_0.mcap', RESIM_TOPICS)

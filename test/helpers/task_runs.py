@@ -3,6 +3,11 @@ paper's step-over (the step-over e2e checks it, the replay tests read its bag ba
 step-overs at the envelope's edge, the paper's pivot continued (four sequences) and two
 sequences at other rotation angles.
 
+Some runs have follow-ups: ``scripts/replay.py`` on the run's bag (``--check``, ``--plot``,
+``--resim``), run in the background right after the run, so that the tests that read their
+output (``TaskRuns.follow_up``) do not decode the bag at the end of the suite, when the
+background is done and one core would idle.
+
 They run one after another, in a background thread (:class:`BackgroundRuns`) that conftest
 starts after the tests marked ``wall_clock`` (they assert wall-clock latencies and run
 first, on a quiet machine), while the tests that need neither them nor a quiet machine run
@@ -23,6 +28,8 @@ from pathlib import Path
 SCRIPTS = Path(__file__).resolve().parents[2] / 'scripts'
 STEPOVER = SCRIPTS / 'stepover.py'
 PIVOT = SCRIPTS / 'pivot.py'
+REPLAY = SCRIPTS / 'replay.py'
+REPLOT_DIR = 'replot'        # where the --plot follow-up draws, inside the run dir
 PAPER_BOX = (0.05, 0.15)    # depth, height [m]
 EDGE_BOXES = [(0.02, 0.21), (0.05, 0.20), (0.11, 0.16)]   # besides the paper's
 PIVOT_SEQUENCES = 4         # the paper's two, the robot motion phase, two more
@@ -44,14 +51,24 @@ def _stepover_args(depth: float, height: float) -> list[str]:
     return [str(STEPOVER), '--depth', str(depth), '--height', str(height)]
 
 
+def _replays(*modes: str) -> dict:
+    """Follow-ups: name -> (run dir -> scripts/replay.py's arguments)."""
+    args = {'check': lambda out: ['--check'], 'plot': lambda out: ['--plot', out / REPLOT_DIR],
+            'resim': lambda out: ['--resim']}
+    return {m: (lambda out, m=m: [str(REPLAY), str(out), *map(str, args[m](out))])
+            for m in modes}
+
+
 def _commands() -> dict:
-    """key -> the script's arguments (the longest first)."""
-    out = {PIVOT_KEY: [str(PIVOT), '--sequences', str(PIVOT_SEQUENCES)]}
+    """key -> (the script's arguments, its follow-ups), the longest first."""
+    out = {PIVOT_KEY: ([str(PIVOT), '--sequences', str(PIVOT_SEQUENCES)],
+                       _replays('check', 'plot'))}
     for rotation in OTHER_ROTATIONS_DEG:
-        out[pivot_key(rotation)] = [str(PIVOT), '--sequences', '2', '--rotation-deg',
-                                    str(rotation)]
+        out[pivot_key(rotation)] = ([str(PIVOT), '--sequences', '2', '--rotation-deg',
+                                     str(rotation)], {})
     for depth, height in [PAPER_BOX] + EDGE_BOXES:
-        out[stepover_key(depth, height)] = _stepover_args(depth, height)
+        out[stepover_key(depth, height)] = (_stepover_args(depth, height), _replays(
+            'check', 'plot', 'resim') if (depth, height) == PAPER_BOX else {})
     return out
 
 
@@ -87,12 +104,27 @@ def run_stepover(out, depth, height):
 
 
 class TaskRuns(dict):
-    """key -> (completed process, report, run dir); a run that failed raises when asked for."""
+    """key -> (completed process, report, run dir); a run that failed raises when asked for.
+    ``follow_ups``: (key, name) -> the follow-up's completed process (or its exception)."""
+
+    def __init__(self):
+        super().__init__()
+        self.follow_ups: dict = {}
 
     def __getitem__(self, key):
         value = super().__getitem__(key)
         if isinstance(value, Exception):
             raise RuntimeError(f'the task run {key!r} failed: {value!r}') from value
+        return value
+
+    def follow_up(self, key: str, name: str) -> subprocess.CompletedProcess:
+        """The follow-up ``name`` of the run ``key`` (its output printed)."""
+        self[key]                                    # the run itself raises first
+        value = self.follow_ups.get((key, name), KeyError((key, name)))
+        if isinstance(value, Exception):
+            raise RuntimeError(f'the follow-up {name!r} of {key!r} failed: {value!r}') \
+                from value
+        print(value.stdout[-3000:], value.stderr[-3000:])
         return value
 
 
@@ -120,16 +152,37 @@ class BackgroundRuns:
             popen.send_signal(signal.SIGINT)
 
     def _run_all(self) -> None:
-        for key, args in _commands().items():
+        for key, (args, follow_ups) in _commands().items():
             if self._stopping.is_set():
                 self._results[key] = _Stopped(key)
                 continue
+            out = self._base / key.replace(' ', '_')
             try:
-                self._results[key] = run_script(args, self._base / key.replace(' ', '_'),
-                                                started=self._started,
+                self._results[key] = run_script(args, out, started=self._started,
                                                 log=self._logs.append)
             except Exception as e:   # kept for the test that asks for this run
                 self._results[key] = e
+                continue
+            for name, follow_up in follow_ups.items():
+                self._results.follow_ups[key, name] = self._follow_up(follow_up(out))
+
+    def _follow_up(self, args: list[str]):
+        """One follow-up (its completed process, or the exception it raised)."""
+        if self._stopping.is_set():
+            return _Stopped(args)
+        t0 = time.monotonic()
+        popen = subprocess.Popen([sys.executable, *args], stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True)
+        self._started(popen)
+        try:
+            stdout, stderr = popen.communicate(timeout=600)
+        except subprocess.TimeoutExpired as e:
+            popen.kill()
+            popen.communicate()
+            return e
+        self._logs.append(f'--- {" ".join(Path(a).name for a in args)}: '
+                          f'{time.monotonic() - t0:.0f} s')
+        return subprocess.CompletedProcess(popen.args, popen.returncode, stdout, stderr)
 
     def results(self) -> TaskRuns:
         """Wait for every run; print their summaries (once)."""
