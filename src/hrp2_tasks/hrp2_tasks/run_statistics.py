@@ -12,17 +12,34 @@ FALL_BASE_Z_M = 0.4   # a base below this height means the robot fell (DESIGN §
 
 def read_topics(path, topics) -> dict:
     """Decoded messages of ``topics`` from an MCAP file (topic -> list, log-time order);
-    a topic the bag lacks maps to an empty list."""
-    from mcap_ros2.reader import read_ros2_messages
+    a topic the bag lacks maps to an empty list. Decoded by :mod:`hrp2_tasks.cdr_decoding`
+    (``mcap_ros2`` for what it does not handle)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from hrp2_tasks.cdr_decoding import Unsupported, compiled_decoder
     out: dict = {t: [] for t in topics}
+    decoders: dict = {}          # schema id -> (compiled decoder or None, mcap_ros2's)
+    fallback = DecoderFactory()
     # the cyclic garbage collector is off while the messages pile up: they hold no cycles,
     # and its passes over the growing heap took a third of the time (a 4-sequence pivot's
-    # bag: 10.5 s against 7.2 s)
+    # bag: 10.5 s against 7.2 s with mcap_ros2's decoding)
     collecting = gc.isenabled()
     gc.disable()
     try:
-        for m in read_ros2_messages(str(path), topics=list(topics)):
-            out[m.channel.topic].append(m.ros_msg)
+        with open(path, 'rb') as stream:
+            for schema, channel, message in make_reader(stream).iter_messages(
+                    topics=list(topics)):
+                if schema.id not in decoders:
+                    decoders[schema.id] = (compiled_decoder(schema.name, schema.data.decode()),
+                                           fallback.decoder_for(channel.message_encoding,
+                                                                schema))
+                fast, slow = decoders[schema.id]
+                try:
+                    msg = fast(message.data) if fast is not None else slow(message.data)
+                except Unsupported:
+                    msg = slow(message.data)
+                out[channel.topic].append(msg)
     finally:
         if collecting:
             gc.enable()
