@@ -37,6 +37,8 @@ Benchmarks:
                         the same for the pivot.
   replay_check_s        replay.py --check's re-derivation of a paper step-over bag; baseline
                         replay_bag_read_s (decoding the same topics).
+  replay_bag_read_s     decoding those topics with read_topics; baseline bag_read_mcap_ros2_s
+                        (mcap_ros2's reader and decoder, the GC off as in read_topics).
   replay_rate_accuracy  republishing rate achieved against requested (x1 .. x32, a 4 s
                         window) and the fastest rate with every /joint_states received.
 """
@@ -405,6 +407,21 @@ def bench_pivot_e2e(results: list[dict]) -> None:
                            profile='pivot_tick_profile')
 
 
+def _read_with_mcap_ros2(mcap: Path, topics) -> dict:
+    """topic -> messages decoded by mcap_ros2 (the GC off while they pile up)."""
+    import gc
+
+    from mcap_ros2.reader import read_ros2_messages
+    out: dict = {t: [] for t in topics}
+    gc.disable()
+    try:
+        for m in read_ros2_messages(str(mcap), topics=list(topics)):
+            out[m.channel.topic].append(m.ros_msg)
+    finally:
+        gc.enable()
+    return out
+
+
 def bench_replay(results: list[dict]) -> None:
     """scripts/replay.py on a paper step-over bag recorded here: --check's re-derivation
     against just decoding the bag; republishing rate, measured against requested (a
@@ -415,6 +432,7 @@ def bench_replay(results: list[dict]) -> None:
     from hrp2_bringup.graph import Graph
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
+    from stepover_planner.report import TOPICS as STEPOVER_TOPICS
     from stepover_planner.report import measure, read_bag
     scripts = Path(__file__).resolve().parent
     with tempfile.TemporaryDirectory() as tmp:
@@ -422,8 +440,14 @@ def bench_replay(results: list[dict]) -> None:
         subprocess.run([sys.executable, str(scripts / 'stepover.py'), '--out', str(run)],
                        check=False, capture_output=True, timeout=900)
         mcap = run / 'bag' / 'bag_0.mcap'
-        results.append(_entry('replay_bag_read_s', _timings(lambda: read_bag(mcap), 3),
-                              note='decoding the topics --check uses, paper step-over bag'))
+        results.append(_entry('bag_read_mcap_ros2_s', _timings(
+            lambda: _read_with_mcap_ros2(mcap, STEPOVER_TOPICS), 5),
+            note="the topics --check uses, paper step-over bag: mcap_ros2's reader and "
+                 "decoder, the cyclic GC off as in read_topics (its best here)"))
+        results.append(_entry('replay_bag_read_s', _timings(lambda: read_bag(mcap), 5),
+                              baseline='bag_read_mcap_ros2_s',
+                              note='the same topics with read_topics (decoders compiled per '
+                                   'schema, hrp2_tasks.cdr_decoding)'))
         results.append(_entry('replay_check_s', _timings(lambda: measure(read_bag(mcap)), 3),
                               baseline='replay_bag_read_s',
                               note='--check: every number re-derived, paper step-over bag'))
@@ -478,6 +502,7 @@ BENCHMARKS: dict[str, Callable[[list[dict]], None]] = {
     'tick_profile': bench_stepover_e2e,
     'pivot_plan': bench_pivot_plan,
     'replay_check_s': bench_replay,
+    'replay_bag_read_s': bench_replay,
     'replay_rate_accuracy': bench_replay,
     'pivot_e2e_wall_per_sim': bench_pivot_e2e,
 }

@@ -22,11 +22,14 @@ from hrp2_description.quaternion import quat_xyzw_pitch, quat_xyzw_yaw
 from hrp2_tasks.stamps import header_seconds
 
 
+TOPICS = ('/joint_states', '/odom', '/wbc/state', '/stepover/plan', '/stepover/plan_summary',
+          '/scene/obstacle', '/sim/contacts')
+
+
 def read_bag(path: str | Path) -> dict:
     """The topics a step-over report needs, as lists of messages (time-ordered)."""
     from hrp2_tasks.run_statistics import read_topics
-    return read_topics(path, ('/joint_states', '/odom', '/wbc/state', '/stepover/plan',
-                              '/stepover/plan_summary', '/scene/obstacle', '/sim/contacts'))
+    return read_topics(path, TOPICS)
 
 
 def measure(bag: dict) -> dict:
