@@ -102,6 +102,22 @@ def test_a_silent_sim_is_named_as_the_cause():
             in failed.message)
 
 
+def test_a_silent_sim_waiting_for_a_silent_controller_names_the_controller():
+    """In lockstep a dead controller leaves the sim waiting (its held ticks come every 0.5 s,
+    or later on a loaded machine): when no controller state answers the sim's last tick,
+    the controller is named; when one does, the sim."""
+    for answered, named in ((10.005, 'sim_bridge died or hangs'),
+                            (10.0, 'is rmc_controller running?')):
+        t = TaskTracker('stepover')
+        t.start('s-1', 's-1', 'approach')
+        t.heard(10.0)
+        t.observe('s-1', 'approach', 0.1, answered)       # the newest state's stamp
+        t.heard_sim(10.0, 10.005)                          # the sim's newest tick
+        when, failed = _checks(t, 10.0, 15.0)
+        assert when <= 10.0 + SIM_SILENT_S + 0.15, when    # the sim's limit, not 1.5 s
+        assert named in failed.message, failed.message
+
+
 def test_a_stall_of_this_process_is_not_taken_for_a_silent_controller():
     """The checks themselves stopped for 3 s (a long callback in the task node): the states
     queued meanwhile are not read yet, so the tracker starts counting again."""

@@ -208,7 +208,7 @@ class TaskSamples:
         raw = self.topics.latest('clock')
         if raw is not None:
             self._sim_time = stamp_to_seconds(deserialize_message(raw, Clock).clock)
-            self._tracker.heard_sim(wall_s)
+            self._tracker.heard_sim(wall_s, self._sim_time)
 
     def newest_state(self, wall_s: float):
         """The newest controller state since the last read (None if none came), told to

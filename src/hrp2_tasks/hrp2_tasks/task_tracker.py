@@ -13,6 +13,7 @@ import dataclasses
 
 PENDING, RUNNING, SUCCEEDED, FAILED, CANCELED = 0, 1, 2, 3, 4   # TaskStatus constants
 RESET_TOLERANCE_S = 0.0025   # controller states older than the newest by more: a sim reset
+STAMP_TOLERANCE_S = 1e-6     # a controller state with this stamp answers that tick
 # Wall time without a controller state that fails a running task: the controller answers every
 # tick (200 Hz of sim time; a lockstep sim waits at most 0.5 s for it), so 1.5 s of silence is a
 # dead or hung controller or sim, and the FAILED status goes out within 2 s (issue #12)
@@ -65,6 +66,7 @@ class TaskTracker:
         self._last_stamp = -1.0    # newest controller state seen while running [s]
         self._heard_wall = None    # wall time [s] of the last controller state (any)
         self._sim_heard_wall = None   # ... of the last message from the sim (/clock)
+        self._sim_time = -1.0         # the simulated time of its newest /clock [s]
         self._checked_wall = None     # ... of the last silence check
 
     @property
@@ -101,9 +103,12 @@ class TaskTracker:
         """A controller state arrived at wall time ``wall_s`` (decoded or not)."""
         self._heard_wall = wall_s
 
-    def heard_sim(self, wall_s: float) -> None:
-        """A message from the sim (its ``/clock``) arrived at wall time ``wall_s``."""
+    def heard_sim(self, wall_s: float, sim_time_s: float | None = None) -> None:
+        """A message from the sim (its ``/clock``: ``sim_time_s``) arrived at wall time
+        ``wall_s``."""
         self._sim_heard_wall = wall_s
+        if sim_time_s is not None:
+            self._sim_time = sim_time_s
 
     def check_silence(self, wall_s: float, timeout_s: float = CONTROLLER_SILENT_S,
                       sim_timeout_s: float = SIM_SILENT_S) -> Status | None:
@@ -123,12 +128,19 @@ class TaskTracker:
             if self._sim_heard_wall is not None:
                 self._sim_heard_wall = max(self._sim_heard_wall,
                                            wall_s - sim_timeout_s + STALL_GRACE_S)
+        silent = wall_s - self._heard_wall
         if self._sim_heard_wall is not None and wall_s - self._sim_heard_wall > sim_timeout_s:
+            if self._last_stamp < self._sim_time - STAMP_TOLERANCE_S:
+                # no state answers the sim's last tick: the controller stopped first, and
+                # the sim (lockstep) waits for it; its held ticks were late (once 1.3 s on a
+                # loaded machine, which named the sim)
+                return self.finish(FAILED, f'no state from the controller for {silent:.1f} s '
+                                           f'(none answers the sim\'s tick at '
+                                           f'{self._sim_time:.3f} s, and the sim waits for it): '
+                                           f'is rmc_controller running? The task was dropped')
             return self.finish(FAILED, f'no message from the sim for '
                                        f'{wall_s - self._sim_heard_wall:.1f} s: sim_bridge died '
-                                       f'or hangs (or, in lockstep, waits for a controller '
-                                       f'that stopped); the task was dropped')
-        silent = wall_s - self._heard_wall
+                                       f'or hangs; the task was dropped')
         if silent > timeout_s:
             return self.finish(FAILED, f'no state from the controller for {silent:.1f} s while '
                                        f'the sim goes on: is rmc_controller running? The task '
