@@ -55,11 +55,11 @@ def test_info_lists_what_the_recorder_wrote(paper_stepover_run):
     assert 'volatile' in lines['/joint_states']
 
 
-def _follow_up(task_runs, name: str):
-    """scripts/replay.py ``--name`` on the paper step-over's run, run in the background
+def _follow_up(task_runs, mode: str):
+    """scripts/replay.py ``--mode`` on the paper step-over's run, run in the background
     right after it (task_runs)."""
     from task_runs import PAPER_BOX, stepover_key
-    proc = task_runs.follow_up(stepover_key(*PAPER_BOX), name)
+    proc = task_runs.follow_up(stepover_key(*PAPER_BOX), mode)
     assert 'Traceback' not in proc.stdout + proc.stderr
     return proc
 

@@ -51,24 +51,23 @@ def _stepover_args(depth: float, height: float) -> list[str]:
     return [str(STEPOVER), '--depth', str(depth), '--height', str(height)]
 
 
-def _replays(*modes: str) -> dict:
-    """Follow-ups: name -> (run dir -> scripts/replay.py's arguments)."""
-    args = {'check': lambda out: ['--check'], 'plot': lambda out: ['--plot', out / REPLOT_DIR],
-            'resim': lambda out: ['--resim']}
-    return {m: (lambda out, m=m: [str(REPLAY), str(out), *map(str, args[m](out))])
-            for m in modes}
+def _replay_args(out: Path, mode: str) -> list[str]:
+    """scripts/replay.py's arguments for the follow-up ``mode`` of the run in ``out``."""
+    extra = {'check': ['--check'], 'plot': ['--plot', str(out / REPLOT_DIR)],
+             'resim': ['--resim']}[mode]
+    return [str(REPLAY), str(out), *extra]
 
 
 def _commands() -> dict:
-    """key -> (the script's arguments, its follow-ups), the longest first."""
-    out = {PIVOT_KEY: ([str(PIVOT), '--sequences', str(PIVOT_SEQUENCES)],
-                       _replays('check', 'plot'))}
+    """key -> (the script's arguments, the modes of its replay.py follow-ups), the longest
+    first."""
+    out = {PIVOT_KEY: ([str(PIVOT), '--sequences', str(PIVOT_SEQUENCES)], ('check', 'plot'))}
     for rotation in OTHER_ROTATIONS_DEG:
         out[pivot_key(rotation)] = ([str(PIVOT), '--sequences', '2', '--rotation-deg',
-                                     str(rotation)], {})
+                                     str(rotation)], ())
     for depth, height in [PAPER_BOX] + EDGE_BOXES:
-        out[stepover_key(depth, height)] = (_stepover_args(depth, height), _replays(
-            'check', 'plot', 'resim') if (depth, height) == PAPER_BOX else {})
+        out[stepover_key(depth, height)] = (_stepover_args(depth, height), (
+            'check', 'plot', 'resim') if (depth, height) == PAPER_BOX else ())
     return out
 
 
@@ -105,7 +104,7 @@ def run_stepover(out, depth, height):
 
 class TaskRuns(dict):
     """key -> (completed process, report, run dir); a run that failed raises when asked for.
-    ``follow_ups``: (key, name) -> the follow-up's completed process (or its exception)."""
+    ``follow_ups``: (key, mode) -> the follow-up's completed process (or its exception)."""
 
     def __init__(self):
         super().__init__()
@@ -117,12 +116,12 @@ class TaskRuns(dict):
             raise RuntimeError(f'the task run {key!r} failed: {value!r}') from value
         return value
 
-    def follow_up(self, key: str, name: str) -> subprocess.CompletedProcess:
-        """The follow-up ``name`` of the run ``key`` (its output printed)."""
+    def follow_up(self, key: str, mode: str) -> subprocess.CompletedProcess:
+        """The replay.py follow-up ``mode`` of the run ``key`` (its output printed)."""
         self[key]                                    # the run itself raises first
-        value = self.follow_ups.get((key, name), KeyError((key, name)))
+        value = self.follow_ups.get((key, mode), KeyError((key, mode)))
         if isinstance(value, Exception):
-            raise RuntimeError(f'the follow-up {name!r} of {key!r} failed: {value!r}') \
+            raise RuntimeError(f'the follow-up {mode!r} of {key!r} failed: {value!r}') \
                 from value
         print(value.stdout[-3000:], value.stderr[-3000:])
         return value
@@ -163,8 +162,8 @@ class BackgroundRuns:
             except Exception as e:   # kept for the test that asks for this run
                 self._results[key] = e
                 continue
-            for name, follow_up in follow_ups.items():
-                self._results.follow_ups[key, name] = self._follow_up(follow_up(out))
+            for mode in follow_ups:
+                self._results.follow_ups[key, mode] = self._follow_up(_replay_args(out, mode))
 
     def _follow_up(self, args: list[str]):
         """One follow-up (its completed process, or the exception it raised)."""
