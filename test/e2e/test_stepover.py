@@ -16,7 +16,7 @@ import sys
 
 import pytest
 
-from task_runs import EDGE_BOXES, PAPER_BOX, STEPOVER, run_stepover, stepover_key
+from task_runs import EDGE_BOXES, INFEASIBLE_BOX, PAPER_BOX, STEPOVER, stepover_key
 
 # Executed clearance may fall short of the planned one by the tracking of the feet: measured
 # here, the swing sole follows its plan within 2.6 mm while it crosses the box (/wbc/state
@@ -57,8 +57,8 @@ def test_steps_over(task_runs, depth, height):
     _assert_stepped_over(*task_runs[stepover_key(depth, height)], depth)
 
 
-def test_infeasible_is_refused_and_nothing_moves(tmp_path):
-    proc, r, _ = run_stepover(tmp_path / 'run', 0.05, 0.60)
+def test_infeasible_is_refused_and_nothing_moves(task_runs):
+    proc, r, _ = task_runs[stepover_key(*INFEASIBLE_BOX)]
     assert proc.returncode == 1
     assert not r['success'] and not r['feasible'] and not r['planned']
     assert 'infeasible' in r['reason'] and 'h_max' in r['reason']

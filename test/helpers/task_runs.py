@@ -1,7 +1,7 @@
 """Task script runs for the e2e tests (session fixture ``task_runs`` in conftest): the
 paper's step-over (the step-over e2e checks it, the replay tests read its bag back), the
-step-overs at the envelope's edge, the paper's pivot continued (four sequences) and two
-sequences at other rotation angles.
+step-overs at the envelope's edge, a step-over refused as infeasible, the paper's pivot
+continued (four sequences) and two sequences at other rotation angles.
 
 Some runs have follow-ups: ``scripts/replay.py`` on the run's bag (``--check``, ``--plot``,
 ``--resim``), run in the background right after the run, so that the tests that read their
@@ -32,6 +32,7 @@ REPLAY = SCRIPTS / 'replay.py'
 REPLOT_DIR = 'replot'        # where the --plot follow-up draws, inside the run dir
 PAPER_BOX = (0.05, 0.15)    # depth, height [m]
 EDGE_BOXES = [(0.02, 0.21), (0.05, 0.20), (0.11, 0.16)]   # besides the paper's
+INFEASIBLE_BOX = (0.05, 0.60)   # refused: nothing moves
 PIVOT_SEQUENCES = 4         # the paper's two, the robot motion phase, two more
 OTHER_ROTATIONS_DEG = (10.0, 5.0)   # two sequences each, besides the paper's 15 deg
 
@@ -65,7 +66,7 @@ def _commands() -> dict:
     for rotation in OTHER_ROTATIONS_DEG:
         out[pivot_key(rotation)] = ([str(PIVOT), '--sequences', '2', '--rotation-deg',
                                      str(rotation)], ())
-    for depth, height in [PAPER_BOX] + EDGE_BOXES:
+    for depth, height in [PAPER_BOX] + EDGE_BOXES + [INFEASIBLE_BOX]:
         out[stepover_key(depth, height)] = (_stepover_args(depth, height), (
             'check', 'plot', 'resim') if (depth, height) == PAPER_BOX else ())
     return out
@@ -95,11 +96,6 @@ def run_script(args: list[str], out: Path, timeout_s: float = 900.0, started=Non
         f'{stdout[-3000:]}\n{stderr[-3000:]}')
     report = json.loads((out / 'report.json').read_text())
     return proc, report, out
-
-
-def run_stepover(out, depth, height):
-    """scripts/stepover.py for one box; (completed process, report, run dir)."""
-    return run_script(_stepover_args(depth, height), out)
 
 
 class TaskRuns(dict):
