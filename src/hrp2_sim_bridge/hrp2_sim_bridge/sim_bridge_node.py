@@ -362,8 +362,13 @@ class SimBridge(Node):
             if not self._got_first_command:
                 self._wait_for_command(0.1)  # the world waits for its controller
                 return
-            if not self._recorder_ready():
-                time.sleep(0.1)              # ... and for its recorder
+            if not self._recorder_subscribed:   # ... and for its recorder; once it is
+                # there, t = 0 goes out once more before the first step: the state just
+                # published may have gone out before its subscription matched (one clean
+                # clone's bag then began at 5 ms on /sim/robot_state)
+                self._recorder_subscribed = self._recorder_ready()
+                if not self._recorder_subscribed:
+                    time.sleep(0.1)
                 return
             if not self._wait_for_command(self.config.lockstep_timeout_s):
                 with self._lock:
@@ -380,9 +385,7 @@ class SimBridge(Node):
 
     def _recorder_ready(self) -> bool:
         """Whether ``recorder_node`` subscribes to every per-tick state topic and each of
-        those publishers has matched every subscription the graph shows (once true, kept)."""
-        if self._recorder_subscribed:
-            return True
+        those publishers has matched every subscription the graph shows."""
         name = self.config.recorder_node
         for publisher in self._tick_publishers:
             subscriptions = self.get_subscriptions_info_by_topic(publisher.topic_name)
@@ -394,7 +397,6 @@ class SimBridge(Node):
                     self.get_logger().info(f'waiting for {name!r} to subscribe to '
                                            f'{publisher.topic_name} before the first step')
                 return False
-        self._recorder_subscribed = True
         return True
 
     def _wait_for_command(self, timeout_s: float) -> bool:
