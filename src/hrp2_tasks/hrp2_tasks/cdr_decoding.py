@@ -131,23 +131,15 @@ class _Source:
                 else:
                     body.append(f'    m.{field.name} = list(_unpack("<%d{code}" % {count}, b, '
                                 f'o)); o += {size} * {count}')
-            elif t.type == 'string':
+            else:            # a string or a nested message: read by _string or its function
+                read = '_string' if t.type == 'string' else self.function(
+                    f'{t.pkg_name}/{t.type}')
                 if t.is_array:
                     count = self._count(body, fixed_n, aligned)
-                    body.append(f'    m.{field.name} = []')
-                    body.append(f'    for _ in range({count}):')
-                    body.append(f'        s, o = _string(b, o); m.{field.name}.append(s)')
+                    body += [f'    m.{field.name} = []', f'    for _ in range({count}):',
+                             f'        v, o = {read}(b, o); m.{field.name}.append(v)']
                 else:
-                    body.append(f'    m.{field.name}, o = _string(b, o)')
-            else:                                 # a nested message
-                nested = self.function(f'{t.pkg_name}/{t.type}')
-                if t.is_array:
-                    count = self._count(body, fixed_n, aligned)
-                    body.append(f'    m.{field.name} = []')
-                    body.append(f'    for _ in range({count}):')
-                    body.append(f'        v, o = {nested}(b, o); m.{field.name}.append(v)')
-                else:
-                    body.append(f'    m.{field.name}, o = {nested}(b, o)')
+                    body.append(f'    m.{field.name}, o = {read}(b, o)')
             unknown()
         flush()
         body.append('    return m, o')
