@@ -409,16 +409,13 @@ def bench_pivot_e2e(results: list[dict]) -> None:
 
 def _read_with_mcap_ros2(mcap: Path, topics) -> dict:
     """topic -> messages decoded by mcap_ros2 (the GC off while they pile up)."""
-    import gc
-
     from mcap_ros2.reader import read_ros2_messages
+
+    from hrp2_tasks.cdr_decoding import collector_paused
     out: dict = {t: [] for t in topics}
-    gc.disable()
-    try:
+    with collector_paused():
         for m in read_ros2_messages(str(mcap), topics=list(topics)):
             out[m.channel.topic].append(m.ros_msg)
-    finally:
-        gc.enable()
     return out
 
 

@@ -18,7 +18,7 @@ from std_msgs.msg import Empty
 
 from hrp2_bringup.message_definition import full_definition
 from hrp2_bringup.ros2_bag_writer import QosProfile, Ros2BagWriter
-from hrp2_tasks.cdr_decoding import Unsupported, compiled_decoder
+from hrp2_tasks.cdr_decoding import Unsupported, bag_decoder, compiled_decoder
 from hrp2_tasks.run_statistics import read_topics
 
 
@@ -122,5 +122,11 @@ def test_what_it_does_not_decode_is_left_to_mcap_ros2():
     assert compiled_decoder('pkg/msg/K', 'float64 lambda\n') is None
     decode = compiled_decoder('pkg/msg/D', 'float64 x\n')
     assert decode(b'\x00\x01\x00\x00' + struct.pack('<d', 2.5)).x == 2.5
-    with pytest.raises(Unsupported):                  # big-endian CDR
-        decode(b'\x00\x00\x00\x00' + struct.pack('>d', 2.5))
+    big_endian = b'\x00\x00\x00\x00' + struct.pack('>d', 2.5)
+    with pytest.raises(Unsupported):
+        decode(big_endian)
+    from mcap.records import Schema                 # read_topics' decoder: mcap_ros2 then
+    for field in ('x', 'lambda'):                   # big-endian; a schema not compiled
+        schema = Schema(id=1, name='pkg/msg/D', encoding='ros2msg',
+                        data=f'float64 {field}\n'.encode())
+        assert getattr(bag_decoder(schema, 'cdr')(big_endian), field) == 2.5

@@ -8,13 +8,16 @@ out when the code is generated, and the alignment is computed only after a strin
 sequence. The decoded messages have the same fields and values as ``mcap_ros2``'s (numbers as
 Python ints and floats, primitive sequences as lists, ``uint8[]`` as bytes, strings as str);
 ``test_cdr_decoding`` compares the two on messages rclpy serialized; every topic of a
-step-over's and a pivot's bag decoded the same (checked once, 2026-12-18). Schemas this does not handle (``wstring``, a
-field named like a Python keyword) give None from :func:`compiled_decoder`, and big-endian
-data raises :class:`Unsupported`: the caller then decodes with ``mcap_ros2``.
+step-over's and a pivot's bag decoded the same (checked once, 2026-12-18). Schemas this
+does not handle (``wstring``, a field named like a Python keyword) give None from
+:func:`compiled_decoder`, and big-endian data raises :class:`Unsupported`:
+:func:`bag_decoder` then decodes with ``mcap_ros2``.
 """
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import keyword
 import struct
 
@@ -191,3 +194,36 @@ def compiled_decoder(schema_name: str, schema_text: str):
             raise Unsupported('not little-endian CDR')
         return decode(data, 4)[0]
     return decoder
+
+
+def bag_decoder(schema, message_encoding: str):
+    """bytes -> message for one MCAP schema: the compiled decoder, and ``mcap_ros2``'s
+    (made when first needed) for what that does not handle."""
+    fast = compiled_decoder(schema.name, schema.data.decode())
+    slow = []
+
+    def decode(data: bytes):
+        if fast is not None:
+            try:
+                return fast(data)
+            except Unsupported:
+                pass
+        if not slow:
+            from mcap_ros2.decoder import DecoderFactory
+            slow.append(DecoderFactory().decoder_for(message_encoding, schema))
+        return slow[0](data)
+    return decode
+
+
+@contextlib.contextmanager
+def collector_paused():
+    """The cyclic garbage collector off while decoded messages pile up: they hold no
+    cycles, and its passes over the growing heap took a third of the time (a 4-sequence
+    pivot's bag: 10.5 s against 7.2 s with mcap_ros2's decoding)."""
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if collecting:
+            gc.enable()

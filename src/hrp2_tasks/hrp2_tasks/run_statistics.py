@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gc
 import math
 
 from hrp2_tasks.stamps import header_seconds
@@ -15,34 +14,16 @@ def read_topics(path, topics) -> dict:
     a topic the bag lacks maps to an empty list. Decoded by :mod:`hrp2_tasks.cdr_decoding`
     (``mcap_ros2`` for what it does not handle)."""
     from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
 
-    from hrp2_tasks.cdr_decoding import Unsupported, compiled_decoder
+    from hrp2_tasks.cdr_decoding import bag_decoder, collector_paused
     out: dict = {t: [] for t in topics}
-    decoders: dict = {}          # schema id -> (compiled decoder or None, mcap_ros2's)
-    fallback = DecoderFactory()
-    # the cyclic garbage collector is off while the messages pile up: they hold no cycles,
-    # and its passes over the growing heap took a third of the time (a 4-sequence pivot's
-    # bag: 10.5 s against 7.2 s with mcap_ros2's decoding)
-    collecting = gc.isenabled()
-    gc.disable()
-    try:
-        with open(path, 'rb') as stream:
-            for schema, channel, message in make_reader(stream).iter_messages(
-                    topics=list(topics)):
-                if schema.id not in decoders:
-                    decoders[schema.id] = (compiled_decoder(schema.name, schema.data.decode()),
-                                           fallback.decoder_for(channel.message_encoding,
-                                                                schema))
-                fast, slow = decoders[schema.id]
-                try:
-                    msg = fast(message.data) if fast is not None else slow(message.data)
-                except Unsupported:
-                    msg = slow(message.data)
-                out[channel.topic].append(msg)
-    finally:
-        if collecting:
-            gc.enable()
+    decoders: dict = {}          # schema id -> its decoder
+    with collector_paused(), open(path, 'rb') as stream:
+        for schema, channel, message in make_reader(stream).iter_messages(topics=list(topics)):
+            decode = decoders.get(schema.id)
+            if decode is None:
+                decode = decoders[schema.id] = bag_decoder(schema, channel.message_encoding)
+            out[channel.topic].append(decode(message.data))
     return out
 
 
