@@ -113,13 +113,15 @@ class TaskRuns(dict):
         return value
 
     def follow_up(self, key: str, mode: str) -> subprocess.CompletedProcess:
-        """The replay.py follow-up ``mode`` of the run ``key`` (its output printed)."""
+        """The replay.py follow-up ``mode`` of the run ``key`` (its output printed; no
+        traceback in it)."""
         self[key]                                    # the run itself raises first
         value = self.follow_ups.get((key, mode), KeyError((key, mode)))
         if isinstance(value, Exception):
             raise RuntimeError(f'the follow-up {mode!r} of {key!r} failed: {value!r}') \
                 from value
         print(value.stdout[-3000:], value.stderr[-3000:])
+        assert 'Traceback' not in value.stdout + value.stderr
         return value
 
 
