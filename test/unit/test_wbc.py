@@ -435,19 +435,16 @@ def test_hands_out_of_reach_are_refused():
         core.check_plan(far)
 
 
-def test_the_balance_shift_follows_sideways_hand_forces_three_times_faster_than_forward():
-    """The CoM shift that puts the static balancing point back on its reference is a
-    first-order lag of what the hand forces ask for: 0.03 per tick sideways on both feet (a
-    landing box swings the wrist forces within 0.45 s) and 0.01 forward (leaning into a
-    held object pushes it). Checked against the closed-form response to a constant push,
-    the asked-for shift computed here from the palms' poses and Harada's formula."""
+def _balance_shifts_for_a_constant_push(push: np.ndarray, ticks: int):
+    """(the CoM shift the push asks for, computed here from the palms' poses and Harada's
+    formula; the controller's balance shift after each of ``ticks`` ticks) for the box
+    pushing each hand by ``push`` (world [N]) while a pivot grasp holds still."""
     from hrp2_tasks.balance import GRAVITY, com_for_balancing_point
     core, _, _, _, plan = _core_and_a_grasp_of_the_pivot_box()
     core.start_plan(plan, 0.0)
     q, wrenches = _standing_still(core)
     data = core.model.createData()
     pin.framesForwardKinematics(core.model, data, q)
-    push = np.array([-6.0, 5.0, -3.0])          # the box on each hand, world [N]
     points = []
     for side in 'lr':
         hand = data.oMf[core.model.getFrameId(f'{side}_hand_link')]
@@ -458,13 +455,46 @@ def test_the_balance_shift_follows_sideways_hand_forces_three_times_faster_than_
     reference = plan.com[-1, :2]
     wanted = com_for_balancing_point(core.wbc.mass, reference, np.array(points),
                                      np.array([push, push])) - reference
-    assert np.all(np.abs(wanted) > 0.005)       # a push that asks for a shift on both axes
-    shifts = [core.tick(t0 + k * core.config.gains.dt, q, wrenches).balance_shift
-              for k in range(1, 61)]
+    shifts = np.array([core.tick(t0 + k * core.config.gains.dt, q, wrenches).balance_shift
+                       for k in range(1, ticks + 1)])
+    return wanted, shifts
+
+
+SLOW = np.array([0.01, 0.03])     # per tick, forward and sideways, on both feet
+FAST = np.array([0.015, 0.08])    # the catch-up's factors, at gaps of 8 mm and more
+
+
+def test_the_balance_shift_follows_sideways_hand_forces_three_times_faster_than_forward():
+    """The CoM shift that puts the static balancing point back on its reference is a
+    first-order lag of what the hand forces ask for: 0.03 per tick sideways on both feet (a
+    landing box swings the wrist forces within 0.45 s) and 0.01 forward (leaning into a
+    held object pushes it), while it is within 4 mm of it. Checked against the closed-form
+    response to a constant push."""
+    wanted, shifts = _balance_shifts_for_a_constant_push(np.array([-1.6, 1.4, -0.8]), 60)
+    assert np.all((np.abs(wanted) > 0.002) & (np.abs(wanted) < 0.004))   # on both axes
     for k in (10, 30, 60):
-        response = wanted * (1.0 - (1.0 - np.array([0.01, 0.03])) ** k)
+        response = wanted * (1.0 - (1.0 - SLOW) ** k)
         assert np.allclose(shifts[k - 1], response, rtol=0.02, atol=2e-5), (k, shifts[k - 1],
                                                                              response)
+
+
+def test_a_balance_shift_far_from_what_the_forces_ask_for_catches_up():
+    """A push that asks for more than 8 mm of shift: the gap closes at the fast factors
+    (0.015 forward, 0.08 sideways) while it is 8 mm or more, faster than the slow first-order
+    lag and never past what the forces ask for, and at the slow factors once within 4 mm."""
+    wanted, shifts = _balance_shifts_for_a_constant_push(np.array([-12.0, 10.0, -6.0]), 400)
+    assert np.all(np.abs(wanted) > 0.012)
+    gaps = np.abs(wanted - np.vstack([np.zeros(2), shifts]))
+    ratio = gaps[1:] / gaps[:-1]              # the gap's factor per tick, each axis
+    for axis in (0, 1):
+        far, near = gaps[:-1, axis] >= 0.008, gaps[:-1, axis] <= 0.004
+        assert far[0] and near[-1]
+        assert np.allclose(ratio[far, axis], 1.0 - FAST[axis], atol=1e-3)
+        assert np.allclose(ratio[near, axis], 1.0 - SLOW[axis], atol=1e-3)
+        between = ~far & ~near                # in between: between the two
+        assert np.all((ratio[between, axis] > 1.0 - FAST[axis] - 1e-3)
+                      & (ratio[between, axis] < 1.0 - SLOW[axis] + 1e-3))
+    assert np.all(np.sign(wanted - shifts) == np.sign(wanted))   # never past it
 
 
 def test_a_landed_foot_keeps_its_correction_until_it_carries_weight():

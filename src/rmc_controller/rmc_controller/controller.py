@@ -51,6 +51,20 @@ class ControllerConfig:
     # feet; followed that fast, they took the CoM to 18 mm from the sole's edge.
     balance_filter: float = 0.01
     balance_filter_lateral: float = 0.03
+    # catch-up: the box's lift-off and landing, and the palms' contacts in the holds, swing
+    # the hand forces within 0.25-0.5 s, and the slow filters lagged them by 7-8 mm of the
+    # balancing point's 10 mm peaks. On both feet outside a step, a gap beyond 4 mm between
+    # the shift and what the forces ask for raises the factors, fully at 8 mm, to 0.015
+    # forward and 0.08 sideways; small gaps keep the slow factors. Forward at 0.03, the
+    # squeeze of a fixed box ran away (the balancing point 61 mm off; 5.5 mm at 0.015, 4.7
+    # without). Peak of the balancing point's error while the box is held (2026-12-21,
+    # before -> after): 4 x 15 deg 9.8-10.3 (four clean clones) -> 9.2 mm (9.4-9.5 at 0.03
+    # forward), 2 x 10 deg 10.2-10.6 -> 9.1 mm (8.7), 2 x 5 deg 9.4 -> 8.0 mm (at 0.03).
+    # From 3 mm, full at 6: 9.7 mm; in the steps' double support too (0.03 and 0.08, or
+    # 0.03 and 0.05): 10.4 and 9.9 mm, in the steps (4 x 15 deg).
+    balance_catch_up_m: float = 0.004
+    balance_filter_fast: float = 0.015
+    balance_filter_lateral_fast: float = 0.08
     swing_feedback: float = 0.08          # per-tick integral gain on the measured swing-foot
                                           # position error (servo compliance compensation)
     max_swing_correction_m: float = 0.02
@@ -535,6 +549,20 @@ class ControllerCore:
                     and float(wrenches.get(f'{name[0]}_ankle', np.zeros(3))[2])
                     > self.config.touchdown_force_n)
 
+    def _balance_filter(self, support: int, stepping: bool, gap: np.ndarray) -> np.ndarray:
+        """Low-pass factors (x, y) per tick of the balancing point's CoM shift, for the
+        ``gap`` (2,) between the shift and what the hand forces ask for [m]: on both feet
+        outside a step, a gap beyond ``balance_catch_up_m`` raises them towards the fast
+        factors, fully at twice that gap (small gaps keep the slow, stable ones)."""
+        cfg = self.config
+        a = np.array([cfg.balance_filter_stepping if stepping else cfg.balance_filter,
+                      cfg.balance_filter_lateral if support == 0 else cfg.balance_filter])
+        if support != 0 or stepping:
+            return a
+        catch_up = np.clip(np.abs(gap) / cfg.balance_catch_up_m - 1.0, 0.0, 1.0)
+        fast = np.array([cfg.balance_filter_fast, cfg.balance_filter_lateral_fast])
+        return a + catch_up * (fast - a)
+
     def _limit_impedance(self, hands: dict) -> None:
         """Keep x_H within reach of where the reference hands really got (anti-windup)."""
         if not self._grip_on(hands):
@@ -584,16 +612,15 @@ class ControllerCore:
         sbp = static_balancing_point(mass, com_meas, hp, hf)
         targets.com = targets.com.copy()
         sbp_reference = targets.com[:2].copy()
-        a = np.array([self.config.balance_filter_stepping if stepping
-                      else self.config.balance_filter,
-                      self.config.balance_filter_lateral if support == 0
-                      else self.config.balance_filter])
         previous_shift = self.balance_shift
         if use_hands and self.config.static_balancing:
-            wanted = com_for_balancing_point(mass, sbp_reference, hp, hf) - sbp_reference
-            self.balance_shift = (1 - a) * self.balance_shift + a * np.clip(
-                wanted, -self.config.max_balance_shift_m, self.config.max_balance_shift_m)
+            wanted = np.clip(com_for_balancing_point(mass, sbp_reference, hp, hf)
+                             - sbp_reference, -self.config.max_balance_shift_m,
+                             self.config.max_balance_shift_m)
+            a = self._balance_filter(support, stepping, wanted - self.balance_shift)
+            self.balance_shift = (1 - a) * self.balance_shift + a * wanted
         else:
+            a = self._balance_filter(support, stepping, np.zeros(2))
             self.balance_shift = (1 - a) * self.balance_shift
         # the shifted reference and its rate: without the rate the CoM trails the shift
         targets.com[:2] += self.balance_shift
