@@ -105,16 +105,19 @@ def measured_com_margin(bag: dict, every: int = 10) -> dict:
         return msg.header.stamp.sec, msg.header.stamp.nanosec
     model = load_pinocchio_model()
     data = model.createData()
+    states = bag['/joint_states'][::every]
+    used = {key(js) for js in states}    # only their contacts are gone through
     odom = {key(m): m for m in bag['/odom']}
     support = {key(m): [(c.geom2 if c.geom1 == 'floor' else c.geom1,
                          (c.position.x, c.position.y)) for c in m.contacts
-                        if c.kind == 'sole_floor'] for m in bag['/sim/contacts']}
+                        if c.kind == 'sole_floor'] for m in bag['/sim/contacts']
+               if key(m) in used}
     g = robot_geometry()
     soles = {f'{side}_sole_collision': (model.getFrameId(f'{side}_sole'), sole_corner_offsets(
         g.foot_front, g.foot_back, g.foot_inner, g.foot_outer, left=side == 'l'))
         for side in 'lr'}
     times, margins, coms = [], [], []
-    for js in bag['/joint_states'][::every]:
+    for js in states:
         od, points = odom.get(key(js)), support.get(key(js))
         if od is None or not points:
             continue
