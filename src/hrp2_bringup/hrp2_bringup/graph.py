@@ -296,8 +296,11 @@ class GraphClient:
         return self.spin_until(future.done, timeout_s, period_s=0.001)
 
     def spin_until(self, predicate: Callable[[], bool], timeout_s: float,
-                   period_s: float = 0.01) -> bool:
+                   period_s: float = 0.05) -> bool:
         """Process this process's callbacks until ``predicate()`` is true or time runs out.
+
+        ``predicate`` is checked after every callback, and at least every ``period_s`` when
+        none comes (each empty wait costs a wait set: at 10 ms it took 3.5 % of a core).
 
         Returns:
             Whether the predicate became true.
