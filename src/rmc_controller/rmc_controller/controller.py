@@ -58,8 +58,9 @@ class ControllerConfig:
     # forward and 0.08 sideways; small gaps keep the slow factors. Forward at 0.03, the
     # squeeze of a fixed box ran away (the balancing point 61 mm off; 5.5 mm at 0.015, 4.7
     # without). Peak of the balancing point's error while the box is held (2026-12-21,
-    # before -> after): 4 x 15 deg 9.8-10.3 (four clean clones) -> 9.2 mm (9.4-9.5 at 0.03
-    # forward), 2 x 10 deg 10.2-10.6 -> 9.1 mm (8.7), 2 x 5 deg 9.4 -> 8.0 mm (at 0.03).
+    # before -> after, clean clones' e2e runs): 4 x 15 deg 9.8-10.3 -> 9.9 mm (9.2 alone),
+    # 2 x 10 deg 10.2-10.6 -> 8.6 mm, 2 x 5 deg 9.4 -> 7.9 mm. At 0.03 forward, alone:
+    # 9.4-9.5, 8.7 and 8.0 mm.
     # From 3 mm, full at 6: 9.7 mm; in the steps' double support too (0.03 and 0.08, or
     # 0.03 and 0.05): 10.4 and 9.9 mm, in the steps (4 x 15 deg).
     balance_catch_up_m: float = 0.004
