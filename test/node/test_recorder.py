@@ -98,9 +98,12 @@ def test_records_every_message_at_200_hz(graph, tmp_path):
 
 
 def test_sigterm_mid_run_leaves_a_readable_file(graph, tmp_path):
+    """SIGTERM while a publisher goes on: the recorder drains for at most 2 s and closes
+    the bag while the publisher is still publishing (it kept the bag open as long as
+    messages came); every message it took is in the file, in order."""
     bag = tmp_path / 'bag'
     recorder = graph.start(_recorder(bag))
-    publisher = graph.start(_publisher(200.0, 6.0), wait=False)
+    publisher = graph.start(_publisher(200.0, 12.0), wait=False)
     # mid-run: the publisher has started, and this process (subscribed only after it started,
     # so that it cannot be the subscriber the publisher waited for) has seen 1 s of messages
     assert graph.spin_until(lambda: 'publishing' in publisher.stderr_tail(5), timeout_s=60)
@@ -111,6 +114,7 @@ def test_sigterm_mid_run_leaves_a_readable_file(graph, tmp_path):
     recorder.popen.send_signal(signal.SIGTERM)
     recorder.popen.wait(timeout=20)
     assert recorder.popen.returncode == 0
+    assert publisher.alive and 'published' not in publisher.stderr_tail(5)
     counts = dict(re.findall(r'(/test/\w+)\s+(\d+)', recorder.stderr_tail(20)))
     seqs = _read_mcap_ros2(bag / 'bag_0.mcap')
     for topic in TOPICS:

@@ -13,7 +13,8 @@ py-spy during a pivot run, and the recorder shares two cores with the lockstep g
 message is logged at the time the middleware received it; its MCAP ``publish_time`` is the
 publisher's source timestamp (what ``scripts/bench.py tick_profile`` reads). The node serves
 no parameter services (nothing would answer them).
-SIGINT or SIGTERM close the bag cleanly; per-topic counts are printed at exit. The chunk in
+SIGINT or SIGTERM close the bag cleanly, after taking what still arrives for at most 2 s (at
+once on a second signal); per-topic counts are printed at exit. The chunk in
 progress is written out every ``FLUSH_PERIOD_S``, so that a recorder killed outright (SIGKILL,
 a crash) leaves a bag readable up to at most that long before its end.
 """
@@ -208,16 +209,24 @@ class Recorder(Node):
               f'to {path}', *lines, sep='\n', flush=True)
 
 
-def spin_until_signal(node: Recorder, drain_quiet_s: float = 0.3) -> None:
+def spin_until_signal(node: Recorder, drain_quiet_s: float = 0.3,
+                      drain_limit_s: float = 2.0) -> None:
     """Drain and discover until SIGINT/SIGTERM, then take what is still arriving until the
-    graph has been quiet for ``drain_quiet_s``.
+    graph has been quiet for ``drain_quiet_s``, for at most ``drain_limit_s`` (a publisher
+    that goes on does not keep the bag open) and not after a second signal (the graph's
+    SIGTERM after its SIGINT: the bag is closed at once, before a SIGKILL would cut it).
 
     rclpy's own handlers would shut the context down at once and drop the messages that
-    arrived but were not taken yet; ours only set a flag.
+    arrived but were not taken yet; ours only count the signals.
     """
     stop = threading.Event()
+    signals: list[int] = []
+
+    def on_signal(number, _frame) -> None:
+        signals.append(number)
+        stop.set()
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, on_signal)
     period = node.config.drain_period_s
     next_discovery = time.monotonic() + node.config.discovery_period_s
     next_flush = time.monotonic() + FLUSH_PERIOD_S
@@ -231,8 +240,10 @@ def spin_until_signal(node: Recorder, drain_quiet_s: float = 0.3) -> None:
             node.writer.flush()
             next_flush = now + FLUSH_PERIOD_S
         stop.wait(period)
-    quiet_since = time.monotonic()
-    while time.monotonic() - quiet_since < drain_quiet_s and rclpy.ok():
+    stopped = quiet_since = time.monotonic()
+    while (time.monotonic() - quiet_since < drain_quiet_s
+           and time.monotonic() - stopped < drain_limit_s and len(signals) < 2
+           and rclpy.ok()):
         if node.drain():
             quiet_since = time.monotonic()
         time.sleep(0.01)
