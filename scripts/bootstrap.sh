@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Bootstrap from nothing: .venv with the pinned requirements, the repair of the ROS wheels'
-# CMake include paths inside .venv, then `colcon build`. Each step is skipped when done.
+# Bootstrap from nothing: .venv with the pinned requirements and their bytecode, the repair
+# of the ROS wheels' CMake include paths inside .venv, then `colcon build` and the bytecode
+# of what it installed. Each step is skipped when done.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 REPO="$(pwd)"
@@ -35,6 +36,25 @@ else
   log "requirements already installed"
 fi
 
+# Bytecode, compiled once here: with PYTHONDONTWRITEBYTECODE=1 (set on this machine and in
+# CI) no process writes its own, and uv does not compile at install, so every Python
+# process compiled numpy, scipy, rclpy, ... from source at each start: 1.8 s of CPU to
+# import what a node imports, 0.9 s with bytecode (measured 2026-12-21). A graph starts
+# five processes, the suite hundreds. Python still reads bytecode under that setting.
+compile_bytecode() {   # directory: compile what is missing or stale (quick when up to date)
+  .venv/bin/python3 -m compileall -q -j 0 "$1" > build/compileall.log 2>&1 \
+    || { log "compileall of $1 reported errors (see build/compileall.log); going on"; }
+}
+mkdir -p build
+BYTECODE_STAMP=.venv/.bytecode.stamp
+if [ ! -f "$BYTECODE_STAMP" ] || [ "$STAMP" -nt "$BYTECODE_STAMP" ]; then
+  log "compiling .venv's bytecode"
+  start=$(date +%s)
+  compile_bytecode .venv/lib/python3.11/site-packages
+  touch "$BYTECODE_STAMP"
+  log "bytecode compiled in $(( $(date +%s) - start )) s"
+fi
+
 # Known wheel bug (DESIGN §1): exported CMake targets name include directories of the
 # wheel build machine. Point them at this venv's interpreter and numpy. Only .venv changes.
 PY_INC="$(.venv/bin/python3 -c 'import sysconfig; print(sysconfig.get_paths()["include"])')"
@@ -57,3 +77,4 @@ colcon --log-base build/log build --merge-install --base-paths src \
   --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$REPO/.venv/bin/python3" \
   -DCMAKE_BUILD_TYPE=Release
 log "colcon build done in $(( $(date +%s) - start )) s"
+compile_bytecode install   # the build copies the sources anew: their bytecode goes stale
