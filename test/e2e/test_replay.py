@@ -212,10 +212,9 @@ def test_republished_bag_drives_a_second_controller(paper_stepover_run, graph):
     _, _, run = paper_stepover_run
     graph.start(NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=True,
                          wait_for_services=('/wbc/execute',)))
-    qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
     states, joints, latched = [], [], []
-    graph.node.create_subscription(WbcState, '/wbc/state', states.append, qos)
-    graph.node.create_subscription(JointState, '/joint_states', joints.append, qos)
+    graph.collect(WbcState, '/wbc/state', states)
+    graph.collect(JointState, '/joint_states', joints)
     topics = '/clock,/sim/robot_state,/joint_states,/odom,/ft/l_ankle,/ft/r_ankle,' \
              '/ft/l_wrist,/ft/r_wrist,/robot_description'
     bag = run / 'bag' / 'bag_0.mcap'

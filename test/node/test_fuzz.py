@@ -107,7 +107,7 @@ def robot(tmp_path_factory):
     for kind, name, topic in ((JointState, 'joints', '/joint_states'),
                               (SimStatus, 'status', '/sim/status'),
                               (WbcState, 'wbc', '/wbc/state'), (Odometry, 'odom', '/odom')):
-        graph.node.create_subscription(kind, topic, seen[name].append, QOS)
+        graph.collect(kind, topic, seen[name])
     assert graph.spin_until(lambda: len(seen['joints']) > 100, timeout_s=60)
     yield graph, controller, sim, seen
     graph.stop()

@@ -135,3 +135,25 @@ def test_a_graph_leaves_this_process_environment_as_it_was(tmp_path, monkeypatch
         assert dict(os.environ) == before
     finally:
         graph.stop()
+
+
+def test_collected_topics_come_whole_and_in_order_also_after_a_pause(graph):
+    """GraphClient.collect: three topics at 400 Hz from another process, into a list and
+    through a callable; for one second in the middle nothing spins (they wait in the
+    subscriptions' history). Every message arrives, each once, in the order sent."""
+    from hrp2_interfaces.msg import TaskStatus, WholeBodyPlan
+    from sensor_msgs.msg import JointState
+    joints, statuses, plans = [], [], []
+    graph.collect(JointState, '/test/joints', joints)
+    graph.collect(TaskStatus, '/test/status', lambda m: statuses.append(int(m.task_id)))
+    graph.collect(WholeBodyPlan, '/test/plan', plans)
+    publisher = graph.start(NodeSpec('test', 'rate_publisher', command=(
+        sys.executable, str(HELPERS / 'rate_publisher.py'), '400', '2')), wait=False)
+    assert graph.spin_until(lambda: len(joints) >= 100, timeout_s=60), publisher.stderr_tail()
+    assert len(joints) < 700                          # the pause below falls mid-stream
+    time.sleep(1.0)
+    assert graph.spin_until(lambda: len(plans) >= 800 and len(statuses) >= 800, timeout_s=30)
+    graph.spin_until(lambda: False, timeout_s=0.5)    # nothing more comes
+    assert [int(m.position[0]) for m in joints] == list(range(800))
+    assert statuses == list(range(800))
+    assert [int(m.dt) for m in plans] == list(range(800))

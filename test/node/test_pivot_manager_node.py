@@ -28,7 +28,7 @@ def _start(graph):
         NodeSpec('rmc_controller', 'rmc_controller', wait_for_services=('/wbc/execute',)),
         NodeSpec('pivot_manager', 'pivot_manager', wait_for_services=('/pivot/request',))])
     joints = []
-    graph.node.create_subscription(JointState, '/joint_states', joints.append, QOS)
+    graph.collect(JointState, '/joint_states', joints)
     assert graph.spin_until(lambda: len(joints) > 50, timeout_s=60)
     # the controller in the loop: a plan sent before is refused (no robot state yet)
     assert graph.wait_for_message(WbcState, '/wbc/state', timeout_s=60)
@@ -91,9 +91,9 @@ def test_cancel_mid_sequence_puts_the_box_down_and_ends_balanced(pivot_graph):
     from hrp2_description.quaternion import quat_xyzw_to_matrix, quat_xyzw_yaw
     graph, joints = pivot_graph
     seen = {'status': [], 'box': [], 'wbc': [], 'feedback': []}
-    graph.node.create_subscription(TaskStatus, '/task/status', seen['status'].append, QOS)
-    graph.node.create_subscription(PoseStamped, '/scene/object', seen['box'].append, QOS)
-    graph.node.create_subscription(WbcState, '/wbc/state', seen['wbc'].append, QOS)
+    graph.collect(TaskStatus, '/task/status', seen['status'])
+    graph.collect(PoseStamped, '/scene/object', seen['box'])
+    graph.collect(WbcState, '/wbc/state', seen['wbc'])
     _call(graph, dry_run=True)                       # the manager has its first state
     client = ActionClient(graph.node, Pivot, '/pivot')
     assert client.wait_for_server(timeout_sec=30)

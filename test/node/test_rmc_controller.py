@@ -33,12 +33,12 @@ CONTROLLER = NodeSpec('rmc_controller', 'rmc_controller', wait_for_services=('/w
 class Recorder:
     """Collects controller state, ground truth and contacts in the test process."""
 
-    def __init__(self, node):
+    def __init__(self, graph):
         self.wbc, self.odom, self.joints, self.contacts = [], [], [], []
-        node.create_subscription(WbcState, '/wbc/state', self.wbc.append, QOS)
-        node.create_subscription(Odometry, '/odom', self.odom.append, QOS)
-        node.create_subscription(JointState, '/joint_states', self.joints.append, QOS)
-        node.create_subscription(ContactArray, '/sim/contacts', self.contacts.append, QOS)
+        graph.collect(WbcState, '/wbc/state', self.wbc)
+        graph.collect(Odometry, '/odom', self.odom)
+        graph.collect(JointState, '/joint_states', self.joints)
+        graph.collect(ContactArray, '/sim/contacts', self.contacts)
 
     @property
     def time(self):
@@ -49,7 +49,7 @@ class Recorder:
 def _start(graph, scenario='stand', **params):
     """sim_bridge + rmc_controller processes and a Recorder; returns (recorder, processes)."""
     sim, controller = graph.start_all([bridge(scenario, **params), CONTROLLER])
-    return Recorder(graph.node), sim, controller
+    return Recorder(graph), sim, controller
 
 
 def _initial_poses():
@@ -212,11 +212,10 @@ def test_both_hands_squeeze_a_fixed_box_at_25_newtons(graph):
     rec, _, _ = _start(graph, 'pivot', object_fixed=True)
     forces = {'l': [], 'r': []}
     for side, sign in (('l', 1.0), ('r', -1.0)):
-        graph.node.create_subscription(
+        graph.collect(
             WrenchStamped, f'/ft/{side}_wrist',
             lambda m, s=side, g=sign: forces[s].append(
-                (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, g * m.wrench.force.y)),
-            QOS)
+                (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, g * m.wrench.force.y)))
     _wait(graph, rec, 0.5)
     poses, _ = _initial_poses()
     box = ObjectSpec()
@@ -304,13 +303,13 @@ def test_the_first_command_waits_for_every_command_subscriber(graph):
                          wait_for_services=('/wbc/execute',),
                          wait_for_topics=('/joint_commands',),
                          parameters={'command_subscribers': 2}))
-    rec = Recorder(graph.node)
+    rec = Recorder(graph)
     graph.spin_until(lambda: False, timeout_s=3.0)
     assert rec.odom, 'the sim publishes its t = 0 state while it waits'
     assert all(m.header.stamp.sec == 0 and m.header.stamp.nanosec == 0 for m in rec.odom)
     assert not rec.wbc
     commands = []
-    graph.node.create_subscription(JointState, '/joint_commands', commands.append, QOS)
+    graph.collect(JointState, '/joint_commands', commands)
     assert graph.spin_until(lambda: rec.time >= 1.0, timeout_s=60), rec.time
     assert commands[0].header.stamp.sec == 0 and commands[0].header.stamp.nanosec == 0
 
@@ -324,7 +323,7 @@ def test_a_malformed_robot_state_is_ignored_not_fatal(graph):
     controller = graph.start(CONTROLLER)
     pub = graph.node.create_publisher(RobotState, '/sim/robot_state', QOS)
     commands = []
-    graph.node.create_subscription(JointState, '/joint_commands', commands.append, QOS)
+    graph.collect(JointState, '/joint_commands', commands)
     assert graph.spin_until(lambda: pub.get_subscription_count() > 0, timeout_s=30)
     good = RobotState(joint_names=list(JOINT_NAMES),
                       joint_positions=[float(v) for v in half_sitting_joint_positions()],

@@ -120,12 +120,12 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
     ends CANCELED, and a new request is accepted (it needs the feet side by side)."""
     graph, request, seen = stack
     wbc, touches, stamps = [], [], []
-    graph.node.create_subscription(WbcState, '/wbc/state', wbc.append, QOS)
+    graph.collect(WbcState, '/wbc/state', wbc)
     # each status's stamp against the simulated time when it arrives (the newest /odom)
     graph.node.create_subscription(TaskStatus, '/task/status', lambda m: stamps.append(
         (header_seconds(m), header_seconds(seen['odom'][-1]))), QOS)
-    graph.node.create_subscription(ContactArray, '/sim/contacts', lambda m: touches.extend(
-        c for c in m.contacts if c.kind == 'robot_obstacle'), QOS)
+    graph.collect(ContactArray, '/sim/contacts', lambda m: touches.extend(
+        c for c in m.contacts if c.kind == 'robot_obstacle'))
     nothing = graph.call(Trigger, '/stepover/cancel', Trigger.Request(), timeout_s=10)
     assert not nothing.success and 'no step-over' in nothing.message
     r = request(_obstacle(0.05, 0.15))
@@ -375,8 +375,8 @@ def test_stance_brings_a_foot_that_is_ahead_back_beside_the_other(stack):
     from stepover_planner.planner import StepOverPlanner
     graph, request, seen = stack
     joints, wbc = [], []
-    graph.node.create_subscription(JointState, '/joint_states', joints.append, QOS)
-    graph.node.create_subscription(WbcState, '/wbc/state', wbc.append, QOS)
+    graph.collect(JointState, '/joint_states', joints)
+    graph.collect(WbcState, '/wbc/state', wbc)
     model = load_pinocchio_model()
 
     def measured():

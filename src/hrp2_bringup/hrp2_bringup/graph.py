@@ -245,6 +245,10 @@ class GraphClient:
         from rclpy.executors import SingleThreadedExecutor
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        # subscriptions whose messages are taken in batches (collect): on a node of their
+        # own that no executor spins
+        self._collector = None
+        self._collected: list = []
         # one client per service for the life of this process: each new client is a new
         # reply reader that the server must discover before its first reply can reach it
         # (a fresh client per call lost that race now and then: an answer never came)
@@ -254,6 +258,8 @@ class GraphClient:
         """Destroy the node and shut its context down."""
         try:
             self.executor.shutdown()
+            if self._collector is not None:
+                self._collector.destroy_node()
             self.node.destroy_node()
             self._rclpy.try_shutdown(context=self.context)
         except Exception:  # noqa: BLE001 - shutting down anyway
@@ -301,6 +307,7 @@ class GraphClient:
 
         ``predicate`` is checked after every callback, and at least every ``period_s`` when
         none comes (each empty wait costs a wait set: at 10 ms it took 3.5 % of a core).
+        The collected topics (:meth:`collect`) are taken before each check.
 
         Returns:
             Whether the predicate became true.
@@ -308,10 +315,50 @@ class GraphClient:
         deadline = time.monotonic() + timeout_s
         with SigintAtSafePoints() as sigint:
             while time.monotonic() < deadline and not sigint.caught:
+                self._take_collected()
                 if predicate():
                     return True
                 self.executor.spin_once(timeout_sec=period_s)
+            self._take_collected()
         return predicate()
+
+    COLLECT_DEPTH = 2000   # messages a collected topic keeps between takes (10 s at 200 Hz)
+
+    def collect(self, msg_type: type, topic: str, sink: list | Callable[[Any], None],
+                best_effort: bool = False) -> None:
+        """Subscribe ``topic`` for this client's life: its messages go to ``sink`` (a list
+        they are appended to, or a callable called with each), oldest first, whenever
+        :meth:`spin_until` runs.
+
+        For the per-tick topics a test or a script keeps: a callback per message costs an
+        executor pass, and four 200 Hz topics took a test process 18 s of CPU in a 35 s
+        pivot (py-spy, 2026-12-21). These are taken in batches from a node that no executor
+        spins; each keeps up to :attr:`COLLECT_DEPTH` messages between two takes (reliable
+        unless ``best_effort``). Not for what must be answered at once (a lockstep command).
+        """
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        qos = QoSProfile(depth=self.COLLECT_DEPTH, reliability=(
+            ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE))
+        with SigintAtSafePoints():
+            if self._collector is None:
+                self._collector = self._rclpy.create_node(
+                    f'collector_{os.getpid()}', context=self.context,
+                    start_parameter_services=False)
+            subscription = self._collector.create_subscription(msg_type, topic,
+                                                               lambda _: None, qos)
+        add = sink.extend if isinstance(sink, list) else (lambda msgs: [sink(m) for m in msgs])
+        self._collected.append((subscription, add))
+
+    def _take_collected(self) -> None:
+        """Hand what came on the collected topics to their sinks (inside spin_until's
+        SigintAtSafePoints)."""
+        if not self._collected:
+            return
+        from hrp2_description.direct_subscription import take_all
+        for subscription, add in self._collected:
+            taken = take_all(subscription)
+            if taken:
+                add(taken)
 
     def wait_for_message(self, msg_type: type, topic: str, timeout_s: float) -> bool:
         """Whether a message of ``topic`` arrives within ``timeout_s``; subscribed only for
