@@ -1,10 +1,8 @@
 """scripts/hrp2.py drives a running graph: `up` in one process, the client commands from
 others (each a fresh process, as a user types them), answers in words, exit statuses."""
 
-import re
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -38,62 +36,53 @@ def test_a_client_without_a_graph_says_how_to_start_one():
     assert 'not available' in proc.stderr and 'is the graph up' in proc.stderr, proc.stderr
 
 
-@pytest.fixture(scope='module')
-def running_graph(tmp_path_factory):
-    """`hrp2.py up` for the step-over scenario; its ROS domain id."""
-    out = tmp_path_factory.mktemp('up') / 'run'
-    proc = subprocess.Popen([*HRP2, 'up', '--scenario', 'stepover', '--out', str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    lines, domain = [], None
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-        m = re.search(r'ROS_DOMAIN_ID=(\d+)', line)
-        if m:
-            domain = m.group(1)
-            break
-    assert domain is not None, ''.join(lines)
-    yield domain
-    proc.send_signal(2)
-    rest = proc.communicate(timeout=60)[0]
-    assert proc.returncode == 0, ''.join(lines) + rest
-    assert 'stopping the graph' in rest
-    for log in (out / 'logs').glob('*.log'):
-        assert 'Traceback' not in log.read_text(), log
+def test_client_commands_against_a_running_graph(task_runs):
+    """The session of ``test/helpers/cli_session.py`` (a background task run): ``up``, then
+    each client command as a fresh process, then Ctrl-C to ``up``."""
+    from task_runs import CLI_KEY
+    _, report, run = task_runs[CLI_KEY]
+    assert report['domain'] is not None, report['up']['output']
+    done = report['commands']
 
-
-def test_client_commands_against_a_running_graph(running_graph):
-    d = ['--domain', running_graph]
-    status = _run(*d, 'status')
+    def ran(name):
+        c = done[name]
+        return subprocess.CompletedProcess(c['args'], c['returncode'], c['stdout'],
+                                           c['stderr'])
+    status = ran('status')
     assert status.returncode == 0, status.stderr
     assert 'scenario stepover' in status.stdout and 'task: none running' in status.stdout
-    idle = _run(*d, 'status', '--follow')                # nothing to follow: says so, ends
+    idle = ran('follow_idle')                        # nothing to follow: says so, ends
     assert idle.returncode == 0 and 'no task is running' in idle.stdout, idle.stdout
 
-    check = _run(*d, 'feasibility', '--depth', '0.05', '--height', '0.15')
+    check = ran('feasibility')
     assert check.returncode == 0, check.stdout + check.stderr
     assert 'feasible' in check.stdout and 'h_max' in check.stdout
 
-    plan = _run(*d, 'stepover', '--dry-run')           # the box in the scene
+    plan = ran('dry_run')                            # the box in the scene
     assert plan.returncode == 0, plan.stdout + plan.stderr
     assert 'planned (dry run)' in plan.stdout and 'planned clearance' in plan.stdout
 
-    too_high = _run(*d, 'stepover', '--depth', '0.05', '--height', '0.60', '--dry-run')
+    too_high = ran('too_high')
     assert too_high.returncode == 1, too_high.stdout + too_high.stderr
     assert 'refused' in too_high.stdout
 
-    nothing = _run(*d, 'cancel')
+    nothing = ran('cancel_nothing')
     assert nothing.returncode == 1 and 'no step-over is running' in nothing.stdout, nothing.stdout
 
-    other = _run(*d, 'stepover', '--depth', '0.05', '--height', '0.10')   # not the scene's
+    other = ran('other_box')                         # not the scene's
     assert other.returncode == 1 and 'is not the one in the scene' in other.stdout, other.stdout
 
     # after a reset to another box the whole graph starts over, and a step-over runs
-    reset = _run(*d, 'reset', '--scenario', 'stepover', '--height', '0.10')
+    reset = ran('reset')
     assert reset.returncode == 0 and 'done' in reset.stdout, reset.stdout + reset.stderr
-    done = _run(*d, 'stepover', '--depth', '0.05', '--height', '0.10', '--wait', timeout=400)
-    assert done.returncode == 0, done.stdout + done.stderr
-    assert 'SUCCEEDED' in done.stdout
+    stepover = ran('stepover')
+    assert stepover.returncode == 0, stepover.stdout + stepover.stderr
+    assert 'SUCCEEDED' in stepover.stdout
+
+    up = report['up']
+    assert up['returncode'] == 0, up['output']
+    assert 'stopping the graph' in up['output']
+    logs = list((run / 'up' / 'logs').glob('*.log'))
+    assert logs
+    for log in logs:
+        assert 'Traceback' not in log.read_text(), log

@@ -1,7 +1,9 @@
 """Task script runs for the e2e tests (session fixture ``task_runs`` in conftest): the
 paper's step-over (the step-over e2e checks it, the replay tests read its bag back), the
 step-overs at the envelope's edge, a step-over refused as infeasible, the paper's pivot
-continued (four sequences) and two sequences at other rotation angles.
+continued (four sequences), two sequences at other rotation angles, and a user's session
+with ``scripts/hrp2.py`` against a running graph (``cli_session.py``; in the foreground it
+kept the tests' stream 45 s longer while the background idled at the end).
 
 Some runs have follow-ups: ``scripts/replay.py`` on the run's bag (``--check``, ``--plot``,
 ``--resim``), run in the background right after the run, so that the tests that read their
@@ -26,6 +28,7 @@ import time
 from pathlib import Path
 
 SCRIPTS = Path(__file__).resolve().parents[2] / 'scripts'
+CLI_SESSION = Path(__file__).resolve().parent / 'cli_session.py'
 STEPOVER = SCRIPTS / 'stepover.py'
 PIVOT = SCRIPTS / 'pivot.py'
 REPLAY = SCRIPTS / 'replay.py'
@@ -42,6 +45,7 @@ def stepover_key(depth: float, height: float) -> str:
 
 
 PIVOT_KEY = f'pivot {PIVOT_SEQUENCES} sequences'
+CLI_KEY = 'hrp2.py session'
 
 
 def pivot_key(rotation_deg: float) -> str:
@@ -61,7 +65,7 @@ def _replay_args(out: Path, mode: str) -> list[str]:
 
 def _commands() -> dict:
     """key -> (the script's arguments, the modes of its replay.py follow-ups), the longest
-    first."""
+    first, the hrp2.py session last."""
     out = {PIVOT_KEY: ([str(PIVOT), '--sequences', str(PIVOT_SEQUENCES)], ('check', 'plot'))}
     for rotation in OTHER_ROTATIONS_DEG:
         out[pivot_key(rotation)] = ([str(PIVOT), '--sequences', '2', '--rotation-deg',
@@ -69,6 +73,7 @@ def _commands() -> dict:
     for depth, height in [PAPER_BOX] + EDGE_BOXES + [INFEASIBLE_BOX]:
         out[stepover_key(depth, height)] = (_stepover_args(depth, height), (
             'check', 'plot', 'resim') if (depth, height) == PAPER_BOX else ())
+    out[CLI_KEY] = ([str(CLI_SESSION)], ())
     return out
 
 
