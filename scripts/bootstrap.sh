@@ -41,16 +41,19 @@ fi
 # process compiled numpy, scipy, rclpy, ... from source at each start: 1.8 s of CPU to
 # import what a node imports, 0.9 s with bytecode (measured 2026-12-21). A graph starts
 # five processes, the suite hundreds. Python still reads bytecode under that setting.
-compile_bytecode() {   # directory: compile what is missing or stale (quick when up to date)
-  .venv/bin/python3 -m compileall -q -j 0 "$1" > build/compileall.log 2>&1 \
-    || { log "compileall of $1 reported errors (see build/compileall.log); going on"; }
+compile_bytecode() {   # directory [compileall arguments]: what is missing or stale
+  local dir="$1"; shift
+  .venv/bin/python3 -m compileall -q -j 0 "$@" "$dir" > build/compileall.log 2>&1 \
+    || { log "compileall of $dir reported errors (see build/compileall.log); going on"; }
 }
 mkdir -p build
 BYTECODE_STAMP=.venv/.bytecode.stamp
 if [ ! -f "$BYTECODE_STAMP" ] || [ "$STAMP" -nt "$BYTECODE_STAMP" ]; then
   log "compiling .venv's bytecode"
   start=$(date +%s)
-  compile_bytecode .venv/lib/python3.11/site-packages
+  # not the packages' tests nor PyOpenGL (a dependency of mujoco's viewer): 3700 of the
+  # 7900 files, imported by no process here
+  compile_bytecode .venv/lib/python3.11/site-packages -x '/(OpenGL|tests?)/'
   touch "$BYTECODE_STAMP"
   log "bytecode compiled in $(( $(date +%s) - start )) s"
 fi

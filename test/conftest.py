@@ -28,14 +28,20 @@ def _takes_task_runs(item) -> bool:
     return 'task_runs' in getattr(item, 'fixturenames', ())
 
 
+# the modules of the tests that take the task runs, in the order of the runs they read
+# (task_runs._commands): each test waits for its runs only, the background goes on
+TASK_RUN_MODULES = ('test_replay.py', 'test_pivot_e2e.py', 'test_stepover.py', 'test_cli.py')
+
+
 def pytest_collection_modifyitems(items):
     """The tests marked ``wall_clock`` (they assert wall-clock latencies) first, on a quiet
     machine; then the others that do not take the task runs, while those run in the
     background (task_runs.BackgroundRuns); then the tests that take them."""
-    def group(item) -> int:
+    def group(item) -> tuple[int, int]:
         if _takes_task_runs(item):
-            return 2
-        return 0 if item.get_closest_marker('wall_clock') else 1
+            name = Path(str(item.fspath)).name
+            return 2, TASK_RUN_MODULES.index(name) if name in TASK_RUN_MODULES else 99
+        return (0 if item.get_closest_marker('wall_clock') else 1), 0
     items.sort(key=group)       # stable: each group keeps its collection order
 
 

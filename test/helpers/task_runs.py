@@ -64,15 +64,17 @@ def _replay_args(out: Path, mode: str) -> list[str]:
 
 
 def _commands() -> dict:
-    """key -> (the script's arguments, the modes of its replay.py follow-ups), the longest
-    first, the hrp2.py session last."""
-    out = {PIVOT_KEY: ([str(PIVOT), '--sequences', str(PIVOT_SEQUENCES)], ('check', 'plot'))}
+    """key -> (the script's arguments, the modes of its replay.py follow-ups), in the order
+    the tests take them (conftest: the replay tests read the paper step-over's bag and run
+    first, while the background goes on with the rest)."""
+    paper = stepover_key(*PAPER_BOX)
+    out = {paper: (_stepover_args(*PAPER_BOX), ('check', 'plot', 'resim')),
+           PIVOT_KEY: ([str(PIVOT), '--sequences', str(PIVOT_SEQUENCES)], ('check', 'plot'))}
     for rotation in OTHER_ROTATIONS_DEG:
         out[pivot_key(rotation)] = ([str(PIVOT), '--sequences', '2', '--rotation-deg',
                                      str(rotation)], ())
-    for depth, height in [PAPER_BOX] + EDGE_BOXES + [INFEASIBLE_BOX]:
-        out[stepover_key(depth, height)] = (_stepover_args(depth, height), (
-            'check', 'plot', 'resim') if (depth, height) == PAPER_BOX else ())
+    for depth, height in EDGE_BOXES + [INFEASIBLE_BOX]:
+        out[stepover_key(depth, height)] = (_stepover_args(depth, height), ())
     out[CLI_KEY] = ([str(CLI_SESSION)], ())
     return out
 
@@ -105,13 +107,17 @@ def run_script(args: list[str], out: Path, timeout_s: float = 900.0, started=Non
 
 class TaskRuns(dict):
     """key -> (completed process, report, run dir); a run that failed raises when asked for.
-    ``follow_ups``: (key, mode) -> the follow-up's completed process (or its exception)."""
+    ``follow_ups``: (key, mode) -> the follow-up's completed process (or its exception).
+    Asking for a run waits until it and its follow-ups are done (``wait(key)``), not for
+    the runs after it."""
 
-    def __init__(self):
+    def __init__(self, wait=lambda key: None):
         super().__init__()
         self.follow_ups: dict = {}
+        self._wait = wait
 
     def __getitem__(self, key):
+        self._wait(key)
         value = super().__getitem__(key)
         if isinstance(value, Exception):
             raise RuntimeError(f'the task run {key!r} failed: {value!r}') from value
@@ -137,7 +143,8 @@ class BackgroundRuns:
 
     def __init__(self, base: Path):
         self._base = base
-        self._results = TaskRuns()
+        self._results = TaskRuns(self._wait_for)
+        self._done = {key: threading.Event() for key in _commands()}
         self._logs: list[str] = []
         self._popen = None
         self._stopping = threading.Event()
@@ -154,19 +161,29 @@ class BackgroundRuns:
             popen.send_signal(signal.SIGINT)
 
     def _run_all(self) -> None:
-        for key, (args, follow_ups) in _commands().items():
-            if self._stopping.is_set():
-                self._results[key] = _Stopped(key)
-                continue
-            out = self._base / key.replace(' ', '_')
-            try:
-                self._results[key] = run_script(args, out, started=self._started,
-                                                log=self._logs.append)
-            except Exception as e:   # kept for the test that asks for this run
-                self._results[key] = e
-                continue
-            for mode in follow_ups:
-                self._results.follow_ups[key, mode] = self._follow_up(_replay_args(out, mode))
+        try:
+            for key, (args, follow_ups) in _commands().items():
+                self._run_one(key, args, follow_ups)
+                self._done[key].set()
+        finally:      # whatever happened, nobody waits for ever
+            for key, done in self._done.items():
+                if not done.is_set():
+                    self._results.setdefault(key, _Stopped(key))
+                    done.set()
+
+    def _run_one(self, key: str, args: list[str], follow_ups: tuple) -> None:
+        if self._stopping.is_set():
+            self._results[key] = _Stopped(key)
+            return
+        out = self._base / key.replace(' ', '_')
+        try:
+            self._results[key] = run_script(args, out, started=self._started,
+                                            log=self._logs.append)
+        except Exception as e:   # kept for the test that asks for this run
+            self._results[key] = e
+            return
+        for mode in follow_ups:
+            self._results.follow_ups[key, mode] = self._follow_up(_replay_args(out, mode))
 
     def _follow_up(self, args: list[str]):
         """One follow-up (its completed process, or the exception it raised)."""
@@ -187,12 +204,17 @@ class BackgroundRuns:
         return subprocess.CompletedProcess(popen.args, popen.returncode, stdout, stderr)
 
     def results(self) -> TaskRuns:
-        """Wait for every run; print their summaries (once)."""
+        """The runs (started if they were not): asking for one waits for it."""
         self.start()
-        self._thread.join()
+        return self._results
+
+    def _wait_for(self, key: str) -> None:
+        """Until run ``key`` and its follow-ups are done (a key not run: at once); print the
+        summaries of the runs done so far (once)."""
+        if key in self._done:
+            self._done[key].wait()
         while self._logs:
             print(self._logs.pop(0))
-        return self._results
 
     def stop(self) -> None:
         if self._thread.ident is None:
