@@ -249,6 +249,7 @@ class GraphClient:
         # own that no executor spins
         self._collector = None
         self._collected: list = []
+        self._taken_at = 0.0
         # one client per service for the life of this process: each new client is a new
         # reply reader that the server must discover before its first reply can reach it
         # (a fresh client per call lost that race now and then: an answer never came)
@@ -307,7 +308,8 @@ class GraphClient:
 
         ``predicate`` is checked after every callback, and at least every ``period_s`` when
         none comes (each empty wait costs a wait set: at 10 ms it took 3.5 % of a core).
-        The collected topics (:meth:`collect`) are taken before each check.
+        The collected topics (:meth:`collect`) are taken before each check (at most every
+        :attr:`TAKE_PERIOD_S`, and once more at the end).
 
         Returns:
             Whether the predicate became true.
@@ -315,7 +317,8 @@ class GraphClient:
         deadline = time.monotonic() + timeout_s
         with SigintAtSafePoints() as sigint:
             while time.monotonic() < deadline and not sigint.caught:
-                self._take_collected()
+                if time.monotonic() - self._taken_at >= self.TAKE_PERIOD_S:
+                    self._take_collected()
                 if predicate():
                     return True
                 self.executor.spin_once(timeout_sec=period_s)
@@ -323,9 +326,10 @@ class GraphClient:
         return predicate()
 
     COLLECT_DEPTH = 2000   # messages a collected topic keeps between takes (10 s at 200 Hz)
+    TAKE_PERIOD_S = 0.01   # a service call spins every 1 ms: no take each time
 
-    def collect(self, msg_type: type, topic: str, sink: list | Callable[[Any], None],
-                best_effort: bool = False) -> None:
+    def collect(self, msg_type: type, topic: str,
+                sink: list | Callable[[Any], None]) -> None:
         """Subscribe ``topic`` for this client's life: its messages go to ``sink`` (a list
         they are appended to, or a callable called with each), oldest first, whenever
         :meth:`spin_until` runs.
@@ -333,12 +337,11 @@ class GraphClient:
         For the per-tick topics a test or a script keeps: a callback per message costs an
         executor pass, and four 200 Hz topics took a test process 18 s of CPU in a 35 s
         pivot (py-spy, 2026-12-21). These are taken in batches from a node that no executor
-        spins; each keeps up to :attr:`COLLECT_DEPTH` messages between two takes (reliable
-        unless ``best_effort``). Not for what must be answered at once (a lockstep command).
+        spins; each keeps up to :attr:`COLLECT_DEPTH` messages between two takes (reliable).
+        Not for what must be answered at once (a lockstep command).
         """
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        qos = QoSProfile(depth=self.COLLECT_DEPTH, reliability=(
-            ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE))
+        qos = QoSProfile(depth=self.COLLECT_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         with SigintAtSafePoints():
             if self._collector is None:
                 self._collector = self._rclpy.create_node(
@@ -346,7 +349,12 @@ class GraphClient:
                     start_parameter_services=False)
             subscription = self._collector.create_subscription(msg_type, topic,
                                                                lambda _: None, qos)
-        add = sink.extend if isinstance(sink, list) else (lambda msgs: [sink(m) for m in msgs])
+        if isinstance(sink, list):
+            add = sink.extend
+        else:
+            def add(messages: list) -> None:
+                for message in messages:
+                    sink(message)
         self._collected.append((subscription, add))
 
     def _take_collected(self) -> None:
@@ -355,6 +363,7 @@ class GraphClient:
         if not self._collected:
             return
         from hrp2_description.direct_subscription import take_all
+        self._taken_at = time.monotonic()
         for subscription, add in self._collected:
             taken = take_all(subscription)
             if taken:
