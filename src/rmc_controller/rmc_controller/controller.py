@@ -466,7 +466,7 @@ class ControllerCore:
         a = self.wbc.frame_pose(feet[0]).translation[:2]
         b = self.wbc.frame_pose(feet[1]).translation[:2]
         d = b - a
-        t = float(np.clip((self.wbc.com[:2] - a) @ d / max(d @ d, 1e-9), 0.05, 0.95))
+        t = min(max(float((self.wbc.com[:2] - a) @ d) / max(d @ d, 1e-9), 0.05), 0.95)
         shares = np.array([1.0 - t, t])
         if now is not None:
             ramp = self.config.landing_share_ramp_s
@@ -524,8 +524,9 @@ class ControllerCore:
         """Two unit vectors along the grasped side faces: horizontal (forward for the
         robot: the vertical crossed with the left palm's inward normal) and vertical."""
         up = np.array([0.0, 0.0, 1.0])
-        t = np.cross(up, self._inward(left_gripper, 'l'))
-        return t / max(np.linalg.norm(t), 1e-9), up
+        n = self._inward(left_gripper, 'l')
+        t = np.array([-n[1], n[0], 0.0])     # up x n (np.cross took 0.14 ms a tick)
+        return t / max(math.sqrt(float(t.dot(t))), 1e-9), up
 
     def _com_feedback_update(self, stepping: bool, error: np.ndarray) -> None:
         """In a step with the hands on an object, low-pass ``com_feedback`` times the
@@ -574,7 +575,7 @@ class ControllerCore:
             planned = pin.XYZQUATToSE3(arr[hands[side]])
             achieved.append(float(self._inward(planned, side) @ (
                 self.wbc.frame_pose(f'{side}_gripper').translation - planned.translation)))
-        self.grip.limit_to(float(np.mean(achieved)))
+        self.grip.limit_to(0.5 * (achieved[0] + achieved[1]))
         if self.config.sideways_compliance:
             self.sideways.limit_to(0.5 * (achieved[0] - achieved[1]))
 
@@ -635,7 +636,7 @@ class ControllerCore:
             self.grip.desired_force = float(self.plan.impedance_force[k])
             self.grip.mass = float(self.plan.impedance_mass[k])
             self.grip.damping = float(self.plan.impedance_damping[k])
-            offset = self.grip.update(float(np.mean(normal)))
+            offset = self.grip.update(0.5 * float(normal[0] + normal[1]))
             sideways = self.sideways.update(0.5 * float(normal[0] - normal[1])) \
                 if self.config.sideways_compliance else 0.0
             # along the faces: the object's push on the palms moves them with it; outside a
