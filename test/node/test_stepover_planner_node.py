@@ -305,16 +305,26 @@ def test_a_dead_sim_fails_the_task_within_2_s_and_nothing_spins(stack):
 
 
 def _call_after_a_kill(graph, planner, request, attempts=3, timeout_s=30.0):
-    """/stepover/request, sent again when no answer came.
+    """/stepover/request, sent again when no answer came, the retries from a fresh client.
 
     After a SIGKILL a Fast DDS request or reply can be lost (a killed process leaves its
     shared-memory ports behind; one CI run waited 60 s for an answer that a local rerun gives
-    in 2 s). A planner that answers none of ``attempts`` fails, with its log."""
+    in 2 s). In one clean clone (2026-12-21) none of three requests from this process's
+    client reached the planner (it logged none, idle at 2.6 % of a core): the retries go
+    through a new participant (a fresh GraphClient), so that what is checked is the planner,
+    not this process's transport. A planner that answers none of ``attempts`` fails, with
+    its log."""
+    from hrp2_bringup.graph import GraphClient
     for attempt in range(1, attempts + 1):
+        client = graph if attempt == 1 else GraphClient(graph.domain_id)
         try:
-            return graph.call(RequestStepOver, '/stepover/request', request, timeout_s=timeout_s)
+            return client.call(RequestStepOver, '/stepover/request', request,
+                               timeout_s=timeout_s)
         except TimeoutError as exc:
             print(f'attempt {attempt}: {exc}')
+        finally:
+            if client is not graph:
+                client.close()
     raise AssertionError(f'stepover_planner answered none of {attempts} requests; its log:\n'
                          f'{planner.stderr_tail()}')
 
