@@ -144,7 +144,8 @@ class BackgroundRuns:
     def __init__(self, base: Path):
         self._base = base
         self._results = TaskRuns(self._wait_for)
-        self._done = {key: threading.Event() for key in _commands()}
+        self._commands = _commands()
+        self._done = {key: threading.Event() for key in self._commands}
         self._logs: list[str] = []
         self._popen = None
         self._stopping = threading.Event()
@@ -162,7 +163,7 @@ class BackgroundRuns:
 
     def _run_all(self) -> None:
         try:
-            for key, (args, follow_ups) in _commands().items():
+            for key, (args, follow_ups) in self._commands.items():
                 self._run_one(key, args, follow_ups)
                 self._done[key].set()
         finally:      # whatever happened, nobody waits for ever

@@ -28,7 +28,7 @@ from hrp2_tasks.balance import (
     static_balancing_point)
 from rmc_controller.impedance import PAPER_WINDOW, HandImpedance
 from hrp2_tasks.plan import SUPPORT_LEFT, SUPPORT_RIGHT, Plan, PlanError
-from rmc_controller.wbc import QpResult, Targets, WbcGains, WholeBodyController
+from rmc_controller.wbc import QpResult, Targets, WbcGains, WholeBodyController, vector_norm
 
 @dataclasses.dataclass(frozen=True)
 class ControllerConfig:
@@ -526,7 +526,7 @@ class ControllerCore:
         up = np.array([0.0, 0.0, 1.0])
         n = self._inward(left_gripper, 'l')
         t = np.array([-n[1], n[0], 0.0])     # up x n (np.cross took 0.14 ms a tick)
-        return t / max(math.sqrt(float(t.dot(t))), 1e-9), up
+        return t / max(vector_norm(t), 1e-9), up
 
     def _com_feedback_update(self, stepping: bool, error: np.ndarray) -> None:
         """In a step with the hands on an object, low-pass ``com_feedback`` times the

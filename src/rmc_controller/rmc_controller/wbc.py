@@ -39,7 +39,7 @@ POSTURE_JOINTS = tuple(n for n in JOINT_NAMES if not any(
     k in n for k in ('hip', 'knee', 'ankle')))
 
 
-def _norm(v: np.ndarray) -> float:
+def vector_norm(v: np.ndarray) -> float:
     """Euclidean norm of a 1-D vector, as np.linalg.norm computes it (sqrt of the dot
     product, the same bits) without its per-call overhead (12 calls a tick, 0.1 ms)."""
     return math.sqrt(float(v.dot(v)))
@@ -179,12 +179,12 @@ class WholeBodyController:
         twist = self.gains.frame_gain * np.concatenate([pose.rotation @ err.linear,
                                                         pose.rotation @ err.angular])
         for part in (slice(0, 3), slice(3, 6)):
-            norm = _norm(twist[part])
+            norm = vector_norm(twist[part])
             if norm > max_correction:
                 twist[part] *= max_correction / norm
         if name in t.frame_velocities:
             twist = twist + t.frame_velocities[name]
-        return twist, _norm(err.linear)
+        return twist, vector_norm(err.linear)
 
     def _posture_weights(self, busy: frozenset) -> np.ndarray:
         """Per-joint posture weights given the sides ('l', 'r') whose hand has a task."""
@@ -219,7 +219,7 @@ class WholeBodyController:
         sel = np.array(t.momentum_selection, dtype=bool)
         if sel[:3].any():
             add(A_g[:3][sel[:3]], p_target[sel[:3]], g.w_linear_momentum, 'com',
-                _norm(com_err))
+                vector_norm(com_err))
         if sel[3:].any():
             add(A_g[3:][sel[3:]], t.angular_momentum[sel[3:]], g.w_angular_momentum,
                 'angular_momentum', 0.0)
@@ -237,7 +237,7 @@ class WholeBodyController:
                                       pin.LOCAL_WORLD_ALIGNED)[3:]
         R = self.data.oMf[self.base_frame].rotation
         rot_err = R @ pin.log3(R.T @ t.waist_rotation)
-        add(J_base, g.frame_gain * rot_err, g.w_waist, 'waist', _norm(rot_err))
+        add(J_base, g.frame_gain * rot_err, g.w_waist, 'waist', vector_norm(rot_err))
         # posture of chest, head and arms
         if t.posture is not None:
             # an arm whose hand has a task is (almost) free of the posture pull, the chest
@@ -250,7 +250,7 @@ class WholeBodyController:
                 wanted = wanted + t.posture_velocity[self._posture_joint_index]
             H[self.posture_v, self.posture_v] += g.w_posture * weights
             grad[self.posture_v] -= g.w_posture * weights * wanted
-            errors['posture'] = _norm(weights * error)
+            errors['posture'] = vector_norm(weights * error)
 
         # constraints: constrained frames (rows of unused frames are left free)
         A = np.zeros((self.n_constraint_rows + 30, nv))
