@@ -118,17 +118,20 @@ def main(argv=None) -> int:
         print(f'pivot: starting the graph (ROS_DOMAIN_ID {graph.domain_id})', flush=True)
         graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
                              parameters={'output_dir': str(out / 'bag')}))
-        # the recorder first (it is up before anything publishes), the others at once
+        # the recorder first (it is up before anything publishes), the task nodes at once
         graph.start_all([
-            NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={
-                'scenario': 'pivot', 'recorder_node': 'recorder'},  # every state from t = 0
-                     wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)),
             NodeSpec('rmc_controller', 'rmc_controller', use_sim_time=False, parameters={
                 'static_balancing': not args.no_balancing_point,
                 'sideways_compliance': not args.no_sideways_compliance,
                 'command_subscribers': 2},  # the sim and the recorder: every command is in the bag
                 wait_for_services=('/wbc/execute',)),
             NodeSpec('pivot_manager', 'pivot_manager', wait_for_services=('/pivot/request',))])
+        # the sim last: simulated time starts when the task nodes can answer (started with
+        # them, the lockstep graph ran 6.5 s of simulated time before the pivot manager was
+        # up, and slowed its start-up)
+        graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={
+            'scenario': 'pivot', 'recorder_node': 'recorder'},  # every state from t = 0
+            wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)))
         state = {'status': None, 'sim': None, 'last_print': 0.0, 'phase': ''}
 
         def on_status(msg):

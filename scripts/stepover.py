@@ -82,14 +82,8 @@ def main(argv=None) -> int:
         print(f'stepover: starting the graph (ROS_DOMAIN_ID {graph.domain_id})', flush=True)
         graph.start(NodeSpec('hrp2_bringup', 'recorder', use_sim_time=False,
                              parameters={'output_dir': str(out / 'bag')}))
-        # the recorder first (it is up before anything publishes), the others at once
+        # the recorder first (it is up before anything publishes), the task nodes at once
         graph.start_all([
-            NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={
-                'scenario': 'stepover', 'obstacle_depth': args.depth,
-                'obstacle_height': args.height, 'obstacle_width': args.width,
-                'obstacle_x': centre_x,
-                'recorder_node': 'recorder'},  # the bag holds every state from t = 0
-                wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)),
             # no simulated time for the feasibility server: it never reads a clock, and
             # every use_sim_time node decodes /clock at 200 Hz
             NodeSpec('feasibility_service', 'feasibility_server', use_sim_time=False,
@@ -99,6 +93,13 @@ def main(argv=None) -> int:
                 wait_for_services=('/wbc/execute',)),
             NodeSpec('stepover_planner', 'stepover_planner',
                      wait_for_services=('/stepover/request',))])
+        # the sim last: simulated time starts when the task nodes can answer (see pivot.py)
+        graph.start(NodeSpec('hrp2_sim_bridge', 'sim_bridge', parameters={
+            'scenario': 'stepover', 'obstacle_depth': args.depth,
+            'obstacle_height': args.height, 'obstacle_width': args.width,
+            'obstacle_x': centre_x,
+            'recorder_node': 'recorder'},  # the bag holds every state from t = 0
+            wait_for_topics=('/joint_states',), wait_for_services=('/sim/reset',)))
         # only the low-rate topics live (the 200 Hz ones cost the lockstep graph ~8 % of its
         # speed here); everything else comes from the bag afterwards
         state = {'status': None, 'sim': None, 'last_print': 0.0, 'first_status_s': None}

@@ -89,6 +89,21 @@ def test_hands_reach_the_sides_of_a_box():
         assert abs(palm_normal[1]) > 0.99  # the gripper y axis is the world y axis
 
 
+def test_the_grasp_ik_jacobian_is_the_residual_s_derivative():
+    """The analytic Jacobian of the grasp IK against central differences of its residual,
+    at half-sitting and at a random configuration within the limits."""
+    from hrp2_tasks.plan_builder import GraspIK
+    ik = GraspIK(0.36, 0.35, 0.62, 0.02)
+    rng = np.random.default_rng(7)
+    for x in (ik.q0[ik.idx], rng.uniform(ik.lower, ik.upper)):
+        h = 1e-6
+        numeric = np.stack([(ik.residual(x + h * e) - ik.residual(x - h * e)) / (2 * h)
+                            for e in np.eye(len(x))], axis=1)
+        analytic = ik.jacobian(x)
+        assert analytic.shape == numeric.shape == (11, 13)
+        assert np.abs(analytic - numeric).max() < 1e-6, np.abs(analytic - numeric).max()
+
+
 def test_quaternion_conversions_round_trip():
     rng = np.random.default_rng(3)
     for _ in range(20):

@@ -13,6 +13,8 @@ py-spy during a pivot run, and the recorder shares two cores with the lockstep g
 message is logged at the time the middleware received it; its MCAP ``publish_time`` is the
 publisher's source timestamp (what ``scripts/bench.py tick_profile`` reads). The node serves
 no parameter services (nothing would answer them).
+An action's hidden topics (``*/_action/feedback``, ``*/_action/status``) are not recorded,
+as ``ros2 bag record`` leaves them out by default; ``/task/status`` carries the progress.
 SIGINT or SIGTERM close the bag cleanly, after taking what still arrives for at most 2 s (at
 once on a second signal); per-topic counts are printed at exit. The chunk in
 progress is written out every ``FLUSH_PERIOD_S``, so that a recorder killed outright (SIGKILL,
@@ -52,6 +54,12 @@ class RecorderConfig:
     drain_period_s: float       # how often to take what has arrived [s]
     queue_depth: int            # subscription queue depth [messages]
     exclude: tuple[str, ...]    # topic names not to record
+
+
+# an action's feedback and status topics (``/pivot/_action/feedback``): hidden topics, which
+# ``ros2 bag record`` also leaves out unless told (``--include-hidden-topics``); their
+# ``pkg/action/Name_FeedbackMessage`` types are not ``pkg.action`` attributes
+HIDDEN_ACTION_TOPIC = '/_action/'
 
 
 def message_class(type_name: str) -> type:
@@ -116,6 +124,11 @@ class Recorder(Node):
         self._resubscribe_latched()
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recorded or topic in self.config.exclude:
+                continue
+            if HIDDEN_ACTION_TOPIC in topic:
+                self._recorded[topic] = None
+                self.get_logger().info(f'not recording {topic}: an action\'s hidden topic '
+                                       f'(the task\'s progress is on /task/status)')
                 continue
             type_name = types[0]
             publishers = self.get_publishers_info_by_topic(topic)

@@ -115,42 +115,97 @@ def reach_and_squeeze(com, left_sole, right_sole, waist, left_hand, right_hand,
                 phase=['reach'] + [r[0] for r in rows])
 
 
+class GraspIK:
+    """Arm joints and chest pitch that put both palms on the side faces of a box in front of
+    the robot (see :func:`grasp_poses`): the residual and its analytic Jacobian.
+
+    The residual (11,): each palm centre minus its target [m], 0.3 x the world x and z
+    components of each gripper's y axis (the palm normal along world y), and 0.05 x the
+    chest pitch (an upright chest preferred). Variables: :attr:`JOINTS`, from half-sitting.
+    """
+
+    JOINTS = tuple(f'{s}_{j}' for s in 'lr' for j in (
+        'shoulder_pitch', 'shoulder_roll', 'shoulder_yaw', 'elbow', 'wrist_yaw',
+        'wrist_pitch')) + ('chest_pitch',)
+    NORMAL_WEIGHT = 0.3
+    CHEST_WEIGHT = 0.05
+
+    def __init__(self, box_centre_x: float, box_width: float, height: float,
+                 box_centre_y: float = 0.0) -> None:
+        from hrp2_description.robot_model import frame_id, half_sitting_q, load_pinocchio_model
+        self.model = load_pinocchio_model()
+        self.data = self.model.createData()
+        self.q0 = half_sitting_q(self.model)
+        joints = [self.model.getJointId(n) for n in self.JOINTS]
+        self.idx = [self.model.idx_qs[j] for j in joints]
+        self.vdx = [self.model.idx_vs[j] for j in joints]
+        self.lower = self.model.lowerPositionLimit[self.idx] + 0.05
+        self.upper = self.model.upperPositionLimit[self.idx] - 0.05
+        self.targets = {
+            frame_id(self.model, 'l_gripper'): np.array(
+                [box_centre_x, box_centre_y + box_width / 2, height]),
+            frame_id(self.model, 'r_gripper'): np.array(
+                [box_centre_x, box_centre_y - box_width / 2, height])}
+
+    def configuration(self, x: np.ndarray) -> np.ndarray:
+        """The whole configuration: half-sitting with the variables ``x``."""
+        q = self.q0.copy()
+        q[self.idx] = x
+        return q
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        import pinocchio as pin
+        pin.framesForwardKinematics(self.model, self.data, self.configuration(x))
+        out = []
+        for fid, target in self.targets.items():
+            pose = self.data.oMf[fid]
+            out += list(pose.translation - target)
+            out += [self.NORMAL_WEIGHT * pose.rotation[0, 1],
+                    self.NORMAL_WEIGHT * pose.rotation[2, 1]]
+        out.append(self.CHEST_WEIGHT * x[-1])
+        return np.array(out)
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """d residual / d x (11, 13): the frames' Jacobians (world-aligned); a rotation
+        about w_k turns the gripper's y axis by w_k x y."""
+        import pinocchio as pin
+        pin.computeJointJacobians(self.model, self.data, self.configuration(x))
+        pin.updateFramePlacements(self.model, self.data)
+        rows = []
+        for fid in self.targets:
+            jac = pin.getFrameJacobian(self.model, self.data, fid,
+                                       pin.LOCAL_WORLD_ALIGNED)[:, self.vdx]
+            y_axis = self.data.oMf[fid].rotation[:, 1]
+            rows.append(jac[:3])
+            rows.append(self.NORMAL_WEIGHT * np.cross(jac[3:].T, y_axis).T[[0, 2]])
+        chest = np.zeros((1, len(self.idx)))
+        chest[0, -1] = self.CHEST_WEIGHT
+        return np.vstack(rows + [chest])
+
+    def solve(self) -> np.ndarray:
+        """The variables at the least-squares optimum within the joint limits.
+
+        With the analytic Jacobian this takes 0.6 s here (1.3 s with finite differences, for
+        the same solution within 1e-6). Still slow: the shoulder and wrist yaws of a nearly
+        straight arm turn the palm about almost the same axis, and trf creeps along that
+        flat valley to its evaluation limit (1300). A regularised problem would converge at
+        once but choose other arm postures, so the pivot's runs would have to be measured
+        again."""
+        from scipy.optimize import least_squares
+        start = np.clip(self.q0[self.idx], self.lower, self.upper)
+        return least_squares(self.residual, start, jac=self.jacobian,
+                             bounds=(self.lower, self.upper)).x
+
+
 def grasp_poses(box_centre_x: float, box_width: float, height: float, box_centre_y: float = 0.0
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Reachable gripper poses (7,) on the two side faces of a box in front of the robot.
 
-    Solved by least squares over the arm joints and the chest pitch from half-sitting: palm
-    centre on the face at ``height``, palm normal along ±y (the gripper y axis parallel to
-    world y), within the joint limits.
+    Solved by least squares over the arm joints and the chest pitch from half-sitting
+    (:class:`GraspIK`): palm centre on the face at ``height``, palm normal along ±y (the
+    gripper y axis parallel to world y), within the joint limits.
     """
     import pinocchio as pin
-    from scipy.optimize import least_squares
-
-    from hrp2_description.robot_model import frame_id, half_sitting_q, load_pinocchio_model
-    model = load_pinocchio_model()
-    data = model.createData()
-    q0 = half_sitting_q(model)
-    names = [f'{s}_{j}' for s in 'lr' for j in ('shoulder_pitch', 'shoulder_roll',
-                                                 'shoulder_yaw', 'elbow', 'wrist_yaw',
-                                                 'wrist_pitch')] + ['chest_pitch']
-    idx = [model.idx_qs[model.getJointId(n)] for n in names]
-    lo, hi = model.lowerPositionLimit[idx] + 0.05, model.upperPositionLimit[idx] - 0.05
-    targets = {'l_gripper': np.array([box_centre_x, box_centre_y + box_width / 2, height]),
-               'r_gripper': np.array([box_centre_x, box_centre_y - box_width / 2, height])}
-
-    def residual(x):
-        q = q0.copy()
-        q[idx] = x
-        pin.framesForwardKinematics(model, data, q)
-        out = []
-        for name, target in targets.items():
-            pose = data.oMf[frame_id(model, name)]
-            out += list(pose.translation - target)
-            out += [0.3 * pose.rotation[0, 1], 0.3 * pose.rotation[2, 1]]
-        out.append(0.05 * x[-1])  # prefer an upright chest
-        return np.array(out)
-    sol = least_squares(residual, np.clip(q0[idx], lo, hi), bounds=(lo, hi))
-    q = q0.copy()
-    q[idx] = sol.x
-    pin.framesForwardKinematics(model, data, q)
-    return tuple(pin.SE3ToXYZQUAT(data.oMf[frame_id(model, n)]) for n in targets)
+    ik = GraspIK(box_centre_x, box_width, height, box_centre_y)
+    pin.framesForwardKinematics(ik.model, ik.data, ik.configuration(ik.solve()))
+    return tuple(pin.SE3ToXYZQUAT(ik.data.oMf[fid]) for fid in ik.targets)
