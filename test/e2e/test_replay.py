@@ -149,10 +149,14 @@ def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run
     result = resimulate(bag)
     assert result.missing_commands == []
     last_command = max(header_seconds(m) for m in bag['/joint_commands'])
-    # every state after the one the last command answers (its result is one of them)
+    # every state after the one the last command answers (its result is one of them): those
+    # the removed commands answered, and the last state if the graph stopped before its
+    # command (the sim stops first; its last state's command is in the bag or not)
     assert result.tail_states == sum(header_seconds(m) > last_command + 1e-6
                                      for m in bag['/joint_states'])
-    assert result.tail_states >= len(tail) + 1
+    last_state = max(header_seconds(m) for m in bag['/joint_states'])
+    unanswered = header_seconds(tail[-1]) < last_state - 1e-6
+    assert result.tail_states == len(tail) + unanswered
     assert not result.identical
     assert result.max_deviation['joint_positions_rad'] > 1e-4
     assert result.first_difference_s > header_seconds(bag['/joint_commands'][k])
