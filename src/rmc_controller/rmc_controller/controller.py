@@ -207,6 +207,8 @@ class ControllerCore:
         self.gravity_offset = self._gravity_offsets(('l_sole', 'r_sole'))
         self._force_history: collections.deque = collections.deque(maxlen=PAPER_WINDOW)
         pin.computeSubtreeMasses(self.model, self.data_meas)
+        self._hand_frame_ids = {s: (self.model.getFrameId(f'{s}_hand_link'),
+                                    self.model.getFrameId(f'{s}_gripper')) for s in 'lr'}
         self.hand_mass = {s: float(self.data_meas.mass[self.model.getJointId(f'{s}_wrist_pitch')])
                           for s in 'lr'}
 
@@ -431,8 +433,8 @@ class ControllerCore:
         """
         points, forces, normal = [], [], []
         for side, sign in (('l', 1.0), ('r', -1.0)):
-            hand = self.data_meas.oMf[self.model.getFrameId(f'{side}_hand_link')]
-            grip = self.data_meas.oMf[self.model.getFrameId(f'{side}_gripper')]
+            hand_id, grip_id = self._hand_frame_ids[side]
+            hand, grip = self.data_meas.oMf[hand_id], self.data_meas.oMf[grip_id]
             sensor = np.asarray(wrenches.get(f'{side}_wrist', np.zeros(3)), float)
             # sensor: what the hand side exerts on the arm = object force + hand weight
             world = hand.rotation @ sensor + np.array([0.0, 0.0, self.hand_mass[side] * GRAVITY])
@@ -463,18 +465,21 @@ class ControllerCore:
         t / ``landing_share_ramp_s`` of the weight (5 % at least), the other the rest."""
         if len(feet) == 1:
             return np.ones(1)
-        a = self.wbc.frame_pose(feet[0]).translation[:2]
-        b = self.wbc.frame_pose(feet[1]).translation[:2]
-        d = b - a
-        t = min(max(float((self.wbc.com[:2] - a) @ d) / max(d @ d, 1e-9), 0.05), 0.95)
-        shares = np.array([1.0 - t, t])
+        # plain floats: numpy's per-call overhead on these 2-vectors cost 20 us a tick
+        ax, ay = self.wbc.frame_pose(feet[0]).translation[:2].tolist()
+        bx, by = self.wbc.frame_pose(feet[1]).translation[:2].tolist()
+        cx, cy = self.wbc.data.com[0][:2].tolist()
+        dx, dy = bx - ax, by - ay
+        t = min(max(((cx - ax) * dx + (cy - ay) * dy) / max(dx * dx + dy * dy, 1e-9), 0.05),
+                0.95)
+        shares = [1.0 - t, t]
         if now is not None:
             ramp = self.config.landing_share_ramp_s
-            cap = np.array([min(1.0, max(0.05, (now - self._landed_at[f]) / ramp))
-                            for f in feet])
-            shares = np.minimum(shares, cap)
-            shares /= shares.sum()
-        return shares
+            shares = [min(share, min(1.0, max(0.05, (now - self._landed_at[f]) / ramp)))
+                      for share, f in zip(shares, feet)]
+            total = shares[0] + shares[1]
+            shares = [share / total for share in shares]
+        return np.array(shares)
 
     def _in_step(self, hands: dict) -> bool:
         """Whether this tick's sample is part of a step with the hands on an object: single
@@ -518,7 +523,8 @@ class ControllerCore:
 
     def _inward(self, frame: pin.SE3, side: str) -> np.ndarray:
         """Inward grasp normal of a gripper frame (world): -y of the left, +y of the right."""
-        return frame.rotation @ np.array([0.0, -1.0 if side == 'l' else 1.0, 0.0])
+        y_axis = frame.rotation[:, 1]
+        return -y_axis if side == 'l' else y_axis.copy()
 
     def _face_axes(self, left_gripper: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
         """Two unit vectors along the grasped side faces: horizontal (forward for the
