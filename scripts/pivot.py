@@ -148,6 +148,9 @@ def main(argv=None) -> int:
         problem = wait_in_the_loop(graph, lambda: state['sim'])
         if problem:
             print(f'pivot: {problem} (the request will say more)', file=sys.stderr)
+        print(f'pivot: graph up in {time.monotonic() - wall0:.1f} s; requesting '
+              f'{args.sequences} sequences of {args.rotation_deg:g} deg (planning the whole '
+              f'task takes a few seconds)', flush=True)
         deg = math.radians
         req = RequestPivot.Request(
             sequences=args.sequences, rotation_angle=deg(args.rotation_deg),
