@@ -100,7 +100,7 @@ def test_the_grasp_ik_jacobian_is_the_residual_s_derivative():
         numeric = np.stack([(ik.residual(x + h * e) - ik.residual(x - h * e)) / (2 * h)
                             for e in np.eye(len(x))], axis=1)
         analytic = ik.jacobian(x)
-        assert analytic.shape == numeric.shape == (11, 13)
+        assert analytic.shape == numeric.shape == (23, 13)
         assert np.abs(analytic - numeric).max() < 1e-6, np.abs(analytic - numeric).max()
 
 

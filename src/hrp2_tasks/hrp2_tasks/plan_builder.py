@@ -119,9 +119,16 @@ class GraspIK:
     """Arm joints and chest pitch that put both palms on the side faces of a box in front of
     the robot (see :func:`grasp_poses`): the residual and its analytic Jacobian.
 
-    The residual (11,): each palm centre minus its target [m], 0.3 x the world x and z
-    components of each gripper's y axis (the palm normal along world y), and 0.05 x the
-    chest pitch (an upright chest preferred). Variables: :attr:`JOINTS`, from half-sitting.
+    The residual (23,): each palm centre minus its target [m], 0.3 x the world x and z
+    components of each gripper's y axis (the palm normal along world y), 0.05 x the chest
+    pitch (an upright chest preferred) and 0.003 x each arm joint's angle from half-sitting.
+    That last term makes the optimum unique: without it the shoulder and wrist yaws of a
+    nearly straight arm turn the palm about almost the same axis, and the solver crept along
+    that flat valley to its evaluation limit (1300 evaluations, 0.6 s, with this analytic
+    Jacobian; 1.2 s with finite differences) and ended with both yaws at 85 deg. With it:
+    20-50 evaluations, 0.01-0.03 s, and the palm poses turn by 0.3 deg (a centred box) and
+    lie 0.2 mm farther from their targets; the plan puts the palm centres on the faces
+    anyway and keeps only the orientations. Variables: :attr:`JOINTS`, from half-sitting.
     """
 
     JOINTS = tuple(f'{s}_{j}' for s in 'lr' for j in (
@@ -129,6 +136,7 @@ class GraspIK:
         'wrist_pitch')) + ('chest_pitch',)
     NORMAL_WEIGHT = 0.3
     CHEST_WEIGHT = 0.05
+    ARM_WEIGHT = 0.003
 
     def __init__(self, box_centre_x: float, box_width: float, height: float,
                  box_centre_y: float = 0.0) -> None:
@@ -163,10 +171,11 @@ class GraspIK:
             out += [self.NORMAL_WEIGHT * pose.rotation[0, 1],
                     self.NORMAL_WEIGHT * pose.rotation[2, 1]]
         out.append(self.CHEST_WEIGHT * x[-1])
+        out += list(self.ARM_WEIGHT * (x[:-1] - self.q0[self.idx[:-1]]))
         return np.array(out)
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        """d residual / d x (11, 13): the frames' Jacobians (world-aligned); a rotation
+        """d residual / d x (23, 13): the frames' Jacobians (world-aligned); a rotation
         about w_k turns the gripper's y axis by w_k x y."""
         import pinocchio as pin
         pin.computeJointJacobians(self.model, self.data, self.configuration(x))
@@ -180,17 +189,11 @@ class GraspIK:
             rows.append(self.NORMAL_WEIGHT * np.cross(jac[3:].T, y_axis).T[[0, 2]])
         chest = np.zeros((1, len(self.idx)))
         chest[0, -1] = self.CHEST_WEIGHT
-        return np.vstack(rows + [chest])
+        arms = self.ARM_WEIGHT * np.eye(len(self.idx))[:-1]
+        return np.vstack(rows + [chest, arms])
 
     def solve(self) -> np.ndarray:
-        """The variables at the least-squares optimum within the joint limits.
-
-        With the analytic Jacobian this takes 0.6 s here (1.3 s with finite differences, for
-        the same solution within 1e-6). Still slow: the shoulder and wrist yaws of a nearly
-        straight arm turn the palm about almost the same axis, and trf creeps along that
-        flat valley to its evaluation limit (1300). A regularised problem would converge at
-        once but choose other arm postures, so the pivot's runs would have to be measured
-        again."""
+        """The variables at the least-squares optimum within the joint limits."""
         from scipy.optimize import least_squares
         start = np.clip(self.q0[self.idx], self.lower, self.upper)
         return least_squares(self.residual, start, jac=self.jacobian,
