@@ -52,7 +52,7 @@ def polygon_margin(point_xy, polygon: np.ndarray) -> float:
     """Signed distance of a point inside a CCW convex polygon [m]: > 0 inside, < 0 outside.
 
     Plain floats: for the 4-8 corners of a support polygon, numpy's per-call overhead made
-    this 35 us of the controller's tick; this takes 4 us."""
+    this 26-35 us of the controller's tick; this takes 5-7 us."""
     px, py = float(point_xy[0]), float(point_xy[1])
     corners = np.asarray(polygon, float).tolist()
     edges = [(ax, ay, bx - ax, by - ay)

@@ -162,6 +162,7 @@ class GraspIK:
         return q
 
     def residual(self, x: np.ndarray) -> np.ndarray:
+        """The residual (23,) at the variables ``x`` (see the class docstring)."""
         import pinocchio as pin
         pin.framesForwardKinematics(self.model, self.data, self.configuration(x))
         out = []
