@@ -13,7 +13,7 @@ from hrp2_tasks.balance import (
 from rmc_controller.impedance import HandImpedance
 from hrp2_tasks.plan import PlanError, plan_from_msg, plan_to_msg
 from hrp2_tasks.plan_builder import weight_shift_and_lift
-from rmc_controller.wbc import CONTACT_FRAMES, Targets, WholeBodyController
+from rmc_controller.wbc import CONTACT_FRAMES, PersistentQp, Targets, WholeBodyController
 
 EPS = 1e-6
 
@@ -96,6 +96,46 @@ def test_qp_holds_feet_and_moves_the_com(wbc):
         assert np.allclose(w.frame_pose(name).translation, pose.translation, atol=1e-5)
     q = w.joint_positions()
     assert np.all(q >= w.q_lower - 1e-6) and np.all(q <= w.q_upper + 1e-6)
+
+
+def test_the_persistent_qp_makes_the_wrappers_calls_and_solves_like_it():
+    """PersistentQp skips osqp.OSQP's bookkeeping, not its work: on a sequence of QPs of one
+    pattern (dense P, dense and identity rows in A, infinite and finite bounds, updated
+    between warm-started solves) its iterates are the public interface's, bit for bit, and
+    the solutions are the optimum (equality rows met)."""
+    import osqp
+    from scipy import sparse
+    rng = np.random.default_rng(7)
+    n, m_eq = 8, 3
+    P = sparse.triu(np.ones((n, n)), format='csc')
+    A = sparse.csc_matrix(np.vstack((np.ones((m_eq, n)), np.eye(n))))
+    settings = dict(verbose=False, warm_starting=True, polishing=False, eps_abs=1e-9,
+                    eps_rel=1e-9, max_iter=20000, check_termination=5, scaling=0)
+    ours = PersistentQp(P, A, **settings)
+    public = osqp.OSQP()
+    public.setup(P=P, q=np.zeros(n), A=A, l=np.full(m_eq + n, -np.inf),
+                 u=np.full(m_eq + n, np.inf), **settings)
+    rows, cols = np.triu_indices(n)
+    order = np.lexsort((rows, cols))
+    for k in range(20):
+        M = rng.normal(size=(n, n))
+        H = M.T @ M + 0.1 * np.eye(n)
+        J = rng.normal(size=(m_eq, n))
+        bound = np.inf if k % 2 else 0.3        # odd: joint rows free, even: bounded
+        data = dict(Px=H[rows[order], cols[order]], q=rng.normal(size=n),
+                    Ax=np.vstack((J, np.eye(n)))[A.indices,
+                                                 np.repeat(np.arange(n), np.diff(A.indptr))],
+                    l=np.concatenate((np.zeros(m_eq), np.full(n, -bound))),
+                    u=np.concatenate((np.zeros(m_eq), np.full(n, bound))))
+        ours.update(**data)
+        public.update(**data)
+        status, iterations, x = ours.solve()
+        reference = public.solve(raise_error=False)
+        assert status == reference.info.status == 'solved'
+        assert iterations == reference.info.iter
+        assert np.array_equal(x, reference.x)
+        assert np.allclose(J @ x, 0.0, atol=1e-6)
+        assert np.all(np.abs(x) <= bound + 1e-6)
 
 
 def test_impedance_converges_to_the_desired_force():

@@ -45,6 +45,41 @@ def vector_norm(v: np.ndarray) -> float:
     return math.sqrt(float(v.dot(v)))
 
 
+class PersistentQp:
+    """One OSQP problem of fixed sparsity, updated and solved each tick through the solver
+    object ``osqp.OSQP.setup`` builds (osqp 1.1, pinned).
+
+    ``osqp.OSQP.update`` and ``solve`` wrap the same two C calls in bookkeeping for
+    derivatives and a results namespace: two module look-ups of OSQP_INFTY, a copy of the
+    matrices' values into scipy matrices, a dict of every info field; 60 us of a 0.7 ms
+    controller tick here. This makes the same calls with the same arguments (the bounds
+    clipped to OSQP's infinity as the wrapper clips them), so the iterates are the same bits
+    (``test/unit/test_wbc.py``).
+    """
+
+    def __init__(self, P: sparse.csc_matrix, A: sparse.csc_matrix, **settings) -> None:
+        n, m = P.shape[0], A.shape[0]
+        self._wrapper = osqp.OSQP()
+        self._wrapper.setup(P=P, q=np.zeros(n), A=A, l=np.full(m, -np.inf),
+                            u=np.full(m, np.inf), **settings)
+        self._solver = self._wrapper._solver      # the extension's OSQPSolver
+        self._infinity = float(self._wrapper.constant('OSQP_INFTY'))
+
+    def update(self, Px: np.ndarray, q: np.ndarray, Ax: np.ndarray, l: np.ndarray,
+               u: np.ndarray) -> None:
+        """New values of P's and A's entries (pattern order), q and the bounds."""
+        self._solver.update_data_vec(q=q, l=np.maximum(l, -self._infinity),
+                                     u=np.minimum(u, self._infinity))
+        self._solver.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
+
+    def solve(self) -> tuple[str, int, np.ndarray]:
+        """Solve from the last solution (warm start): status, iterations, x (the solver's
+        own array: copy what you keep)."""
+        self._solver.solve()
+        info = self._solver.info
+        return info.status, int(info.iter), self._solver.solution.x
+
+
 @dataclasses.dataclass(frozen=True)
 class WbcGains:
     """Gains and weights (units in the names)."""
@@ -131,11 +166,13 @@ class WholeBodyController:
         self._A_pattern = sparse.csc_matrix(mask)
         cols = np.repeat(np.arange(nv), np.diff(self._A_pattern.indptr))
         self._A_entries = (self._A_pattern.indices.copy(), cols)  # CSC order of the pattern
-        self._solver = osqp.OSQP()
-        self._solver.setup(P=self._P_pattern, q=np.zeros(nv), A=self._A_pattern,
-                           l=-np.ones(n_rows) * np.inf, u=np.ones(n_rows) * np.inf,
-                           verbose=False, warm_starting=True, polishing=False,
-                           eps_abs=1e-5, eps_rel=1e-5, max_iter=4000, check_termination=5)
+        # no Ruiz scaling: OSQP re-equilibrates the matrices at every update (half of the
+        # update's time), and on these QPs (replayed, 3342 ticks of a weight shift and foot
+        # lift) its unscaled iterates came 3e-5 rad/s from the exact optimum against 1.4e-2
+        # with its default 10 scaling passes, in 17.3 iterations against 16.0
+        self._qp = PersistentQp(self._P_pattern, self._A_pattern, verbose=False,
+                                warm_starting=True, polishing=False, eps_abs=1e-5,
+                                eps_rel=1e-5, max_iter=4000, check_termination=5, scaling=0)
         rows, cols = np.triu_indices(nv)
         order = np.lexsort((rows, cols))  # CSC stores the upper triangle column by column
         self._triu = (rows[order], cols[order])
@@ -272,16 +309,15 @@ class WholeBodyController:
         lo[joints] = np.minimum(lo[joints], 0.0)  # outside the margin: may move back only
         hi[joints] = np.maximum(hi[joints], 0.0)
 
-        self._solver.update(Px=H[self._triu], q=grad, Ax=A[self._A_entries], l=lo, u=hi)
+        self._qp.update(Px=H[self._triu], q=grad, Ax=A[self._A_entries], l=lo, u=hi)
         t0 = time.perf_counter()
-        res = self._solver.solve(raise_error=False)  # failures are data (QpResult), not raised
+        status, iterations, x = self._qp.solve()   # failures are data (QpResult)
         solve_time = time.perf_counter() - t0
-        status = res.info.status
-        ok = status in ('solved', 'solved inaccurate') and res.x is not None \
-            and np.all(np.isfinite(res.x))
+        ok = status in ('solved', 'solved inaccurate') and x is not None \
+            and math.isfinite(float(x.sum()))
         if ok:
-            self.q = pin.integrate(self.model, self.q, res.x * g.dt)
-            self.v = res.x.copy()
+            self.q = pin.integrate(self.model, self.q, x * g.dt)
+            self.v = x.copy()
         self.last_errors = errors
-        return QpResult(status=status, iterations=int(res.info.iter), solve_time_s=solve_time,
+        return QpResult(status=status, iterations=iterations, solve_time_s=solve_time,
                         ok=bool(ok))
