@@ -180,6 +180,14 @@ class WholeBodyController:
         self.v = np.zeros(self.model.nv)
         self._posture_joint_index = np.array([JOINT_NAMES.index(n) for n in POSTURE_JOINTS])
         self._posture_weight_cache: dict[frozenset, np.ndarray] = {}
+        self._selections: dict[tuple, tuple[np.ndarray, bool, bool]] = {}
+        # per tick only the limbs' Jacobian rows and the bounds change: the regularisation,
+        # the joint rows' identity and the free rows' infinite bounds are written once
+        self._H0 = gains.w_regularisation * np.eye(nv)
+        self._hand_row_scale = np.array([1.0, 1.0, 1.0] + [gains.hand_rotation_scale] * 3)
+        self._A = np.zeros((n_rows, nv))
+        self._A[self.n_constraint_rows + np.arange(30), self.v_index] = 1.0
+        self._lo, self._hi = np.full(n_rows, -np.inf), np.full(n_rows, np.inf)
 
     # -- kinematics helpers --------------------------------------------------------------
     def update_kinematics(self) -> None:
@@ -232,32 +240,41 @@ class WholeBodyController:
                 for n in POSTURE_JOINTS])
         return self._posture_weight_cache[busy]
 
+    def _selection(self, selection: tuple[bool, ...]) -> tuple[np.ndarray, bool, bool]:
+        """The momentum selection S as a mask, and whether it selects any linear / angular
+        row (one array per distinct tuple)."""
+        if selection not in self._selections:
+            mask = np.array(selection, dtype=bool)
+            self._selections[selection] = (mask, bool(mask[:3].any()), bool(mask[3:].any()))
+        return self._selections[selection]
+
     # -- one tick ------------------------------------------------------------------------
     def step(self, t: Targets) -> QpResult:
         """Solve one tick and integrate ``self.q``; on QP failure ``q`` is unchanged."""
         g = self.gains
         self.update_kinematics()
         nv = self.model.nv
-        H = g.w_regularisation * np.eye(nv)
-        grad = np.zeros(nv)
         errors: dict[str, float] = {}
+        rows: list[np.ndarray] = []            # the tasks' rows J, targets v*, weights w
+        targets: list[np.ndarray] = []
+        weights: list[np.ndarray] = []
 
         def add(J: np.ndarray, target: np.ndarray, weight: float, name: str,
                 error: float) -> None:
-            nonlocal H, grad
-            H += weight * J.T @ J
-            grad -= weight * J.T @ target
+            rows.append(J)
+            targets.append(target)
+            weights.append(np.full(len(target), weight))
             errors[name] = error
 
         # momentum (RMC): rows of the centroidal map, selected by S
         A_g = self.data.Ag
         com_err = t.com - self.com
         p_target = self.mass * (g.com_gain * com_err + t.com_velocity)
-        sel = np.array(t.momentum_selection, dtype=bool)
-        if sel[:3].any():
+        sel, linear, angular = self._selection(t.momentum_selection)
+        if linear:
             add(A_g[:3][sel[:3]], p_target[sel[:3]], g.w_linear_momentum, 'com',
                 vector_norm(com_err))
-        if sel[3:].any():
+        if angular:
             add(A_g[3:][sel[3:]], t.angular_momentum[sel[3:]], g.w_angular_momentum,
                 'angular_momentum', 0.0)
         # tracked frames
@@ -265,7 +282,7 @@ class WholeBodyController:
             twist, error = self._frame_twist(name, t)
             J = self.frame_jacobian(name)
             if 'gripper' in name:
-                scale = np.array([1.0, 1.0, 1.0] + [g.hand_rotation_scale] * 3)
+                scale = self._hand_row_scale
                 add(scale[:, None] * J, scale * twist, g.w_hand, name, error)
             else:
                 add(J, twist, g.w_frame, name, error)
@@ -275,6 +292,11 @@ class WholeBodyController:
         R = self.data.oMf[self.base_frame].rotation
         rot_err = R @ pin.log3(R.T @ t.waist_rotation)
         add(J_base, g.frame_gain * rot_err, g.w_waist, 'waist', vector_norm(rot_err))
+        # Σ_k w_k J_kᵀJ_k and −Σ_k w_k J_kᵀ v_k* as one product of the stacked rows
+        J_all, w_all = np.vstack(rows), np.concatenate(weights)
+        weighted = w_all[:, None] * J_all
+        H = self._H0 + J_all.T @ weighted
+        grad = -(weighted.T @ np.concatenate(targets))
         # posture of chest, head and arms
         if t.posture is not None:
             # an arm whose hand has a task is (almost) free of the posture pull, the chest
@@ -290,9 +312,8 @@ class WholeBodyController:
             errors['posture'] = vector_norm(weights * error)
 
         # constraints: constrained frames (rows of unused frames are left free)
-        A = np.zeros((self.n_constraint_rows + 30, nv))
-        lo = np.full(A.shape[0], -np.inf)
-        hi = np.full(A.shape[0], np.inf)
+        A, lo, hi = self._A, self._lo, self._hi
+        lo[:self.n_constraint_rows], hi[:self.n_constraint_rows] = -np.inf, np.inf
         for i, name in enumerate(CONSTRAINED_FRAMES):
             rows = slice(6 * i, 6 * i + 6)
             A[rows] = self.frame_jacobian(name)
@@ -302,7 +323,6 @@ class WholeBodyController:
                 lo[rows], errors[name] = self._frame_twist(name, t, g.max_correction_speed)
                 hi[rows] = lo[rows]
         joints = slice(self.n_constraint_rows, self.n_constraint_rows + 30)
-        A[joints, self.v_index] = np.eye(30)
         q_now = self.q[self.q_index]
         lo[joints] = np.maximum((self.q_lower - q_now) / g.dt, -g.joint_velocity_limit)
         hi[joints] = np.minimum((self.q_upper - q_now) / g.dt, g.joint_velocity_limit)
