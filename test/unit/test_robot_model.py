@@ -10,7 +10,8 @@ from hrp2_description.joint_names import FRAME_NAMES, JOINT_NAMES, UnknownName, 
 from hrp2_description.mujoco_scene import (
     CLEAR_OF_TOES_X, SCENARIOS, SceneError, SceneSpec, build_mujoco_scene, default_scene)
 from hrp2_description.quaternion import (
-    level_yaw, matrix_to_quat_xyzw, quat_xyzw_to_matrix, wxyz_to_xyzw, xyzw_to_wxyz)
+    level_yaw, matrix_to_quat_xyzw, quat_xyzw_to_matrix, rotation_vectors_between,
+    wxyz_to_xyzw, xyzw_to_wxyz)
 from hrp2_description.robot_model import (
     configuration, frame_id, half_sitting_q, joint_q_indices, load_pinocchio_model,
     robot_geometry, urdf_path)
@@ -115,6 +116,24 @@ def test_quaternion_conversions_round_trip():
         back = matrix_to_quat_xyzw(r)
         assert np.allclose(back, q) or np.allclose(back, -q)
         assert np.allclose(r, pin.Quaternion(q[3], q[0], q[1], q[2]).toRotationMatrix())
+
+
+def test_rotation_vectors_between_orientations_are_pinocchio_s_logarithms():
+    """Batched R_a log3(R_aᵀ R_b) (the controller's feed-forward twists): small steps as in
+    a plan, large ones, either sign of a quaternion, slightly non-unit ones."""
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(200, 4))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b, expected = [], []
+    for i, qa in enumerate(a):
+        ra = quat_xyzw_to_matrix(qa)
+        step = rng.normal(size=3) * (1e-4 if i % 2 else 1.0)
+        rb = pin.exp3(step) @ ra
+        qb = matrix_to_quat_xyzw(rb) * (-1.0 if i % 3 == 0 else 1.0) * (1.0 + 1e-9 * (i % 5))
+        b.append(qb)
+        expected.append(ra @ pin.log3(ra.T @ rb))
+    assert np.allclose(rotation_vectors_between(a, np.array(b)), expected, rtol=0, atol=1e-9)
+    assert np.allclose(rotation_vectors_between(a, a), 0.0, atol=1e-15)
 
 
 def test_pinocchio_and_mujoco_agree(model):

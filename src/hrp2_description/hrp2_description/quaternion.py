@@ -94,3 +94,23 @@ def level_yaw(q_xyzw, tilt_tolerance: float = 1e-3) -> float:
         raise ValueError(f'orientation tilts by {np.degrees(tilt):.2f} deg; a box stands on '
                          'its bottom face (a rotation about z only)')
     return quat_xyzw_yaw(q / norm)
+
+
+def rotation_vectors_between(q_from_xyzw, q_to_xyzw) -> np.ndarray:
+    """Rotation vectors (world frame) taking each orientation of ``q_from_xyzw`` to the
+    one in the same row of ``q_to_xyzw``: log(R_to R_fromᵀ), what R_from log3(R_fromᵀ R_to)
+    gives, for (n, 4) arrays at once, (n, 3) [rad]. The shorter way round (|angle| ≤ π)."""
+    a = np.asarray(q_from_xyzw, float).reshape(-1, 4)
+    b = np.asarray(q_to_xyzw, float).reshape(-1, 4)
+    # q = q_to ⊗ q_from⁻¹ (Hamilton product, x y z w)
+    av, aw = -a[:, :3], a[:, 3:]
+    bv, bw = b[:, :3], b[:, 3:]
+    v = bw * av + aw * bv + np.cross(bv, av)
+    w = (bw * aw - np.sum(bv * av, axis=1, keepdims=True))[:, 0]
+    flip = w < 0.0
+    v[flip], w[flip] = -v[flip], -w[flip]
+    sin_half = np.sqrt(np.sum(v * v, axis=1))
+    norm = np.sqrt(sin_half ** 2 + w ** 2)        # the samples' quaternions may be off unit
+    angle = 2.0 * np.arctan2(sin_half, w)
+    scale = np.where(sin_half > 1e-12, angle / np.maximum(sin_half, 1e-300), 2.0 / norm)
+    return v * scale[:, None]

@@ -20,7 +20,7 @@ import pinocchio as pin
 
 from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.mujoco_scene import SERVO_KP, SERVO_KV
-from hrp2_description.quaternion import quat_xyzw_to_matrix
+from hrp2_description.quaternion import quat_xyzw_to_matrix, rotation_vectors_between
 from hrp2_description.robot_model import configuration, half_sitting_joint_positions, \
     robot_geometry
 from hrp2_tasks.balance import (
@@ -204,6 +204,7 @@ class ControllerCore:
         self._landed_at = {'l_sole': -math.inf, 'r_sole': -math.inf}
         self._constrained: tuple[str, ...] = ('l_sole', 'r_sole')
         self._stepping_plan: tuple = (None, np.zeros(0, bool))   # plan, its step samples
+        self._twists_plan: tuple = (None, {})     # plan, its limbs' twists (_sample_twists)
         self.gravity_offset = self._gravity_offsets(('l_sole', 'r_sole'))
         self._force_history: collections.deque = collections.deque(maxlen=PAPER_WINDOW)
         pin.computeSubtreeMasses(self.model, self.data_meas)
@@ -378,12 +379,10 @@ class ControllerCore:
         waist = pin.XYZQUATToSE3(plan.waist[k])
         com_velocity = (plan.com[k1] - plan.com[k]) / plan.dt if k1 > k else np.zeros(3)
         velocities = {}
-        for name, arr in (('l_sole', plan.left_foot), ('r_sole', plan.right_foot)) + (
-                (('l_gripper', plan.left_hand), ('r_gripper', plan.right_hand)) if hands else ()):
-            if k1 > k:
-                a, b = pin.XYZQUATToSE3(arr[k]), pin.XYZQUATToSE3(arr[k1])
-                omega = a.rotation @ pin.log3(a.rotation.T @ b.rotation) / plan.dt
-                velocities[name] = np.concatenate([(arr[k1, :3] - arr[k, :3]) / plan.dt, omega])
+        if k1 > k:
+            twists = self._sample_twists()
+            for name in ('l_sole', 'r_sole') + (('l_gripper', 'r_gripper') if hands else ()):
+                velocities[name] = twists[name][k]
         targets = Targets(com=plan.com[k].copy(), com_velocity=com_velocity, frames=frames,
                           constrained=constrained, tracked=tracked,
                           waist_rotation=waist.rotation, posture=self._posture_at(plan, k),
@@ -391,6 +390,21 @@ class ControllerCore:
                           frame_velocities=velocities)
         phase = plan.phase[k] if plan.phase else 'executing'
         return targets, support, polygon, phase, k / max(1, plan.n - 1), hands
+
+    def _sample_twists(self) -> dict[str, np.ndarray]:
+        """Each limb's feed-forward twist (linear, angular; world) from sample k to k + 1 of
+        the plan, rows 0 to n - 2 [m/s, rad/s]: computed for the whole plan at its first
+        tick (per tick, the poses' conversions and logarithms took 15 us)."""
+        plan, twists = self._twists_plan
+        if plan is not self.plan:
+            plan = self.plan
+            limbs = {'l_sole': plan.left_foot, 'r_sole': plan.right_foot}
+            if plan.uses_hands:
+                limbs.update(l_gripper=plan.left_hand, r_gripper=plan.right_hand)
+            twists = {name: np.hstack((np.diff(arr[:, :3], axis=0), rotation_vectors_between(
+                arr[:-1, 3:], arr[1:, 3:]))) / plan.dt for name, arr in limbs.items()}
+            self._twists_plan = (plan, twists)
+        return twists
 
     def _posture_at(self, plan: Plan, k: int) -> np.ndarray:
         """The posture reference of sample k: half-sitting, with the joints the plan names
