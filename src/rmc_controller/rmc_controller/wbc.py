@@ -253,7 +253,6 @@ class WholeBodyController:
         """Solve one tick and integrate ``self.q``; on QP failure ``q`` is unchanged."""
         g = self.gains
         self.update_kinematics()
-        nv = self.model.nv
         errors: dict[str, float] = {}
         rows: list[np.ndarray] = []            # the tasks' rows J, targets v*, weights w
         targets: list[np.ndarray] = []
