@@ -20,10 +20,12 @@ Benchmarks:
                         feasibility_depth, the time per depth inside that build.
   feasibility_check_rtt /feasibility/check round trip, client and server in two processes.
   controller_tick       one controller tick (state in, command out, no DDS) over a weight
-                        shift and foot lift on each side; baseline pink_diff_ik.
+                        shift and foot lift on each side; baseline pink_diff_ik, timed in
+                        turn with it in every tick.
   pink_diff_ik          a Pink differential-IK step (CoM, both feet, posture tasks) on the
-                        same URDF and configurations, fastest of its QP backends here
-                        (daqp, osqp, quadprog, proxqp); pink_diff_ik_<backend> each.
+                        same URDF and configuration, with the fastest of its QP backends
+                        here (daqp, osqp, quadprog, proxqp: pink_diff_ik_<backend> each,
+                        timed alone on the configurations of a first run).
   stepover_plan         the whole step-over plan search for the paper's 50 x 150 mm box;
                         baseline stepover_plan_attempt (one build-and-check of the accepted
                         parameters); also stepover_plan_easy (100 x 100 mm).
@@ -219,15 +221,11 @@ def bench_feasibility_rtt(results: list[dict]) -> None:
     results.append(_entry('feasibility_check_rtt', samples))
 
 
-def bench_controller(results: list[dict]) -> None:
-    """Our controller tick vs a Pink differential-IK step on the same states.
-
-    The motion: stand 0.5 s, then the weight shift and 5 cm foot lift plan on the left foot
-    and its mirror, simulated in MuJoCo in this process (the simulation is not timed). Pink
-    solves CoM + both feet + posture tasks on the same URDF and configurations, with the
-    fastest QP backend available to it here (daqp, osqp, quadprog and proxqp tried, each with
-    qpsolvers' defaults).
-    """
+def _controller_run(tick_hook: Callable | None = None) -> tuple[list[float], list]:
+    """Our controller over the benchmark's motion, simulated in MuJoCo in this process (the
+    simulation is not timed): stand 0.5 s, then the weight shift and 5 cm foot lift plan on
+    the left foot and its mirror. Returns each tick's time and the reference configuration
+    after it; ``tick_hook(q, ours)`` runs beside each tick (see :func:`bench_controller`)."""
     import pinocchio as pin
     from hrp2_description.joint_names import JOINT_NAMES
     from hrp2_description.mujoco_scene import default_scene
@@ -242,9 +240,13 @@ def bench_controller(results: list[dict]) -> None:
         s = sim.state()
         q = core.measured_configuration(s.joint_positions, s.base_position, s.base_quat_xyzw)
         wrenches = {k: w.force for k, w in s.wrenches.items()}
-        t0 = time.perf_counter()
-        out = core.tick(sim.time, q, wrenches)
-        samples.append(time.perf_counter() - t0)
+
+        def ours():
+            t0 = time.perf_counter()
+            out = core.tick(sim.time, q, wrenches)
+            samples.append(time.perf_counter() - t0)
+            return out
+        out = tick_hook(core.wbc.q.copy(), ours) if tick_hook else ours()
         configurations.append(core.wbc.q.copy())
         sim.set_command(JOINT_NAMES, out.command)
         sim.step()
@@ -259,44 +261,93 @@ def bench_controller(results: list[dict]) -> None:
         core.start_plan(plan, sim.time)
         for _ in range(plan.n + 20):
             out = tick()
-    controller = _entry('controller_tick', samples,
-                        note='state in -> command out, RMC QP (OSQP) + feed-forwards, '
-                             'no DDS; weight shift + foot lift, both sides')
-    results.append(controller)
+    return samples, configurations
+
+
+def _pink_solver(model, q0, solver: str) -> Callable:
+    """A Pink differential-IK step (CoM + both feet + posture, targets at ``q0``) with one
+    QP backend, as a function of the configuration (raises NoSolutionFound)."""
     import pink
-    from pink.exceptions import NoSolutionFound
+    import pinocchio as pin
     from pink.tasks import ComTask, FrameTask, PostureTask
-    model = core.model
+    tasks = [ComTask(cost=10.0), FrameTask('l_sole', 100.0, 100.0),
+             FrameTask('r_sole', 100.0, 100.0), PostureTask(cost=0.1)]
+    data = model.createData()
+    config = pink.Configuration(model, data, q0)
+    tasks[0].set_target(pin.centerOfMass(model, data, q0))
+    for task in tasks[1:3]:
+        task.set_target(config.get_transform_frame_to_world(task.frame))
+    tasks[3].set_target(q0)
+
+    def step(q):
+        pink.solve_ik(pink.Configuration(model, data, q), tasks, 0.005, solver=solver,
+                      safety_break=False)
+    return step
+
+
+def bench_controller(results: list[dict]) -> None:
+    """Our controller tick vs a Pink differential-IK step on the same states.
+
+    First each Pink backend (daqp, osqp, quadprog, proxqp, qpsolvers' defaults) solves the
+    configurations of one run of our controller (:func:`_controller_run`); the fastest that
+    solves them all is the baseline. Then a second run times our tick and that backend's
+    step on the same configuration in every tick, in alternating order: this machine's
+    speed drifts by up to 50 % within a minute, and timed a minute apart the ratio moved
+    between 1.01 and 1.23 in three runs of the same code.
+    """
+    from pink.exceptions import NoSolutionFound
+    from hrp2_description.robot_model import load_pinocchio_model
+    _, configurations = _controller_run()
+    model = load_pinocchio_model()
     best = None
     for solver in ('daqp', 'osqp', 'quadprog', 'proxqp'):
-        tasks = [ComTask(cost=10.0), FrameTask('l_sole', 100.0, 100.0),
-                 FrameTask('r_sole', 100.0, 100.0), PostureTask(cost=0.1)]
-        data = model.createData()
-        config = pink.Configuration(model, data, configurations[0])
-        tasks[0].set_target(pin.centerOfMass(model, data, configurations[0]))
-        for task in tasks[1:3]:
-            task.set_target(config.get_transform_frame_to_world(task.frame))
-        tasks[3].set_target(configurations[0])
+        step = _pink_solver(model, configurations[0], solver)
         pink_samples, failures = [], 0
         for q in configurations[:2500]:
             t0 = time.perf_counter()
-            config = pink.Configuration(model, data, q)
             try:
-                pink.solve_ik(config, tasks, 0.005, solver=solver, safety_break=False)
+                step(q)
             except NoSolutionFound:
                 failures += 1   # (osqp: "solved inaccurate" on some, seen 2026-12-18)
             pink_samples.append(time.perf_counter() - t0)
-        entry = _entry('pink_diff_ik', pink_samples, solver=solver, failures=failures,
-                       note='pink.Configuration + solve_ik, CoM + 2 feet + posture')
+        entry = _entry(f'pink_diff_ik_{solver}', pink_samples, solver=solver,
+                       failures=failures, note='pink.Configuration + solve_ik, CoM + 2 '
+                       'feet + posture; alone, on the configurations of a first run')
         print(f'  pink with {solver}: median {entry["median_s"] * 1e3:.3f} ms'
               + (f', no solution in {failures} of {len(pink_samples)} (not a baseline)'
                  if failures else ''), flush=True)
-        results.append(dict(entry, name=f'pink_diff_ik_{solver}'))
+        results.append(entry)
         if not failures and (best is None or entry['median_s'] < best['median_s']):
             best = entry
-    if best is not None:   # the fastest backend that solved every configuration
-        results.append(best)
-        controller['baseline'] = 'pink_diff_ik'
+    if best is None:   # no backend solved every configuration: no baseline
+        samples, _ = _controller_run()
+        results.append(_entry('controller_tick', samples, note='no Pink baseline'))
+        return
+    step = _pink_solver(model, configurations[0], best['solver'])
+    pink_samples = []
+
+    def paired(q, ours):
+        def pink_step():
+            t0 = time.perf_counter()
+            try:
+                step(q)
+            finally:
+                pink_samples.append(time.perf_counter() - t0)
+        if len(pink_samples) % 2:
+            out = ours()
+            pink_step()
+        else:
+            pink_step()
+            out = ours()
+        return out
+    samples, _ = _controller_run(paired)
+    results.append(_entry('controller_tick', samples, baseline='pink_diff_ik',
+                          note='state in -> command out, RMC QP (OSQP) + feed-forwards, '
+                               'no DDS; weight shift + foot lift, both sides; timed in '
+                               'turn with pink_diff_ik'))
+    results.append(_entry('pink_diff_ik', pink_samples, solver=best['solver'],
+                          note='the fastest backend, timed in turn with controller_tick on '
+                               'the configuration of the same tick'))
 
 
 def bench_stepover_plan(results: list[dict]) -> None:
