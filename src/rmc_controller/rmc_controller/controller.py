@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import lapack
 
 from hrp2_description.joint_names import JOINT_NAMES
 from hrp2_description.mujoco_scene import SERVO_KP, SERVO_KV
@@ -469,7 +470,9 @@ class ControllerCore:
         # (weighted least norm): a foot that has just landed carries nothing yet
         shares = self._load_shares(feet, ramp_now)
         w_inv = np.repeat(shares, 6)
-        f = (w_inv[:, None] * base) @ np.linalg.solve(base.T @ (w_inv[:, None] * base), g[:6])
+        weighted = w_inv[:, None] * base
+        # LAPACK's gesv as np.linalg.solve calls it, without numpy's per-call checks
+        f = weighted @ lapack.dgesv(base.T @ weighted, g[:6])[2]
         tau = g - J.T @ f
         return tau[self.wbc.v_index] / self.config.servo_kp
 

@@ -219,14 +219,16 @@ class WholeBodyController:
     def _frame_twist(self, name: str, t: Targets,
                      max_correction: float = np.inf) -> tuple[np.ndarray, float]:
         """Desired world twist of a frame: feed-forward + gain * pose error; error [m]."""
-        pose = self.frame_pose(name)
+        pose = self.data.oMf[self.frame_ids[name]]     # read only: not copied
         err = pin.log6(pose.actInv(t.frames[name]))
-        twist = self.gains.frame_gain * np.concatenate([pose.rotation @ err.linear,
-                                                        pose.rotation @ err.angular])
-        for part in (slice(0, 3), slice(3, 6)):
-            norm = vector_norm(twist[part])
-            if norm > max_correction:
-                twist[part] *= max_correction / norm
+        rotation = pose.rotation
+        twist = self.gains.frame_gain * np.concatenate([rotation @ err.linear,
+                                                        rotation @ err.angular])
+        if max_correction < math.inf:
+            for part in (slice(0, 3), slice(3, 6)):
+                norm = vector_norm(twist[part])
+                if norm > max_correction:
+                    twist[part] *= max_correction / norm
         if name in t.frame_velocities:
             twist = twist + t.frame_velocities[name]
         return twist, vector_norm(err.linear)
