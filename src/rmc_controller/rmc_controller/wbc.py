@@ -245,10 +245,11 @@ class WholeBodyController:
     def _selection(self, selection: tuple[bool, ...]) -> tuple[np.ndarray, bool, bool]:
         """The momentum selection S as a mask, and whether it selects any linear / angular
         row (one array per distinct tuple)."""
-        if selection not in self._selections:
-            mask = np.array(selection, dtype=bool)
-            self._selections[selection] = (mask, bool(mask[:3].any()), bool(mask[3:].any()))
-        return self._selections[selection]
+        key = tuple(selection)          # a list or an array of flags works too
+        if key not in self._selections:
+            mask = np.array(key, dtype=bool)
+            self._selections[key] = (mask, bool(mask[:3].any()), bool(mask[3:].any()))
+        return self._selections[key]
 
     # -- one tick ------------------------------------------------------------------------
     def step(self, t: Targets) -> QpResult:
