@@ -19,6 +19,7 @@ depth, y along its width (between the hands), z up; ``near`` is its −x face.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -116,6 +117,11 @@ def _axis_local(side: str, axis_angle: float) -> np.ndarray:
     return np.array([math.cos(axis_angle), out * math.sin(axis_angle), 0.0])
 
 
+def _read_only(v: np.ndarray) -> np.ndarray:
+    v.setflags(write=False)
+    return v
+
+
 @dataclasses.dataclass(frozen=True)
 class PivotSequence:
     """One incline–rotate–lower sequence of a box about a near bottom vertex.
@@ -134,18 +140,20 @@ class PivotSequence:
     rotation: float
     axis_angle: float
 
-    @property
+    @functools.cached_property
     def vertex(self) -> np.ndarray:
-        """World position of the contact vertex v [m] (it stays put)."""
-        return self.start.point(_vertex_local(self.start, self.side))
+        """World position of the contact vertex v [m] (it stays put; read-only, computed
+        once: a sequence's plan asks for it at each of its 4400 samples)."""
+        return _read_only(self.start.point(_vertex_local(self.start, self.side)))
 
-    @property
+    @functools.cached_property
     def axis(self) -> np.ndarray:
-        """Unit direction of the inclination axis a, oriented so that +θ lifts the box."""
+        """Unit direction of the inclination axis a, oriented so that +θ lifts the box
+        (read-only, computed once)."""
         a = self.start.rotation @ _axis_local(self.side, self.axis_angle)
         centre_side = self.start.centre - self.vertex
         # +θ about a must raise the box centre: (a × r)_z > 0 for the centre offset r
-        return a if np.cross(a, centre_side)[2] > 0.0 else -a
+        return _read_only(a if np.cross(a, centre_side)[2] > 0.0 else -a)
 
     def motion(self, stage: str, s: float) -> np.ndarray:
         """Rotation (3, 3) about v of the box from ``start`` at fraction ``s`` of a stage.

@@ -28,6 +28,7 @@ where the plan puts the CoM while the hands pull.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -530,7 +531,8 @@ class PivotPlanner:
         grasp_l = m_inv * _se3(b.hands['left'])
         grasp_r = m_inv * _se3(b.hands['right'])
         for stage in ('incline', 'rotate', 'lower'):
-            path = (lambda s, st=stage: seq.box_at(st, s))
+            # the box of a sample, asked for twice (its pose, then the palms on it)
+            path = functools.lru_cache(maxsize=1)(functools.partial(seq.box_at, stage))
 
             def held(s, p=path):
                 m = _box_se3(p(s))
