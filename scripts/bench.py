@@ -15,13 +15,14 @@ Benchmarks:
                         (one control period), timed per period.
   sim_bridge_step       one tick of the sim_bridge node in this process (lockstep off, no
                         subscribers): 5 physics steps plus building and publishing every
-                        state topic; baseline mj_step_raw.
+                        state topic; baseline mj_step_raw, timed in turn with it (blocks
+                        of 250 periods).
   feasibility_db_build  one whole build of the feasibility database on 2 processes; also
                         feasibility_depth, the time per depth inside that build.
   feasibility_check_rtt /feasibility/check round trip, client and server in two processes.
   controller_tick       one controller tick (state in, command out, no DDS) over a weight
                         shift and foot lift on each side; baseline pink_diff_ik, timed in
-                        turn with it in every tick.
+                        turn with it (blocks of 250 ticks).
   pink_diff_ik          a Pink differential-IK step (CoM, both feet, posture tasks) on the
                         same URDF and configuration, with the fastest of its QP backends
                         here (daqp, osqp, quadprog, proxqp: pink_diff_ik_<backend> each,
@@ -60,6 +61,7 @@ from typing import Callable
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
 
+BLOCK, BLOCKS = 250, 12        # peers timed in turn: blocks of this many samples, this many each
 RECORDER_RATES_HZ = (500, 1000, 2000, 4000, 8000, 12000, 16000)
 RECORDER_DURATION_S = 3.0
 
@@ -157,29 +159,33 @@ def _entry(name: str, samples: list[float], baseline: str | None = None, **extra
 def bench_sim(results: list[dict]) -> None:
     """Raw mj_step of the stepover scene vs one bridge tick (lockstep off, no subscribers).
 
-    Both are timed per control period (5 physics steps) in this process.
+    Both are timed per control period (5 physics steps) in this process, in alternating
+    blocks of ``BLOCK`` periods (each side's loop hot within its block, the machine's drift
+    shared by both: timed one after the other, the ratio of the same code read 1.72 and 2.22
+    in two runs of 2026-12-24).
     """
     import mujoco
     import rclpy
     from hrp2_description.mujoco_scene import default_scene
     from hrp2_sim_bridge.sim_bridge_node import SimBridge
     from hrp2_sim_bridge.simulation import Simulation
-    n = 3000
     sim = Simulation(default_scene('stepover'))
-    raw = _timings(lambda: mujoco.mj_step(sim.model, sim.data, nstep=5), n)
-    results.append(_entry('mj_step_raw', raw, unit='s per 5 ms control period',
-                          steps_per_s=5 / float(sorted(raw)[n // 2])))
     rclpy.init(args=['bench', '--ros-args', '-p', 'scenario:=stepover',
                      '-p', 'lockstep:=false', '-p', 'real_time_factor:=0.0'])
+    raw, bridge = [], []
     try:
         node = SimBridge(start_loop=False)
-        bridge = _timings(node.tick, n)
+        for _ in range(BLOCKS):
+            raw += _timings(lambda: mujoco.mj_step(sim.model, sim.data, nstep=5), BLOCK)
+            bridge += _timings(node.tick, BLOCK)
         node.destroy_node()
     finally:
         rclpy.try_shutdown()
+    results.append(_entry('mj_step_raw', raw, unit='s per 5 ms control period',
+                          steps_per_s=5 / float(sorted(raw)[len(raw) // 2])))
     results.append(_entry('sim_bridge_step', bridge, baseline='mj_step_raw',
                           unit='s per tick (5 physics steps + all state topics)',
-                          steps_per_s=5 / float(sorted(bridge)[n // 2])))
+                          steps_per_s=5 / float(sorted(bridge)[len(bridge) // 2])))
 
 
 def bench_feasibility_build(results: list[dict]) -> None:
@@ -290,10 +296,11 @@ def bench_controller(results: list[dict]) -> None:
 
     First each Pink backend (daqp, osqp, quadprog, proxqp, qpsolvers' defaults) solves the
     configurations of one run of our controller (:func:`_controller_run`); the fastest that
-    solves them all is the baseline. Then a second run times our tick and that backend's
-    step on the same configuration in every tick, in alternating order: this machine's
-    speed drifts by up to 50 % within a minute, and timed a minute apart the ratio moved
-    between 1.01 and 1.23 in three runs of the same code.
+    solves them all is the baseline. Then a second run times our tick and that backend in
+    turn: after each block of ``BLOCK`` ticks, Pink solves that block's configurations (each
+    side's loop hot within its block, the machine's drift shared: it drifts by up to 50 %
+    within a minute, and timed a minute apart the ratio of the same code read 1.01 to 1.23
+    in three runs).
     """
     from pink.exceptions import NoSolutionFound
     from hrp2_description.robot_model import load_pinocchio_model
@@ -324,30 +331,25 @@ def bench_controller(results: list[dict]) -> None:
         results.append(_entry('controller_tick', samples, note='no Pink baseline'))
         return
     step = _pink_solver(model, configurations[0], best['solver'])
-    pink_samples = []
+    pink_samples, pending = [], []
 
-    def paired(q, ours):
-        def pink_step():
-            t0 = time.perf_counter()
-            try:
-                step(q)
-            finally:
+    def in_turn(q, ours):
+        pending.append(q)
+        if len(pending) == BLOCK:   # Pink on the configurations of our last block
+            for config in pending:
+                t0 = time.perf_counter()
+                step(config)
                 pink_samples.append(time.perf_counter() - t0)
-        if len(pink_samples) % 2:
-            out = ours()
-            pink_step()
-        else:
-            pink_step()
-            out = ours()
-        return out
-    samples, _ = _controller_run(paired)
+            pending.clear()
+        return ours()
+    samples, _ = _controller_run(in_turn)
     results.append(_entry('controller_tick', samples, baseline='pink_diff_ik',
                           note='state in -> command out, RMC QP (OSQP) + feed-forwards, '
                                'no DDS; weight shift + foot lift, both sides; timed in '
-                               'turn with pink_diff_ik'))
+                               f'turn with pink_diff_ik, blocks of {BLOCK} ticks'))
     results.append(_entry('pink_diff_ik', pink_samples, solver=best['solver'],
-                          note='the fastest backend, timed in turn with controller_tick on '
-                               'the configuration of the same tick'))
+                          note='the fastest backend, on the configurations of each block of '
+                               'controller_tick just after it'))
 
 
 def bench_stepover_plan(results: list[dict]) -> None:
