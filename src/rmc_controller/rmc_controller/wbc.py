@@ -257,15 +257,15 @@ class WholeBodyController:
         g = self.gains
         self.update_kinematics()
         errors: dict[str, float] = {}
-        rows: list[np.ndarray] = []            # the tasks' rows J, targets v*, weights w
-        targets: list[np.ndarray] = []
-        weights: list[np.ndarray] = []
+        task_rows: list[np.ndarray] = []       # the tasks' rows J, targets v*, weights w
+        task_targets: list[np.ndarray] = []
+        task_weights: list[np.ndarray] = []
 
         def add(J: np.ndarray, target: np.ndarray, weight: float, name: str,
                 error: float) -> None:
-            rows.append(J)
-            targets.append(target)
-            weights.append(np.full(len(target), weight))
+            task_rows.append(J)
+            task_targets.append(target)
+            task_weights.append(np.full(len(target), weight))
             errors[name] = error
 
         # momentum (RMC): rows of the centroidal map, selected by S
@@ -295,10 +295,10 @@ class WholeBodyController:
         rot_err = R @ pin.log3(R.T @ t.waist_rotation)
         add(J_base, g.frame_gain * rot_err, g.w_waist, 'waist', vector_norm(rot_err))
         # Σ_k w_k J_kᵀJ_k and −Σ_k w_k J_kᵀ v_k* as one product of the stacked rows
-        J_all, w_all = np.vstack(rows), np.concatenate(weights)
+        J_all, w_all = np.vstack(task_rows), np.concatenate(task_weights)
         weighted = w_all[:, None] * J_all
         H = self._H0 + J_all.T @ weighted
-        grad = -(weighted.T @ np.concatenate(targets))
+        grad = -(weighted.T @ np.concatenate(task_targets))
         # posture of chest, head and arms
         if t.posture is not None:
             # an arm whose hand has a task is (almost) free of the posture pull, the chest
