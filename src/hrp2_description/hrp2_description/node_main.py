@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import inspect
 import os
+import signal
 import sys
+import threading
 import traceback
 from typing import Any, Callable
 
@@ -86,6 +88,21 @@ def construct(factory: Callable[[], Node], argv: list[str]) -> Node:
         raise SystemExit(2) from None
 
 
+def init_without_keyboard_interrupt(argv: list[str]) -> None:
+    """``rclpy.init`` whose SIGINT ends ``spin`` without a KeyboardInterrupt.
+
+    rclpy's handler shuts the context down (``spin`` then raises ExternalShutdownException
+    between two callbacks) and then calls the handler that was there before it: Python's
+    default raised KeyboardInterrupt at whatever bytecode the main thread was running, and
+    once it hit a ``Task`` in its constructor ('Exception ignored in: Future.__del__ ...
+    AttributeError' in a controller's log at the graph's stop, CI of 2026-12-24). A handler
+    that does nothing takes that place before rclpy installs its own.
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, lambda signum, frame: None)
+    rclpy.init(args=argv)
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
     """Init rclpy, spin the node built by ``factory`` until shutdown, clean up.
 
@@ -98,7 +115,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
     if answered_help(module.__doc__ if module else '', argv,
                      getattr(module, 'PARAMETERS', ())):
         return
-    rclpy.init(args=argv)
+    init_without_keyboard_interrupt(argv)
     node = None
     try:
         node = construct(factory, argv)
