@@ -391,14 +391,21 @@ def _task_e2e_wall_per_sim(results: list[dict], name: str, script: str,
     task executes (whole graph, lockstep), from each run's report.json; with ``profile``
     (a result name prefix) also the tick profile of the first run's bag."""
     import subprocess
-    ratios, walls = [], []
+    ratios, walls, profiled = [], [], not profile
     for i in range(3):
         with tempfile.TemporaryDirectory() as tmp:
-            subprocess.run([sys.executable, str(Path(__file__).resolve().parent / script),
-                            '--out', tmp], check=False, capture_output=True, timeout=900)
+            run = subprocess.run([sys.executable, str(Path(__file__).resolve().parent / script),
+                                  '--out', tmp], check=False, capture_output=True, text=True,
+                                 timeout=900)
             report = json.loads((Path(tmp) / 'report.json').read_text())
-            if profile and i == 0:
-                _tick_profile(results, profile, Path(tmp) / 'bag' / 'bag_0.mcap')
+            if not profiled:
+                try:
+                    _tick_profile(results, profile, Path(tmp) / 'bag' / 'bag_0.mcap')
+                    profiled = True
+                except Exception as exc:  # noqa: BLE001 - the next run's bag is profiled
+                    print(f'[bench]   run {i + 1}: no tick profile from its bag ({exc}); '
+                          f'its output ends:\n{run.stdout[-1500:]}{run.stderr[-1500:]}',
+                          flush=True)
         if report.get('execution_wall_per_sim'):
             ratios.append(report['execution_wall_per_sim'])
             walls.append(report['wall_s'])

@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
 from run_dirs import exit_status, run_dir  # noqa: E402
 from task_requests import (  # noqa: E402
-    record_after_refusal, request_past_startup, wait_in_the_loop)
+    note_recorder_exit, record_after_refusal, request_past_startup, wait_in_the_loop)
 
 MIN_HELD_FORCE_N = 1.0     # a hand whose 20-sample mean force falls below this while the box
                            # is held has lost contact: it let go [N]
@@ -186,6 +186,7 @@ def main(argv=None) -> int:
                 report['reason'] = f'task ended in state {s.state}: {s.message}'
         if state['sim'] is not None:
             report['lockstep_misses'] = int(state['sim'].lockstep_misses)
+    note_recorder_exit(graph, report, 'pivot')
     bags = sorted((out / 'bag').glob('*.mcap'))
     report['mcap'] = str(bags[0]) if bags else ''
     if report['mcap'] and report['planned']:

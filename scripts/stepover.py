@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import project_env  # noqa: E402
 from run_dirs import exit_status, run_dir  # noqa: E402
 from task_requests import (  # noqa: E402
-    record_after_refusal, request_past_startup, wait_in_the_loop)
+    note_recorder_exit, record_after_refusal, request_past_startup, wait_in_the_loop)
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -169,6 +169,7 @@ def main(argv=None) -> int:
         sim = state['sim']
         if sim is not None:
             report['lockstep_misses'] = int(sim.lockstep_misses)
+    note_recorder_exit(graph, report, 'stepover')
     bags = sorted((out / 'bag').glob('*.mcap'))
     report['mcap'] = str(bags[0]) if bags else ''
     feet_beyond = None

@@ -6,6 +6,7 @@ first (``project_env``)."""
 
 from __future__ import annotations
 
+import sys
 from typing import Any, Callable
 
 # refusals that only say a node has not heard its first message yet (right after start-up)
@@ -46,3 +47,15 @@ def record_after_refusal(graph, sim_status: Callable[[], Any], seconds: float = 
     start = header_seconds(now) if now is not None else 0.0
     graph.spin_until(lambda: sim_status() is not None
                      and header_seconds(sim_status()) >= start + seconds, timeout_s=30)
+
+
+def note_recorder_exit(graph, report: dict, script: str) -> None:
+    """``report['recorder_exit_code']`` from the stopped graph, and a warning when the
+    recorder did not end by itself: a bag cut short lacks its summary, and readers that
+    seek it (the mcap library's indexed reader, ``replay.py``) refuse it."""
+    code = graph.exit_codes.get('recorder')
+    report['recorder_exit_code'] = code
+    if code != 0:
+        print(f'{script}: warning: the recorder exited with {code}; the bag may be '
+              f'incomplete (its log: {graph.log_dir / "recorder.log"})', file=sys.stderr,
+              flush=True)

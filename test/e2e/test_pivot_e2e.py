@@ -45,6 +45,7 @@ def _assert_pivoted(r: dict, checked_sequences: tuple[int, ...]) -> None:
     assert r['sbp_error_mean_m'] <= 0.010, r['sbp_error_mean_m']
     assert r['sbp_error_p95_m'] <= 0.010, r['sbp_error_p95_m']
     assert r['lockstep_misses'] == 0
+    assert r['recorder_exit_code'] == 0    # the bag closed by the recorder itself
 
 
 def test_paper_pivot_two_sequences_steps_with_the_hands_on_the_box_two_more(task_runs):

@@ -43,6 +43,7 @@ def _assert_stepped_over(proc, r, out, depth):
     far = r['request']['near_face_x'] + depth
     assert all(x > far for x in r['final_heel_x_m'].values())  # both feet beyond the box
     assert r['lockstep_misses'] == 0
+    assert r['recorder_exit_code'] == 0    # the bag closed by the recorder itself
     assert (out / 'bag' / 'bag_0.mcap').stat().st_size > 1_000_000
     for name in ('fig6_foot_paths.png', 'fig7_components.png', 'com_support.png'):
         assert (out / name).stat().st_size > 10_000

@@ -413,6 +413,7 @@ class Graph(GraphClient):
         self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id),
                         ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', **threads)
         self.processes: list[ManagedProcess] = []
+        self.exit_codes: dict[str, int | None] = {}   # label -> exit code, once stopped
         self._stopped = False
         atexit.register(self.stop)
 
@@ -507,12 +508,21 @@ class Graph(GraphClient):
 
     def stop_process(self, proc: ManagedProcess, grace_int_s: float = 5.0,
                      grace_term_s: float = 3.0) -> int | None:
-        """Stop one process: SIGINT, then SIGTERM, then SIGKILL. Returns its exit code."""
+        """Stop one process: SIGINT, then SIGTERM, then SIGKILL (each escalation said on
+        stderr: a recorder cut by SIGKILL leaves a bag without its summary). Returns its exit
+        code, also kept in ``exit_codes``."""
+        previous = None
         for sig, grace in ((signal.SIGINT, grace_int_s), (signal.SIGTERM, grace_term_s),
                            (signal.SIGKILL, 2.0)):
             if not proc.alive:
                 break
+            if previous is not None:
+                print(f'graph: {proc.spec.label} still running {previous[1]:.0f} s after '
+                      f'{signal.Signals(previous[0]).name}: sending {signal.Signals(sig).name}',
+                      file=sys.stderr, flush=True)
             self._signal_and_wait([proc], sig, grace)
+            previous = (sig, grace)
+        self.exit_codes[proc.spec.label] = proc.popen.returncode
         return proc.popen.returncode
 
     def stop(self) -> None:
