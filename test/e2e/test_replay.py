@@ -156,7 +156,10 @@ def test_resim_is_bit_identical_and_notices_a_changed_command(paper_stepover_run
                                      for m in bag['/joint_states'])
     last_state = max(header_seconds(m) for m in bag['/joint_states'])
     unanswered = header_seconds(tail[-1]) < last_state - 1e-6
-    assert result.tail_states == len(tail) + unanswered
+    # a removed command answers a recorded state, unless the sim was stopped after its
+    # /sim/robot_state (which the controller answered) and before that tick's /joint_states
+    answered = sum(header_seconds(m) <= last_state + 1e-6 for m in tail)
+    assert result.tail_states == answered + unanswered
     assert not result.identical
     assert result.max_deviation['joint_positions_rad'] > 1e-4
     assert result.first_difference_s > header_seconds(bag['/joint_commands'][k])
