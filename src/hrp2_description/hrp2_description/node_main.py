@@ -122,7 +122,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
         # single-threaded on purpose: rclpy's MultiThreadedExecutor added ~0.2 s of latency
         # per message here and broke the 5 ms lockstep
         rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:   # SIGINT/SIGTERM: no KeyboardInterrupt (see above)
         pass
     except Exception:
         # SIGINT/SIGTERM shut the context down under a running callback (a publish then
