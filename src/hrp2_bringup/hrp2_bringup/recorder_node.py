@@ -27,7 +27,6 @@ import dataclasses
 import importlib
 import signal
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -230,20 +229,23 @@ def spin_until_signal(node: Recorder, drain_quiet_s: float = 0.3,
     SIGTERM after its SIGINT: the bag is closed at once, before a SIGKILL would cut it).
 
     rclpy's own handlers would shut the context down at once and drop the messages that
-    arrived but were not taken yet; ours only count the signals.
+    arrived but were not taken yet; ours only count the signals. They take no lock: Python
+    runs a handler in the main thread between two bytecodes, and one that sets a
+    ``threading.Event`` the loop waits on deadlocks when the signal comes while
+    ``Event.wait`` holds the event's lock (the wait and the handlers then wait for each
+    other; the likely cause of the two runs, 2026-12-21 and -25, whose recorder never
+    closed its bag and was killed).
     """
-    stop = threading.Event()
     signals: list[int] = []
 
     def on_signal(number, _frame) -> None:
-        signals.append(number)
-        stop.set()
+        signals.append(number)        # list.append takes no Python-level lock
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
     period = node.config.drain_period_s
     next_discovery = time.monotonic() + node.config.discovery_period_s
     next_flush = time.monotonic() + FLUSH_PERIOD_S
-    while not stop.is_set() and rclpy.ok():
+    while not signals and rclpy.ok():
         node.drain()
         now = time.monotonic()
         if now >= next_discovery:
@@ -252,7 +254,7 @@ def spin_until_signal(node: Recorder, drain_quiet_s: float = 0.3,
         if now >= next_flush:
             node.writer.flush()
             next_flush = now + FLUSH_PERIOD_S
-        stop.wait(period)
+        time.sleep(period)   # a signal is seen within one period
     stopped = quiet_since = time.monotonic()
     while (time.monotonic() - quiet_since < drain_quiet_s
            and time.monotonic() - stopped < drain_limit_s and len(signals) < 2
