@@ -458,9 +458,14 @@ class PivotPlanner:
         """box_M_gripper of both palms: face centres at ``height``, orientations from an arm
         IK of the robot standing in front of the box."""
         ahead, lateral, _ = self._box_in_robot_frame(box, start)
+        # solved for the inputs rounded to the mm, so that a cached solution is the one any
+        # input of its bin gives: solved for the first input of the bin, the poses depended
+        # on which request came first (a run planned once on the robot as the request found
+        # it, then at its start time, took the first plan's: runs differed by 1e-10 rad)
         key = (round(ahead, 3), round(lateral, 3), round(box.width, 3), round(height, 3))
         if key not in self._grasp_cache:
-            self._grasp_cache[key] = grasp_poses(ahead, box.width, height, lateral)
+            ahead_mm, lateral_mm, width_mm, height_mm = key
+            self._grasp_cache[key] = grasp_poses(ahead_mm, width_mm, height_mm, lateral_mm)
         left_rel, right_rel = self._grasp_cache[key]
         centre, yaw = self._robot_frame(start)
         world_M_robot = pin.SE3(pin.utils.rpyToMatrix(0.0, 0.0, yaw),
