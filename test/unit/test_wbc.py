@@ -389,6 +389,70 @@ def test_a_running_plan_is_replaced_where_it_is():
     assert core.plan.task_id == 'rest'
 
 
+def _rest_of(plan, t: float, task_id: str):
+    """The part of ``plan`` from time ``t`` on, as a plan of its own."""
+    import copy
+    import dataclasses
+    k = plan.sample(t)
+    rest = copy.deepcopy(plan)
+    for field in dataclasses.fields(plan):
+        value = getattr(plan, field.name)
+        if isinstance(value, np.ndarray) and len(value) == plan.n:
+            setattr(rest, field.name, value[k:])
+    rest.phase, rest.task_id = plan.phase[k:], task_id
+    return rest
+
+
+def test_a_replacement_still_ahead_waits_for_its_time_in_the_running_plan():
+    """replace_from still ahead of the running plan: the swap happens exactly then (the
+    tick whose time reaches it), not when the request came; past the running plan's end it
+    is refused, and so is a time that is not a finite number."""
+    core, _, _, _, plan = _core_and_a_grasp_of_the_pivot_box()
+    core.start_plan(plan, 0.0)
+    q, wrenches = _standing_still(core)
+    rest = _rest_of(plan, 2.5, 'rest')
+    message = core.start_plan(rest, 1.0, replace=True, replace_from=2.5)
+    assert message.startswith('scheduled') and core.plan is plan
+    assert core.start_time_of(rest) == pytest.approx(2.5)
+    with pytest.raises(PlanError, match='busy'):       # no replace: busy, also while scheduled
+        core.start_plan(_rest_of(plan, 2.5, 'other'), 1.0)
+    out = core.tick(2.495, q, wrenches)
+    assert core.plan is plan and not out.event
+    out = core.tick(2.5, q, wrenches)
+    assert core.plan is rest and core.plan_start == pytest.approx(2.5)
+    assert 'started as scheduled' in out.event and out.phase == rest.phase[0]
+    beyond = rest.duration + core.config.end_hold_s + 1.0     # it ends holding the box
+    for bad, match in ((beyond, 'beyond the end'), (float('nan'), 'finite')):
+        with pytest.raises(PlanError, match=match):
+            core.start_plan(_rest_of(rest, 0.0, 'late'), 3.0, replace=True, replace_from=bad)
+    assert core.plan is rest and core.scheduled is None
+
+
+def test_a_plan_with_a_start_time_ahead_waits_standing_until_then():
+    """Without replace, a start_time still ahead schedules the start: the controller stands
+    idle until the tick at that time; an abort drops a scheduled plan; a past start time
+    starts at once."""
+    from rmc_controller.controller import ControllerCore
+    core, plan = _core_running_a_lift()
+    idle = ControllerCore()
+    q, wrenches = _standing_still(idle)
+    assert idle.start_plan(plan, 0.0, start_time=1.0).startswith('scheduled')
+    assert idle.mode == 'idle' and idle.start_time_of(plan) == pytest.approx(1.0)
+    out = idle.tick(0.995, q, wrenches)
+    assert idle.mode == 'idle' and out.phase == 'idle'
+    out = idle.tick(1.0, q, wrenches)
+    assert idle.mode == 'executing' and idle.plan is plan and idle.plan_start == 1.0
+    idle.abort('test')
+    assert idle.start_plan(plan, 2.0, start_time=5.0).startswith('scheduled')
+    idle.abort('test')
+    assert idle.scheduled is None and idle.mode == 'holding'
+    fresh = ControllerCore()
+    assert fresh.start_plan(plan, 2.0, start_time=1.0).startswith('executing')
+    assert fresh.start_time_of(plan) == pytest.approx(2.0)
+    with pytest.raises(PlanError, match='finite'):
+        ControllerCore().start_plan(plan, 0.0, start_time=float('inf'))
+
+
 def _core_and_a_grasp_of_the_pivot_box():
     """A ControllerCore at half-sitting, its frames' poses, the palms' contact poses on the
     pivot's box and a reach-and-squeeze plan onto them."""

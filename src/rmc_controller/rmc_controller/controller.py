@@ -171,6 +171,7 @@ class ControllerCore:
         self.com_height = float(self.wbc.com[2])
         self.plan: Plan | None = None
         self.plan_start = 0.0
+        self.scheduled: tuple[Plan, float] | None = None   # a plan and when it starts [s]
         self.mode = 'idle'
         self.reason = ''
         # one impedance for the internal (grip) force: both palms move by the same x_H along
@@ -256,33 +257,52 @@ class ControllerCore:
         plan = self.plan
         if plan is None or now - self.plan_start <= plan.duration + 1e-9:
             return False
-        holding = bool(plan.uses_hands and plan.hands_active[-1]
-                       and plan.impedance_enabled.size and plan.impedance_enabled[-1])
-        return holding and now - self.plan_start <= plan.duration + self.config.end_hold_s
+        return (self._ends_holding(plan)
+                and now - self.plan_start <= plan.duration + self.config.end_hold_s)
 
     def start_plan(self, plan: Plan, now: float, replace: bool = False,
-                   replace_from: float = 0.0, checked: bool = False) -> str:
+                   replace_from: float = 0.0, checked: bool = False,
+                   start_time: float = 0.0) -> str:
         """Accept a plan if it starts where the robot is and stays reachable
         (:meth:`check_plan`, skipped when ``checked``: it was run already).
 
         With ``replace`` a running plan is swapped for this one (a cancel or a re-plan): the
-        new plan's first sample stands for time ``replace_from`` of the running plan, so it
-        is entered where the running plan is now (the request took time to arrive) and must
-        match the running plan's references there.
+        new plan's first sample stands for time ``replace_from`` of the running plan. Is that
+        time still ahead, the swap waits for it (a *scheduled* plan, exact to the tick, so
+        that a run repeats bit for bit); has the running plan passed it, the new plan is
+        entered where the running plan is now (the request took time to arrive). Either way
+        it must match the running plan's references there. Without ``replace``, a
+        ``start_time`` still ahead of ``now`` (simulated time) schedules the start; the
+        robot stands meanwhile. A scheduled plan is dropped by an abort and by the next
+        plan accepted; :meth:`start_time_of` says when a plan starts.
 
         Raises:
             PlanError: with the reason; nothing changes.
         """
+        for name, value in (('replace_from', replace_from), ('start_time', start_time)):
+            if not (math.isfinite(value) and value >= 0.0):
+                raise PlanError(f'{name} must be a finite time >= 0 s, got {value}')
         if not checked:
             self.check_plan(plan)
+        if self.scheduled is not None and not replace:
+            raise PlanError(f'busy: plan {self.scheduled[0].task_id!r} is scheduled at '
+                            f'{self.scheduled[1]:.3f} s')
         if self.mode == 'executing' and not replace:
             raise PlanError(f'busy executing plan {self.plan.task_id!r}')
-        offset = 0.0
+        offset, at = 0.0, None
         if self.mode == 'executing':
             t_old = now - self.plan_start
+            if replace_from > t_old + 1e-9 and not self.holds_its_end(now):
+                end = self.plan.duration + (self.config.end_hold_s
+                                            if self._ends_holding(self.plan) else 0.0)
+                if replace_from > end + 1e-9:
+                    raise PlanError(f'replace_from {replace_from:.3f} s is beyond the end of '
+                                    f'the running plan ({end:.3f} s)')
+                at, t_old = self.plan_start + replace_from, replace_from
             # a plan held at its end: the replacement starts from its beginning, which must
             # match that end (its own hold, like the running plan's, stands still)
-            offset = 0.0 if self.holds_its_end(now) else max(0.0, t_old - replace_from)
+            elif not self.holds_its_end(now):
+                offset = max(0.0, t_old - replace_from)
             if offset > plan.duration:
                 raise PlanError(f'the replacement ends {offset - plan.duration:.2f} s before '
                                 f'where the running plan is')
@@ -292,11 +312,13 @@ class ControllerCore:
         else:
             com_ref = self._idle_com()
             feet = {n: self.hold_frames[n].translation for n in ('l_sole', 'r_sole')}
+            if start_time > now + 1e-9:
+                at = start_time
         k0 = plan.sample(offset)
         d_com = float(np.linalg.norm(plan.com[k0][:2] - com_ref[:2]))
         if d_com > self.config.start_tolerance_com_m:
             where = (f' (its sample at {k0 * plan.dt:.2f} s against the running plan at '
-                     f'{now - self.plan_start:.2f} s)' if self.mode == 'executing' else '')
+                     f'{t_old:.2f} s)' if self.mode == 'executing' else '')
             raise PlanError(f'the plan starts with the CoM {d_com * 1000:.0f} mm from the '
                             f'current reference{where} (tolerance '
                             f'{self.config.start_tolerance_com_m * 1000:.0f} mm)')
@@ -307,15 +329,38 @@ class ControllerCore:
                                 f'is (tolerance {self.config.start_tolerance_foot_m * 1000:.0f}'
                                 f' mm)')
         replaced = self.plan.task_id if self.mode == 'executing' else ''
-        self.plan, self.plan_start, self.mode, self.reason = plan, now - offset, 'executing', ''
-        if not replaced:
-            self.grip.reset()
-            self.sideways.reset()
+        self.scheduled = None
+        if at is not None:
+            self.scheduled = (plan, at)
+            return (f'scheduled {plan.task_id!r}: {plan.n} samples, {plan.duration:.2f} s, '
+                    f'from {at:.3f} s' + (f' (replacing {replaced!r})' if replaced else ''))
+        self._begin(plan, now - offset)
         return (f'executing {plan.task_id!r}: {plan.n} samples, {plan.duration:.2f} s'
                 + (f' (replacing {replaced!r})' if replaced else ''))
 
+    def _begin(self, plan: Plan, plan_start: float) -> None:
+        """Make ``plan`` the running one, its first sample at ``plan_start``."""
+        fresh = self.mode != 'executing'
+        self.plan, self.plan_start, self.mode, self.reason = plan, plan_start, 'executing', ''
+        if fresh:
+            self.grip.reset()
+            self.sideways.reset()
+
+    def start_time_of(self, plan: Plan) -> float | None:
+        """Simulated time [s] of ``plan``'s first sample: running or scheduled (else None)."""
+        if self.scheduled is not None and self.scheduled[0] is plan:
+            return self.scheduled[1]
+        return self.plan_start if plan is self.plan else None
+
+    @staticmethod
+    def _ends_holding(plan: Plan) -> bool:
+        """Whether the plan ends with the hands pressing an object (held past its end)."""
+        return bool(plan.uses_hands and plan.hands_active[-1]
+                    and plan.impedance_enabled.size and plan.impedance_enabled[-1])
+
     def abort(self, reason: str) -> None:
         """Stop the plan and hold the current reference posture."""
+        self.scheduled = None
         if self.mode == 'executing':
             self.mode = 'holding'
         self.reason = reason
@@ -605,6 +650,11 @@ class ControllerCore:
     def tick(self, now: float, q_meas: np.ndarray, wrenches: dict) -> TickOutput:
         """One control period: returns the joint commands (JOINT_NAMES order)."""
         event = ''
+        if self.scheduled is not None and now >= self.scheduled[1] - 1e-9:
+            plan, at = self.scheduled
+            self.scheduled = None
+            self._begin(plan, at)
+            event = f'plan {plan.task_id!r} started as scheduled at {at:.3f} s'
         if (self.plan is not None and now - self.plan_start > self.plan.duration + 1e-9
                 and not self.holds_its_end(now)):
             event = f'plan {self.plan.task_id!r} finished'

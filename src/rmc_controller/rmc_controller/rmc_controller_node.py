@@ -248,8 +248,10 @@ class RmcControllerNode(Node):
             response.message = self.core.start_plan(plan, self._last_tick + CONTROL_PERIOD_S,
                                                     replace=request.replace,
                                                     replace_from=request.replace_from,
-                                                    checked=True)
+                                                    checked=True,
+                                                    start_time=request.start_time)
             response.accepted = True
+            response.start_time = self.core.start_time_of(plan)
         except PlanError as exc:
             response.accepted = False
             response.message = f'plan refused: {exc}'
