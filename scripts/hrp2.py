@@ -77,6 +77,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     pv.add_argument('--grasp-force', type=float, default=0.0, help='f_xd [N] (paper: 25)')
     pv.add_argument('--grasp-height', type=float, default=0.0, help='[m] (paper: 0.62)')
     pv.add_argument('--step-trigger', type=float, default=0.0, help='D [m] (paper: 0.05)')
+    pv.add_argument('--start-time', type=float, default=0.0,
+                    help='simulated time [s] to start at (0: as soon as planned); 3 s or '
+                         'more ahead of the sim, the run repeats bit for bit')
     pv.add_argument('--dry-run', action='store_true', help='plan only, do not move')
     pv.add_argument('--wait', action='store_true', help='follow the task to its end')
     pv.add_argument('--timeout', type=float, default=900.0, help='--wait limit [s]')
@@ -110,6 +113,9 @@ def check_args(args) -> str:
         if value is not None and (not math.isfinite(value) or value < 0.0):
             return (f'--{name.replace("_", "-")} must be 0 (the paper\'s value) or positive, '
                     f'got {value}')
+    start_time = getattr(args, 'start_time', 0.0)
+    if not math.isfinite(start_time) or start_time < 0.0:
+        return f'--start-time must be 0 (at once) or a positive time, got {start_time}'
     if getattr(args, 'sequences', 0) < 0:
         return f'--sequences must be 0 (the paper\'s 2) or positive, got {args.sequences}'
     if args.command == 'stepover' and (args.depth is None) != (args.height is None):
@@ -383,7 +389,7 @@ def cmd_pivot(args, client) -> int:
         sequences=args.sequences, rotation_angle=deg(args.rotation_deg),
         inclination_angle=deg(args.inclination_deg), axis_angle=deg(args.axis_deg),
         step_trigger_distance=args.step_trigger, grasp_height=args.grasp_height,
-        grasp_force=args.grasp_force, dry_run=args.dry_run)
+        grasp_force=args.grasp_force, start_time=args.start_time, dry_run=args.dry_run)
     return _request_task(
         args, client, RequestPivot, '/pivot/request', request, 'pivot',
         lambda r: (f'predicted displacement {r.predicted_displacement * 1000:.0f} mm, '

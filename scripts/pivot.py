@@ -51,6 +51,11 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help='f_xd of eq. (4) [N] (paper: 25)')
     parser.add_argument('--step-trigger', type=float, default=0.05,
                         help='D: step when the box moved this far [m] (paper: 0.05)')
+    parser.add_argument('--start-time', type=float, default=15.0,
+                        help='simulated time [s] at which the robot starts; the plan is made '
+                             'from the robot and the box as they are 3 s before, so that a '
+                             'run does not depend on when the request came; 0: as soon as '
+                             'planned (default 15.0: the request came 0.1-7.4 s into the run)')
     parser.add_argument('--no-balancing-point', action='store_true',
                         help='controller without the static balancing point (for comparison)')
     parser.add_argument('--no-sideways-compliance', action='store_true',
@@ -70,6 +75,8 @@ def check_args(args) -> str:
         value = getattr(args, name)
         if not math.isfinite(value) or value <= 0.0:
             return f'--{name.replace("_", "-")} must be a positive number, got {value}'
+    if not math.isfinite(args.start_time) or args.start_time < 0.0:
+        return f'--start-time must be 0 or a positive number of seconds, got {args.start_time}'
     if args.sequences < 1:
         return f'--sequences must be at least 1, got {args.sequences}'
     return ''
@@ -107,6 +114,7 @@ def main(argv=None) -> int:
     request = {'sequences': args.sequences, 'rotation_deg': args.rotation_deg,
                'inclination_deg': args.inclination_deg, 'axis_deg': args.axis_deg,
                'grasp_force': args.grasp_force, 'step_trigger_m': args.step_trigger,
+               'start_time_s': args.start_time,
                'static_balancing': not args.no_balancing_point,
                'sideways_compliance': not args.no_sideways_compliance}
     report = {'task': 'pivot', 'success': False, 'reason': '', 'request': request,
@@ -136,7 +144,10 @@ def main(argv=None) -> int:
 
         def on_status(msg):
             state['status'] = msg
-            state.setdefault('first_status_s', header_seconds(msg))
+            if 'first_status_s' not in state and header_seconds(msg) >= args.start_time - 1e-6:
+                # the execution's start: the robot stands until --start-time
+                state['first_status_s'], state['first_status_wall'] = (header_seconds(msg),
+                                                                      time.monotonic())
             if msg.phase != state['phase']:
                 state['phase'] = msg.phase
                 print(f'pivot: {header_seconds(msg):7.2f} s  {msg.phase:9s} '
@@ -155,7 +166,8 @@ def main(argv=None) -> int:
         req = RequestPivot.Request(
             sequences=args.sequences, rotation_angle=deg(args.rotation_deg),
             inclination_angle=deg(args.inclination_deg), axis_angle=deg(args.axis_deg),
-            step_trigger_distance=args.step_trigger, grasp_force=args.grasp_force)
+            step_trigger_distance=args.step_trigger, grasp_force=args.grasp_force,
+            start_time=args.start_time)
         response = request_past_startup(
             graph, lambda: graph.call(RequestPivot, '/pivot/request', req, timeout_s=120))
         print(f'pivot: {"accepted" if response.accepted else "refused"}: {response.message}',
@@ -167,7 +179,6 @@ def main(argv=None) -> int:
             report['reason'] = f'refused: {response.message}'
             record_after_refusal(graph, lambda: state['sim'])
         else:
-            accepted_wall = time.monotonic()
             finished = graph.spin_until(
                 lambda: state['status'] is not None and state['status'].state in (
                     TaskStatus.SUCCEEDED, TaskStatus.FAILED, TaskStatus.CANCELED),
@@ -176,8 +187,9 @@ def main(argv=None) -> int:
                 # execution only (no start-up, no bag analysis): wall / simulated seconds
                 span = header_seconds(state['status']) - state['first_status_s']
                 report['execution_sim_s'] = span
-                report['execution_wall_per_sim'] = (time.monotonic() - accepted_wall) / span \
-                    if span > 0 else None
+                report['execution_end_s'] = header_seconds(state['status'])
+                report['execution_wall_per_sim'] = (
+                    time.monotonic() - state['first_status_wall']) / span if span > 0 else None
             graph.spin_until(lambda: False, timeout_s=1.0)  # last messages
             s = state['status']
             if not finished:

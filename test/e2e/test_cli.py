@@ -19,6 +19,8 @@ def _run(*args, timeout=180):
     (['stepover', '--depth', '0.05'], '--depth and --height together'),
     (['stepover', '--depth', '-1', '--height', '0.1'], '--depth must be a positive number'),
     (['pivot', '--rotation-deg', 'nan'], '--rotation-deg must be 0'),
+    (['pivot', '--start-time', '-1'], '--start-time must be 0'),
+    (['pivot', '--start-time', 'inf'], '--start-time must be 0'),
     (['reset', '--scenario', 'pivot', '--height', '0.1'], 'belong to the stepover scenario'),
     (['--domain', '500', 'status'], '--domain must be 0..101'),
     (['up', '--timeout', '1'], 'unrecognized arguments'),

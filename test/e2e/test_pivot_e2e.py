@@ -11,7 +11,9 @@ import math
 
 import pytest
 
-from task_runs import OTHER_ROTATIONS_DEG, PIVOT_KEY, REPLOT_DIR, pivot_key
+from task_runs import (
+    OTHER_ROTATIONS_DEG, PIVOT_AGAIN_KEY, PIVOT_KEY, REPEATED_ROTATION_DEG, REPLOT_DIR,
+    pivot_key)
 
 
 def _assert_pivoted(r: dict, checked_sequences: tuple[int, ...]) -> None:
@@ -78,3 +80,37 @@ def test_two_sequences_at_other_rotation_angles(task_runs, rotation_deg):
     assert (r['request']['sequences'], r['request']['rotation_deg']) == (2, rotation_deg)
     _assert_pivoted(r, (1,))
     assert r['steps_taken'] == 0      # no sequence follows the second: nothing to step for
+
+
+def _commands_and_warnings(out) -> tuple[dict, list[str]]:
+    """The run's /joint_commands (header stamp [ns] -> positions) from its bag, and the
+    pivot manager's log lines that say the run will not repeat."""
+    from hrp2_tasks.run_statistics import read_topics
+    bag = read_topics(out / 'bag' / 'bag_0.mcap', ['/joint_commands'])
+    commands = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec: tuple(m.position)
+                for m in bag['/joint_commands']}
+    warnings = [line for log in (out / 'logs').glob('pivot_manager*')
+                for line in log.read_text().splitlines() if 'not repeat bit for bit' in line]
+    return commands, warnings
+
+
+def test_a_pivot_run_repeats_bit_for_bit(task_runs):
+    """Two runs of the same pivot (the whole graph, started afresh each time) command the
+    same joint positions at every tick of the task: its start (pivot.py --start-time), its
+    inputs (the sim's messages at fixed stamps) and each handover between pieces are set in
+    simulated time, not by when a message happened to arrive."""
+    (_, first, out), (_, again, out_again) = task_runs[pivot_key(REPEATED_ROTATION_DEG)], \
+        task_runs[PIVOT_AGAIN_KEY]
+    assert first['success'] and again['success']
+    (a, warned), (b, warned_again) = _commands_and_warnings(out), \
+        _commands_and_warnings(out_again)
+    assert not warned + warned_again     # every input and handover came in time
+    common = sorted(set(a) & set(b))
+    # the bags end when each graph was stopped; both hold the whole task
+    end_ns = round(1e9 * min(first['execution_end_s'], again['execution_end_s']))
+    assert common[0] == 0 and common[-1] >= end_ns
+    differing = [t for t in common if a[t] != b[t]]
+    assert not differing, f'{len(differing)} ticks differ, the first at {differing[0] * 1e-9} s'
+    for key in ('sbp_error_max_m', 'sbp_error_p95_m', 'min_com_margin_m', 'grasp_force',
+                'object_after_each_sequence'):
+        assert first[key] == again[key], key

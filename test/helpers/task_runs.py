@@ -1,7 +1,7 @@
 """Task script runs for the e2e tests (session fixture ``task_runs`` in conftest): the
 paper's step-over (the step-over e2e checks it, the replay tests read its bag back), the
 step-overs at the envelope's edge, a step-over refused as infeasible, the paper's pivot
-continued (four sequences), two sequences at other rotation angles, and a user's session
+continued (four sequences), two sequences at other rotation angles (one of them twice), and a user's session
 with ``scripts/hrp2.py`` against a running graph (``cli_session.py``; in the foreground it
 kept the tests' stream 45 s longer while the background idled at the end).
 
@@ -38,6 +38,7 @@ EDGE_BOXES = [(0.02, 0.21), (0.05, 0.20), (0.11, 0.16)]   # besides the paper's
 INFEASIBLE_BOX = (0.05, 0.60)   # refused: nothing moves
 PIVOT_SEQUENCES = 4         # the paper's two, the robot motion phase, two more
 OTHER_ROTATIONS_DEG = (10.0, 5.0)   # two sequences each, besides the paper's 15 deg
+REPEATED_ROTATION_DEG = 5.0         # that pivot is run twice: runs repeat bit for bit
 
 
 def stepover_key(depth: float, height: float) -> str:
@@ -45,6 +46,7 @@ def stepover_key(depth: float, height: float) -> str:
 
 
 PIVOT_KEY = f'pivot {PIVOT_SEQUENCES} sequences'
+PIVOT_AGAIN_KEY = f'pivot 2 x {REPEATED_ROTATION_DEG:g} deg again'
 CLI_KEY = 'hrp2.py session'
 
 
@@ -73,6 +75,7 @@ def _commands() -> dict:
     for rotation in OTHER_ROTATIONS_DEG:
         out[pivot_key(rotation)] = ([str(PIVOT), '--sequences', '2', '--rotation-deg',
                                      str(rotation)], ())
+    out[PIVOT_AGAIN_KEY] = out[pivot_key(REPEATED_ROTATION_DEG)]
     for depth, height in EDGE_BOXES + [INFEASIBLE_BOX]:
         out[stepover_key(depth, height)] = (_stepover_args(depth, height), ())
     out[CLI_KEY] = ([str(CLI_SESSION)], ())

@@ -63,6 +63,7 @@ def _pivot_requests(draw):
         step_trigger_distance=draw(st.one_of(ANY_FLOAT, st.floats(-0.1, 0.3))),
         grasp_height=draw(st.one_of(ANY_FLOAT, st.floats(0.0, 1.5))),
         grasp_force=draw(st.one_of(ANY_FLOAT, st.floats(-10.0, 200.0))),
+        start_time=draw(st.one_of(ANY_FLOAT, st.floats(-1.0, 100.0), st.just(0.0))),
         dry_run=dry_run)
 
 
@@ -155,7 +156,10 @@ def test_dry_run_and_refusals_leave_the_robot_still(still_pivot_graph):
                           ({'inclination_angle': float('nan')}, 'finite'),
                           ({'inclination_angle': 30 * DEG}, 'inclination 30.0 deg; valid'),
                           ({'grasp_height': 2.0}, 'grasp height 2.000 m; valid'),
-                          ({'grasp_force': 400.0}, 'grasp force 400.0 N; valid')):
+                          ({'grasp_force': 400.0}, 'grasp force 400.0 N; valid'),
+                          ({'start_time': -1.0}, 'start_time -1.0 s; valid'),
+                          ({'start_time': 1e6}, 'start_time 1000000.0 s; valid'),
+                          ({'start_time': float('nan')}, 'start_time nan s; valid')):
         r = _call(graph, **fields)
         assert not r.accepted, fields
         assert words in r.message, (fields, r.message)

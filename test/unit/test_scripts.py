@@ -1,10 +1,14 @@
 """The scripts a user runs as commands: every ``scripts/*`` with a ``#!`` line is executable
 (``scripts/hrp2.py up`` in the README once met "Permission denied" on a fresh clone), and every
 ``scripts/<name>`` the README and docs/ show at the start of a command line exists and is
-executable."""
+executable; scripts/pivot.py refuses bad flags before it starts anything."""
 
 import os
 import re
+import subprocess
+import sys
+
+import pytest
 
 from conftest import REPO_ROOT
 
@@ -29,3 +33,18 @@ def test_the_commands_the_docs_show_exist_and_are_executable():
         assert path.is_file(), command
         if command != 'scripts/env.sh':          # sourced, not run
             assert os.access(path, os.X_OK), command
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--start-time', '-1'], '--start-time must be 0 or a positive number'),
+    (['--start-time', 'nan'], '--start-time must be 0 or a positive number'),
+    (['--sequences', '0', '--start-time', '20'], '--sequences must be at least 1'),
+    (['--rotation-deg', 'inf', '--start-time', '0'], '--rotation-deg must be a positive'),
+])
+def test_pivot_py_refuses_bad_flags_before_anything_starts(tmp_path, args, message):
+    out = tmp_path / 'run'
+    proc = subprocess.run([sys.executable, str(SCRIPTS / 'pivot.py'), *args, '--out', str(out)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    assert message in proc.stderr and 'Traceback' not in proc.stderr, proc.stderr
+    assert not out.exists()          # no run directory, no graph

@@ -118,6 +118,30 @@ class SideClient:
         return got
 
 
+    def at_stamp(self, topics: dict, stamp_s: float, timeout_s: float = 10.0) -> dict:
+        """The message of each topic ({key: (type, topic)}) whose header stamp is the first
+        at or after ``stamp_s`` (simulated time: the sim stamps every tick's messages with
+        the tick's time, so a stamp still to come gives the same message in every run);
+        keys that none came for within ``timeout_s`` of wall time are absent."""
+        from hrp2_tasks.stamps import header_seconds
+        got: dict = {}
+
+        def keep(key, msg):
+            if key not in got and header_seconds(msg) >= stamp_s - 1e-6:
+                got[key] = msg
+        subs = [self.node.create_subscription(
+            cls, topic, lambda msg, key=key: keep(key, msg), 50)
+            for key, (cls, topic) in topics.items()]
+        deadline = time.monotonic() + timeout_s
+        try:
+            while len(got) < len(topics) and time.monotonic() < deadline:
+                self.executor.spin_once(timeout_sec=0.05)
+        finally:
+            for sub in subs:
+                self.node.destroy_subscription(sub)
+        return got
+
+
 class SampledTopics:
     """Per-tick topics (200 Hz) that a task node only samples, read without its executor.
 

@@ -9,6 +9,13 @@ piece holds it still (so slip and lag do not accumulate), the robot motion phase
 has moved more than D, and the release. Each next piece replaces the running one inside its
 final ``hold`` (``replace`` + ``replace_from``). ``/task/status`` follows the phases.
 
+Runs repeat bit for bit when nothing depends on the wall clock: a request's ``start_time``
+(simulated time) fixes when the robot starts, its start state and the box are the sim's
+messages stamped :data:`START_LEAD_S` before it; each next piece is planned on the box
+stamped :data:`BOX_AT_S` into the running piece's hold and takes over exactly
+:data:`TAKEOVER_S` into it. Whatever comes too late for that (a loaded machine) falls back
+to the newest message and the controller's present time, and the log says so.
+
 ``/pivot/cancel`` lets the current sequence finish (the box flat on the floor), then releases
 the box and ends in a balanced stance; the task ends CANCELED. The ``/pivot`` action
 (``hrp2_interfaces/action/Pivot``) runs the same task with feedback and a result that holds
@@ -50,7 +57,12 @@ from hrp2_tasks.task_tracker import FAILED, TaskTracker
 from pivot_manager.pivot_geometry import Box, displacement
 from pivot_manager.pivot_plan import PivotError, PivotParameters, PivotPlanner, hold_start
 
-HOLD_MARGIN_S = 0.2     # the next piece is sent this long into the running piece's hold [s]
+HOLD_MARGIN_S = 0.2     # the next piece is planned from this long into the running piece's
+                        # hold on [s] (the controller's state sampled at 20 Hz of wall time)
+BOX_AT_S = 0.5          # ... on the box pose stamped this long into the hold [s]
+TAKEOVER_S = 2.0        # ... and takes over this long into the hold [s] (the hold lasts 3 s)
+START_LEAD_S = 3.0      # a task's start state and box: stamped this long before its start [s]
+MAX_START_AHEAD_S = 60.0   # a request's start_time at most this far ahead of the sim [s]
 
 
 PARAMETERS = (
@@ -93,9 +105,35 @@ class PivotManagerNode(Node):
                                  self._cancel_goal, self._finish_goal)
 
     # -- inputs ---------------------------------------------------------------------------
-    def _box(self) -> Box:
-        """The perceived box (size from parameters, pose from a fresh /scene/object)."""
-        msg = self.side.latest({'box': (PoseStamped, '/scene/object')}, timeout_s=1.0).get('box')
+    BOX = {'box': (PoseStamped, '/scene/object')}
+    ROBOT = {'joints': (JointState, '/joint_states'), 'odom': (Odometry, '/odom')}
+
+    def _read(self, topics: dict, at: float | None, what: str) -> dict:
+        """The messages stamped ``at`` (simulated time [s]; the same in every run) if that
+        is still to come, else the newest ones (said in the log)."""
+        if at is not None:
+            now = self.sampled.sim_time()
+            if at >= now:
+                # the sim runs at 0.3-1 wall second per simulated second here
+                timeout = 10.0 + 2.0 * (at - now)
+                got = self.side.at_stamp(topics, at, timeout_s=timeout)
+                if len(got) < len(topics):
+                    missing = ', '.join(t for key, (_, t) in topics.items() if key not in got)
+                    raise PivotError(f'no {missing} message stamped {at:.3f} s or later came '
+                                     f'within {timeout:.0f} s (the sim was at {now:.3f} s)')
+                stamps = ', '.join(f'{key} {header_seconds(m):.3f} s' for key, m in got.items())
+                self.get_logger().info(f'{what} as at {at:.3f} s (the sim at {now:.3f} s): '
+                                       f'{stamps}')
+                return got
+            self.get_logger().warning(
+                f'{what} as at {at:.3f} s was wanted, the sim is at {now:.3f} s already: '
+                f'the newest is taken (this run will not repeat bit for bit)')
+        return self.side.latest(topics, timeout_s=1.0)
+
+    def _box(self, got: dict) -> Box:
+        """The perceived box: its size from parameters, its pose from ``got['box']`` (a
+        /scene/object message)."""
+        msg = got.get('box')
         if msg is None:
             raise PivotError('no box is perceived on /scene/object (is the sim in the pivot '
                              'scenario?)')
@@ -104,10 +142,9 @@ class PivotManagerNode(Node):
         return Box(width, depth, height, quat_xyzw_to_matrix([o.x, o.y, o.z, o.w]),
                    np.array([p.x, p.y, p.z]))
 
-    def _start_state(self):
-        got = self.side.latest({'joints': (JointState, '/joint_states'),
-                                'odom': (Odometry, '/odom')})
-        if len(got) < 2:
+    def _start_state(self, got: dict):
+        """The robot's state from ``got['joints']`` and ``got['odom']``."""
+        if 'joints' not in got or 'odom' not in got:
             raise PivotError('no /joint_states or /odom received yet')
         js, od = got['joints'], got['odom']
         index = {n: i for i, n in enumerate(js.name)}
@@ -152,9 +189,9 @@ class PivotManagerNode(Node):
             sequences=goal.sequences, rotation_angle=goal.rotation_angle,
             inclination_angle=goal.inclination_angle, axis_angle=goal.axis_angle,
             step_trigger_distance=goal.step_trigger_distance, grasp_height=goal.grasp_height,
-            grasp_force=goal.grasp_force)
+            grasp_force=goal.grasp_force, start_time=goal.start_time)
         try:
-            self._action_box0 = self._box()
+            self._action_box0 = self._box(self._read(self.BOX, None, 'the box'))
         except PivotError as exc:
             return False, str(exc), '', {}
         r = self.request(request, RequestPivot.Response())
@@ -168,15 +205,17 @@ class PivotManagerNode(Node):
     def _finish_goal(self, status) -> dict:
         """The box's measured displacement from the goal's start to its end."""
         try:
-            moved = displacement(self._action_box0, self._box())
+            moved = displacement(self._action_box0, self._box(self._read(self.BOX, None,
+                                                                           'the box')))
         except PivotError:
             return {}
         return {'object_displacement': Pose2D(x=moved['x'], y=moved['y'], theta=moved['yaw'])}
 
     # -- execution ------------------------------------------------------------------------
-    def _execute(self, plan, replace_from: float | None = None):
-        """Send a plan (replacing the running piece at ``replace_from`` when given)."""
-        request = ExecutePlan.Request(plan=plan_to_msg(plan))
+    def _execute(self, plan, replace_from: float | None = None, start_time: float = 0.0):
+        """Send a plan (replacing the running piece at ``replace_from`` when given, else
+        starting at ``start_time``)."""
+        request = ExecutePlan.Request(plan=plan_to_msg(plan), start_time=float(start_time))
         if replace_from is not None:
             request.replace, request.replace_from = True, float(replace_from)
         return self.side.call(self.cli_execute, request, 10.0)
@@ -191,7 +230,9 @@ class PivotManagerNode(Node):
         before = copy.deepcopy(builder)   # to wind down from the running piece on a failure
         try:
             if task['sequences_left'] > 0 and not self.tracker.canceling:
-                piece = self.planner.sequence(builder, self._box(),
+                box = self._box(self._read(self.BOX, task['start_s'] + hold_start(running)
+                                           + BOX_AT_S, 'the box'))
+                piece = self.planner.sequence(builder, box,
                                               f'{task["id"]}-seq{builder.sequences_done + 1}')
                 task['sequences_left'] -= 1
             else:
@@ -211,23 +252,25 @@ class PivotManagerNode(Node):
             self._task = None
             self._publish(self.tracker.finish(FAILED, f'next piece refused: {reason}'))
             return
-        task['plan'] = piece
+        if not answer.message.startswith('scheduled'):
+            self.get_logger().warning(
+                f'{piece.task_id} came after its takeover point in {running.task_id} (planned '
+                f'in {time.monotonic() - t0:.2f} s): entered where that was (this run will not '
+                f'repeat bit for bit)')
+        task['plan'], task['start_s'] = piece, answer.start_time
         self.tracker.follow(piece.task_id)
         self.get_logger().info(f'{piece.task_id}: {piece.duration:.1f} s, planned and sent in '
                                f'{time.monotonic() - t0:.2f} s')
 
-    def _takeover_time(self, running) -> float:
-        """Where in the running piece the next one takes over (``replace_from``): anywhere
-        in its final hold matches (the references stand still there), so where the
-        controller last said it was, and the next piece's lead-in is entered at its start
-        however long the planning took. From the hold's start, a piece planned in 6.7 s (a
-        loaded machine, seen) would have been entered 6.5 s in: past its lead-in, in its
-        motion."""
-        state = self.sampled.newest_state(time.monotonic())
-        start = hold_start(running)
-        if state is None or state.task_id != running.task_id:
-            return start
-        return max(start, state.plan_progress * running.duration)
+    @staticmethod
+    def _takeover_time(running) -> float:
+        """Where in the running piece the next one takes over (``replace_from``):
+        :data:`TAKEOVER_S` into its final hold, where the references stand still. The
+        controller waits for it if the next piece came in time, which makes the handover
+        exact; a piece that comes later (planned in 6.7 s on a loaded machine, seen) is
+        entered where the running one is then, its lead-in from the start once the hold is
+        over."""
+        return hold_start(running) + TAKEOVER_S
 
     def _wind_down(self, task: dict, running, reason: str) -> bool:
         """After a failed sequence piece: release the box where it stands and end in a
@@ -239,7 +282,7 @@ class PivotManagerNode(Node):
             return False
         if not answer.accepted:
             return False
-        task['plan'], task['sequences_left'] = piece, -1
+        task['plan'], task['sequences_left'], task['start_s'] = piece, -1, answer.start_time
         self.tracker.follow(piece.task_id, failure=f'next piece refused: {reason}; the box was '
                                                    f'released')
         return True
@@ -257,9 +300,16 @@ class PivotManagerNode(Node):
                 request.sequences, request.rotation_angle, request.inclination_angle,
                 request.axis_angle, request.step_trigger_distance, request.grasp_height,
                 request.grasp_force)
-            box = self._box()
-            start = self._start_state()
-            whole = self.planner.plan(box, start, params, task_id)
+            start_time = self._checked_start_time(request.start_time)
+            got = self._read({**self.BOX, **self.ROBOT}, None, 'the box and the robot')
+            box, start = self._box(got), self._start_state(got)
+            whole = self.planner.plan(box, start, params, task_id)   # refuses bad requests
+            if start_time and not request.dry_run:
+                # planned again on the sim's messages at a fixed stamp: what repeats
+                got = self._read({**self.BOX, **self.ROBOT}, start_time - START_LEAD_S,
+                                 'the box and the robot')
+                box, start = self._box(got), self._start_state(got)
+                whole = self.planner.plan(box, start, params, task_id)
         except PivotError as exc:
             response.message = str(exc)
             self.get_logger().warning(f'pivot refused: {exc}')
@@ -282,7 +332,7 @@ class PivotManagerNode(Node):
             return response
         try:
             first, builder = self.planner.begin(box, start, params, f'{task_id}-grasp')
-            answer = self._execute(first)
+            answer = self._execute(first, start_time=start_time)
         except (PivotError, SideClientError) as exc:
             answer = None
             response.message = str(exc)
@@ -291,14 +341,33 @@ class PivotManagerNode(Node):
         if answer is None or not answer.accepted:
             self.get_logger().warning(f'pivot {task_id} not started: {response.message}')
             return response
+        if start_time and answer.start_time > start_time + 1e-6:
+            self.get_logger().warning(
+                f'pivot {task_id} was planned too late for its start at {start_time:.3f} s: '
+                f'it starts at {answer.start_time:.3f} s (this run will not repeat bit for bit)')
         self._task = {'id': task_id, 'plan': first, 'builder': builder,
                       'sequences_left': params.sequences, 'done_s': 0.0,
-                      'total_s': whole.plan.duration}
+                      'total_s': whole.plan.duration, 'start_s': answer.start_time}
         self._publish(self.tracker.start(task_id, first.task_id, first.phase[0], summary))
         response.accepted = True
         response.message = f'executing: {summary}'
         self.get_logger().info(response.message)
         return response
+
+    def _checked_start_time(self, start_time: float) -> float:
+        """A request's ``start_time`` [s], 0 (at once) or a simulated time still to come.
+
+        Raises:
+            PivotError: naming the valid range."""
+        now = self.sampled.sim_time()
+        valid = (f'valid: 0 (as soon as planned) or a simulated time from now ({now:.2f} s) '
+                 f'to {MAX_START_AHEAD_S:.0f} s ahead; {START_LEAD_S:g} s or more ahead '
+                 f'repeats bit for bit')
+        if start_time == 0.0:
+            return 0.0
+        if not math.isfinite(start_time) or not now < start_time <= now + MAX_START_AHEAD_S:
+            raise PivotError(f'start_time {start_time} s; {valid}')
+        return start_time
 
     def cancel(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         """Finish the current sequence (box flat), release, balanced stance."""
