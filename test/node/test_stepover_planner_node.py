@@ -168,9 +168,11 @@ def test_busy_refusal_status_and_cancel_mid_swing(stack):
     assert not touches, touches[:3]       # the foot came back over the box without touching it
     again = request(_obstacle(0.05, 0.15), dry_run=True)
     assert again.accepted, again.message
-    # stamped with the simulated time, though the planner follows no /clock (below)
+    # stamped with the simulated time, though the planner follows no /clock (below): wall
+    # time would be 1.8e9 s off, an unset clock the whole run; what is left is how late a
+    # status reaches this process (0.275 s once, the suite's pivot runs beside it)
     assert len(stamps) > 5
-    assert max(abs(status - sim) for status, sim in stamps) < 0.25, stamps
+    assert max(abs(status - sim) for status, sim in stamps) < 1.0, stamps
 
 
 def test_the_sim_the_controller_and_the_task_nodes_follow_no_clock(graph):
