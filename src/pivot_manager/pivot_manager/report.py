@@ -211,7 +211,7 @@ def figures(bag: dict, out_dir: str | Path) -> list[str]:
     """Write pivot_footprints.png, pivot_grasp_forces.png and pivot_balance.png (from the bag
     alone); their paths."""
     from hrp2_tasks.run_statistics import measured_com_margin
-    balance = measured_com_margin(bag, every=10)
+    balance = measured_com_margin(bag, every=1)   # every state: the report's minimum
     set_point = grasp_set_point(bag)
     import matplotlib
     matplotlib.use('Agg')
