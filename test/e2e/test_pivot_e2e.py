@@ -41,11 +41,10 @@ def _assert_pivoted(r: dict, checked_sequences: tuple[int, ...]) -> None:
     assert r['min_com_margin_m'] > 0.01
     # only the palms touch the box (MuJoCo's contacts, every tick): the forearms stay off it
     assert r['collisions'] == 0, r['collision_geoms']
-    # the static balancing point (from the measured CoM and wrist forces) stays on its
-    # reference within 10 mm on average and 95 % of the time the box is held (its peaks do
-    # not: README)
-    assert r['sbp_error_mean_m'] <= 0.010, r['sbp_error_mean_m']
-    assert r['sbp_error_p95_m'] <= 0.010, r['sbp_error_p95_m']
+    # the static balancing point (from the measured CoM and wrist forces) stays within
+    # 10 mm of its reference at every instant the box is held (runs repeat bit for bit:
+    # 4 x 15 deg 9.3 mm, 2 x 10 deg 8.6 mm, 2 x 5 deg 8.8 mm on 2026-12-25)
+    assert r['sbp_error_max_m'] <= 0.010, (r['sbp_error_max_m'], r['sbp_error_p95_m'])
     assert r['lockstep_misses'] == 0
     assert r['recorder_exit_code'] == 0    # the bag closed by the recorder itself
 
