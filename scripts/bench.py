@@ -30,7 +30,7 @@ Benchmarks:
   stepover_plan         the whole step-over plan search for the paper's 50 x 150 mm box;
                         baseline stepover_plan_attempt (one build-and-check of the accepted
                         parameters); also stepover_plan_easy (100 x 100 mm).
-  stepover_e2e_wall_per_sim  scripts/stepover.py, paper case, 3 runs: wall / simulated time
+  stepover_e2e_wall_per_sim  scripts/stepover.py, paper case, 5 runs: wall / simulated time
                         while the plan executes in the whole graph.
   tick_profile_<part>   where each lockstep tick of the first of those runs went, from its
                         bag (hrp2_bringup.tick_profile: controller, command_to_state, tick,
@@ -64,6 +64,7 @@ import project_env  # noqa: E402
 BLOCK, BLOCKS = 250, 12        # peers timed in turn: blocks of this many samples, this many each
 RECORDER_RATES_HZ = (500, 1000, 2000, 4000, 8000, 12000, 16000)
 RECORDER_DURATION_S = 3.0
+E2E_RUNS = 5                   # whole-graph task runs per e2e benchmark (the median of these)
 
 
 def _load_publisher(rate: float, duration: float) -> None:
@@ -387,12 +388,14 @@ def bench_stepover_plan(results: list[dict]) -> None:
 
 def _task_e2e_wall_per_sim(results: list[dict], name: str, script: str,
                            profile: str = '') -> None:
-    """Three runs of a task script with its defaults: wall time / simulated time while the
+    """Five runs of a task script with its defaults: wall time / simulated time while the
     task executes (whole graph, lockstep), from each run's report.json; with ``profile``
     (a result name prefix) also the tick profile of the first run's bag."""
     import subprocess
     ratios, walls, profiled = [], [], not profile
-    for i in range(3):
+    # five: this machine's pace moves by 2x between runs minutes apart (a pivot's three
+    # read 0.82, 0.43 and 0.57 on 2026-12-25), so a median of three is one run's draw
+    for i in range(E2E_RUNS):
         with tempfile.TemporaryDirectory() as tmp:
             run = subprocess.run([sys.executable, str(Path(__file__).resolve().parent / script),
                                   '--out', tmp], check=False, capture_output=True, text=True,
