@@ -117,7 +117,6 @@ class SideClient:
                 self.node.destroy_subscription(sub)
         return got
 
-
     def at_stamp(self, topics: dict, stamp_s: float, timeout_s: float = 10.0) -> dict:
         """The message of each topic ({key: (type, topic)}) whose header stamp is the first
         at or after ``stamp_s`` (simulated time: the sim stamps every tick's messages with

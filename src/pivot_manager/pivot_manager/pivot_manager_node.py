@@ -48,6 +48,7 @@ from hrp2_description.node_main import NO_SIM_TIME, run_node, service_guard
 from hrp2_description.parameters import Param, declare
 from hrp2_description.quaternion import quat_xyzw_to_matrix
 from hrp2_description.robot_model import configuration, load_pinocchio_model
+from hrp2_description.world_constants import CONTROL_PERIOD_S
 from hrp2_tasks.plan import plan_to_msg
 from hrp2_tasks.side_client import SideClient, SideClientError, TaskSamples, execute_probe
 from hrp2_tasks.start_state import start_state_from_configuration
@@ -122,8 +123,17 @@ class PivotManagerNode(Node):
                     raise PivotError(f'no {missing} message stamped {at:.3f} s or later came '
                                      f'within {timeout:.0f} s (the sim was at {now:.3f} s)')
                 stamps = ', '.join(f'{key} {header_seconds(m):.3f} s' for key, m in got.items())
-                self.get_logger().info(f'{what} as at {at:.3f} s (the sim at {now:.3f} s): '
-                                       f'{stamps}')
+                # the sim stamps every tick: a first message more than a tick past ``at`` means
+                # the one stamped ``at`` went out before the subscription was matched
+                missed = [key for key, m in got.items()
+                          if header_seconds(m) > at + 0.5 * CONTROL_PERIOD_S]
+                if missed:
+                    self.get_logger().warning(
+                        f'{what} as at {at:.3f} s was wanted, the first to come was {stamps} '
+                        f'(this run will not repeat bit for bit)')
+                else:
+                    self.get_logger().info(f'{what} as at {at:.3f} s (the sim at {now:.3f} '
+                                           f's): {stamps}')
                 return got
             self.get_logger().warning(
                 f'{what} as at {at:.3f} s was wanted, the sim is at {now:.3f} s already: '
