@@ -86,6 +86,7 @@ class PivotManagerNode(Node):
         self.tracker = TaskTracker('pivot')
         self._ids = itertools.count(1)
         self._task: dict | None = None   # the running task's pieces and builder state
+        self._not_repeating = False      # the request's run depends on wall time (said)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         # /wbc/state and /clock come at 200 Hz and are sampled at 20 Hz; /scene/object (200 Hz
         # too) is read only when a request or the next piece needs the box
@@ -128,6 +129,7 @@ class PivotManagerNode(Node):
                 missed = [key for key, m in got.items()
                           if header_seconds(m) > at + 0.5 * CONTROL_PERIOD_S]
                 if missed:
+                    self._not_repeating = True
                     self.get_logger().warning(
                         f'{what} as at {at:.3f} s was wanted, the first to come was {stamps} '
                         f'(this run will not repeat bit for bit)')
@@ -135,6 +137,7 @@ class PivotManagerNode(Node):
                     self.get_logger().info(f'{what} as at {at:.3f} s (the sim at {now:.3f} '
                                            f's): {stamps}')
                 return got
+            self._not_repeating = True
             self.get_logger().warning(
                 f'{what} as at {at:.3f} s was wanted, the sim is at {now:.3f} s already: '
                 f'the newest is taken (this run will not repeat bit for bit)')
@@ -311,6 +314,7 @@ class PivotManagerNode(Node):
                 request.axis_angle, request.step_trigger_distance, request.grasp_height,
                 request.grasp_force)
             start_time = self._checked_start_time(request.start_time)
+            self._not_repeating = False   # set by what makes this run depend on wall time
             got = self._read({**self.BOX, **self.ROBOT}, None, 'the box and the robot')
             box, start = self._box(got), self._start_state(got)
             whole = self.planner.plan(box, start, params, task_id)   # refuses bad requests
@@ -352,6 +356,7 @@ class PivotManagerNode(Node):
             self.get_logger().warning(f'pivot {task_id} not started: {response.message}')
             return response
         if start_time and answer.start_time > start_time + 1e-6:
+            self._not_repeating = True
             self.get_logger().warning(
                 f'pivot {task_id} was planned too late for its start at {start_time:.3f} s: '
                 f'it starts at {answer.start_time:.3f} s (this run will not repeat bit for bit)')
@@ -361,6 +366,10 @@ class PivotManagerNode(Node):
         self._publish(self.tracker.start(task_id, first.task_id, first.phase[0], summary))
         response.accepted = True
         response.message = f'executing: {summary}'
+        if start_time:
+            response.message += f'; starts at {answer.start_time:.3f} s' + (
+                ' (too late for the inputs or the start asked for: this run will not repeat '
+                'bit for bit, see the log)' if self._not_repeating else '')
         self.get_logger().info(response.message)
         return response
 
