@@ -104,18 +104,8 @@ class SideClient:
 
         Subscribes only for the read: high-rate topics cost nothing the rest of the time.
         """
-        got: dict = {}
-        subs = [self.node.create_subscription(
-            cls, topic, lambda msg, key=key: got.__setitem__(key, msg), 10)
-            for key, (cls, topic) in topics.items()]
-        deadline = time.monotonic() + timeout_s
-        try:
-            while len(got) < len(topics) and time.monotonic() < deadline:
-                self.executor.spin_once(timeout_sec=0.05)
-        finally:
-            for sub in subs:
-                self.node.destroy_subscription(sub)
-        return got
+        return self._collect(topics, lambda got, key, msg: got.__setitem__(key, msg), 10,
+                             timeout_s)
 
     def at_stamp(self, topics: dict, stamp_s: float, timeout_s: float = 10.0) -> dict:
         """The message of each topic ({key: (type, topic)}) whose header stamp is the first
@@ -123,13 +113,18 @@ class SideClient:
         the tick's time, so a stamp still to come gives the same message in every run);
         keys that none came for within ``timeout_s`` of wall time are absent."""
         from hrp2_tasks.stamps import header_seconds
-        got: dict = {}
 
-        def keep(key, msg):
+        def keep(got, key, msg):
             if key not in got and header_seconds(msg) >= stamp_s - 1e-6:
                 got[key] = msg
+        return self._collect(topics, keep, 50, timeout_s)
+
+    def _collect(self, topics: dict, on_message, depth: int, timeout_s: float) -> dict:
+        """Subscribe to ``topics`` for this read only, spin until ``on_message(got, key,
+        msg)`` has filled ``got`` with every key or ``timeout_s`` passed; ``got``."""
+        got: dict = {}
         subs = [self.node.create_subscription(
-            cls, topic, lambda msg, key=key: keep(key, msg), 50)
+            cls, topic, lambda msg, key=key: on_message(got, key, msg), depth)
             for key, (cls, topic) in topics.items()]
         deadline = time.monotonic() + timeout_s
         try:
