@@ -129,19 +129,20 @@ class PivotManagerNode(Node):
                 missed = [key for key, m in got.items()
                           if header_seconds(m) > at + 0.5 * CONTROL_PERIOD_S]
                 if missed:
-                    self._not_repeating = True
-                    self.get_logger().warning(
-                        f'{what} as at {at:.3f} s was wanted, the first to come was {stamps} '
-                        f'(this run will not repeat bit for bit)')
+                    self._not_repeatable(f'{what} as at {at:.3f} s was wanted, the first to '
+                                         f'come was {stamps}')
                 else:
                     self.get_logger().info(f'{what} as at {at:.3f} s (the sim at {now:.3f} '
                                            f's): {stamps}')
                 return got
-            self._not_repeating = True
-            self.get_logger().warning(
-                f'{what} as at {at:.3f} s was wanted, the sim is at {now:.3f} s already: '
-                f'the newest is taken (this run will not repeat bit for bit)')
+            self._not_repeatable(f'{what} as at {at:.3f} s was wanted, the sim is at '
+                                 f'{now:.3f} s already: the newest is taken')
         return self.side.latest(topics, timeout_s=1.0)
+
+    def _not_repeatable(self, why: str) -> None:
+        """Log ``why`` the run now depends on wall time, and note it for the answer."""
+        self._not_repeating = True
+        self.get_logger().warning(f'{why} (this run will not repeat bit for bit)')
 
     def _box(self, got: dict) -> Box:
         """The perceived box: its size from parameters, its pose from ``got['box']`` (a
@@ -266,10 +267,9 @@ class PivotManagerNode(Node):
             self._publish(self.tracker.finish(FAILED, f'next piece refused: {reason}'))
             return
         if not answer.message.startswith('scheduled'):
-            self.get_logger().warning(
-                f'{piece.task_id} came after its takeover point in {running.task_id} (planned '
-                f'in {time.monotonic() - t0:.2f} s): entered where that was (this run will not '
-                f'repeat bit for bit)')
+            self._not_repeatable(f'{piece.task_id} came after its takeover point in '
+                                 f'{running.task_id} (planned in {time.monotonic() - t0:.2f} '
+                                 f's): entered where that was')
         task['plan'], task['start_s'] = piece, answer.start_time
         self.tracker.follow(piece.task_id)
         self.get_logger().info(f'{piece.task_id}: {piece.duration:.1f} s, planned and sent in '
@@ -356,10 +356,8 @@ class PivotManagerNode(Node):
             self.get_logger().warning(f'pivot {task_id} not started: {response.message}')
             return response
         if start_time and answer.start_time > start_time + 1e-6:
-            self._not_repeating = True
-            self.get_logger().warning(
-                f'pivot {task_id} was planned too late for its start at {start_time:.3f} s: '
-                f'it starts at {answer.start_time:.3f} s (this run will not repeat bit for bit)')
+            self._not_repeatable(f'pivot {task_id} was planned too late for its start at '
+                                 f'{start_time:.3f} s: it starts at {answer.start_time:.3f} s')
         self._task = {'id': task_id, 'plan': first, 'builder': builder,
                       'sequences_left': params.sequences, 'done_s': 0.0,
                       'total_s': whole.plan.duration, 'start_s': answer.start_time}
