@@ -257,8 +257,7 @@ class ControllerCore:
         plan = self.plan
         if plan is None or now - self.plan_start <= plan.duration + 1e-9:
             return False
-        return (self._ends_holding(plan)
-                and now - self.plan_start <= plan.duration + self.config.end_hold_s)
+        return now - self.plan_start <= self._held_end(plan)
 
     def start_plan(self, plan: Plan, now: float, replace: bool = False,
                    replace_from: float = 0.0, checked: bool = False,
@@ -293,8 +292,7 @@ class ControllerCore:
         if self.mode == 'executing':
             t_old = now - self.plan_start
             if replace_from > t_old + 1e-9 and not self.holds_its_end(now):
-                end = self.plan.duration + (self.config.end_hold_s
-                                            if self._ends_holding(self.plan) else 0.0)
+                end = self._held_end(self.plan)
                 if replace_from > end + 1e-9:
                     raise PlanError(f'replace_from {replace_from:.3f} s is beyond the end of '
                                     f'the running plan ({end:.3f} s)')
@@ -352,11 +350,12 @@ class ControllerCore:
             return self.scheduled[1]
         return self.plan_start if plan is self.plan else None
 
-    @staticmethod
-    def _ends_holding(plan: Plan) -> bool:
-        """Whether the plan ends with the hands pressing an object (held past its end)."""
-        return bool(plan.uses_hands and plan.hands_active[-1]
-                    and plan.impedance_enabled.size and plan.impedance_enabled[-1])
+    def _held_end(self, plan: Plan) -> float:
+        """Plan time [s] to which ``plan`` stays the reference: its duration, and
+        ``end_hold_s`` more when it ends with the hands pressing an object."""
+        holding = bool(plan.uses_hands and plan.hands_active[-1]
+                       and plan.impedance_enabled.size and plan.impedance_enabled[-1])
+        return plan.duration + (self.config.end_hold_s if holding else 0.0)
 
     def abort(self, reason: str) -> None:
         """Stop the plan and hold the current reference posture."""
