@@ -29,7 +29,12 @@ def take_all(subscription) -> list:
 
 
 class DirectSubscription:
-    """One subscription of ``node`` (which no executor may spin).
+    """One subscription of ``node``, waited on by itself.
+
+    Without ``callback`` no executor may spin ``node`` (it would take the messages and drop
+    them). With one, an executor may spin it now and then too: a message taken there goes
+    to ``callback``, one taken here to the caller (the controller passes its handler and
+    hands it what it takes, see ``RmcControllerNode.serve``).
 
     Args:
         node: owns the subscription.
@@ -37,11 +42,13 @@ class DirectSubscription:
         topic: topic name.
         qos: QoS profile or depth.
         raw: take serialized bytes instead of message objects.
+        callback: what an executor spinning ``node`` calls with a message it takes.
     """
 
-    def __init__(self, node: Node, msg_type, topic: str, qos, raw: bool = False) -> None:
-        self.subscription = node.create_subscription(msg_type, topic, lambda _: None, qos,
-                                                     raw=raw)
+    def __init__(self, node: Node, msg_type, topic: str, qos, raw: bool = False,
+                 callback=None) -> None:
+        self.subscription = node.create_subscription(
+            msg_type, topic, callback or (lambda _: None), qos, raw=raw)
         self._wake = GuardCondition(None, None, context=node.context)
         self._wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, node.context.handle)
 

@@ -11,7 +11,7 @@ import traceback
 from typing import Any, Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -104,7 +104,9 @@ def init_without_keyboard_interrupt(argv: list[str]) -> None:
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None:
-    """Init rclpy, spin the node built by ``factory`` until shutdown, clean up.
+    """Init rclpy, spin the node built by ``factory`` until shutdown, clean up. A node with a
+    ``serve(executor)`` method runs that loop instead, with a single-threaded executor that
+    holds the node.
 
     Args:
         factory: builds the node (after ``rclpy.init``).
@@ -121,7 +123,16 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> None
         node = construct(factory, argv)
         # single-threaded on purpose: rclpy's MultiThreadedExecutor added ~0.2 s of latency
         # per message here and broke the 5 ms lockstep
-        rclpy.spin(node)
+        serve = getattr(node, 'serve', None)
+        if callable(serve):     # a node with a loop of its own (the controller)
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            try:
+                serve(executor)
+            finally:
+                executor.remove_node(node)
+        else:
+            rclpy.spin(node)
     except ExternalShutdownException:   # SIGINT/SIGTERM: no KeyboardInterrupt (see above)
         pass
     except Exception:

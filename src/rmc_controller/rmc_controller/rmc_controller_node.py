@@ -3,6 +3,8 @@
 For every ``/sim/robot_state`` stamped t_k (joints, base pose and the four F/T wrenches in
 one message, which sim_bridge publishes first each tick) it runs one tick of
 :class:`ControllerCore` and publishes ``/joint_commands`` stamped t_k and ``/wbc/state``.
+The node waits on that subscription itself and gives its executor (services, watchdog,
+parameter services) a pass every 10 ms of wall time (:meth:`RmcControllerNode.serve`).
 Idle, it holds a balanced half-sitting stance. ``/wbc/execute`` validates a WholeBodyPlan
 (lengths, NaN, jumps, start close to the current state, feet and hands within reach; on a
 thread of its own, the ticks go on meanwhile) and executes it, or refuses it with a message
@@ -18,17 +20,20 @@ from __future__ import annotations
 import dataclasses
 import functools
 import threading
+import time
 
 import numpy as np
 from hrp2_interfaces.msg import RobotState, WbcState
 from hrp2_interfaces.srv import ExecutePlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import Executor, TimeoutException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
+from hrp2_description.direct_subscription import DirectSubscription
 from hrp2_description.joint_names import JOINT_NAMES, WORLD_FRAME
 from hrp2_description.node_main import NO_SIM_TIME, run_node, service_guard
 from hrp2_description.parameters import Param, declare
@@ -41,6 +46,8 @@ from hrp2_tasks.plan import PROBE_TASK_ID, PlanError, plan_from_msg
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 PUBLISHER_QOS = QoSProfile(depth=STATE_HISTORY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 FT_FRAMES = ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')
+SERVICE_PERIOD_S = 0.01   # wall time between executor passes while the ticks run: the
+                          # longest a service request or the watchdog waits for its turn
 
 
 PARAMETERS = (
@@ -97,8 +104,10 @@ class RmcControllerNode(Node):
         self._last_state_wall = self._wall.now()
         self.pub_command = self.create_publisher(JointState, '/joint_commands', PUBLISHER_QOS)
         self.pub_state = self.create_publisher(WbcState, '/wbc/state', PUBLISHER_QOS)
-        # raw: read by hrp2_description.wire without message objects (45 µs per message)
-        self.create_subscription(RobotState, '/sim/robot_state', self._on_state, QOS, raw=True)
+        # raw: read by hrp2_description.wire without message objects (45 µs per message);
+        # waited on and taken by serve() itself, the executor takes one now and then
+        self._states = DirectSubscription(self, RobotState, '/sim/robot_state', QOS, raw=True,
+                                          callback=self._on_state)
         # the command goes out as serialized bytes too: names fixed, the numbers written in
         self._command = FixedLayout(JointState(name=list(JOINT_NAMES)), {
             'position': (len(JOINT_NAMES), set_array('position'))})
@@ -241,7 +250,8 @@ class RmcControllerNode(Node):
                 checked.set_result(plan)
             except Exception as exc:  # noqa: BLE001 - handed back to the service callback
                 checked.set_exception(exc)
-            executor.wake()   # resume the waiting request now, not at the next message
+            executor.wake()       # resume the waiting request now, not at the next
+            self._states.wake()   # message or executor pass (serve)
         threading.Thread(target=check, name='plan-check', daemon=True).start()
         try:
             plan = await checked
@@ -258,11 +268,44 @@ class RmcControllerNode(Node):
             self.get_logger().warning(response.message)
         return response
 
+    def serve(self, executor: Executor) -> None:
+        """Run the node until its context shuts down: every ``/sim/robot_state`` straight
+        from its subscription (:meth:`_on_state`), the executor's other callbacks (services,
+        the watchdog, the parameter services) in a pass every ``SERVICE_PERIOD_S`` and
+        whenever something wakes the loop (a plan check that ended).
+
+        An executor pass per state message (rclpy rebuilds its wait set from every entity
+        of the node each pass, in Python) cost ~0.3 ms of CPU a tick, a quarter of the
+        controller's, on two cores that the lockstep graph is short of.
+        """
+        next_pass = 0.0
+        while self.context.ok():
+            got_state = self._states.wait(SERVICE_PERIOD_S)
+            if got_state:
+                for blob in self._states.take_all():
+                    self._on_state(blob)
+            now = time.monotonic()
+            if not got_state or now >= next_pass:   # woken, idle, or the period is over
+                next_pass = now + SERVICE_PERIOD_S
+                _executor_pass(executor)
+
     def _watchdog(self) -> None:
         silent = (self._wall.now() - self._last_state_wall).nanoseconds * 1e-9
         if self.core.mode == 'executing' and silent > self.config.state_timeout_s:
             self.core.abort(f'state messages stopped for {silent:.1f} s')
             self.get_logger().error(self.core.reason)
+
+
+def _executor_pass(executor: Executor) -> None:
+    """Run every callback ``executor`` has ready now (one wait of zero timeout)."""
+    while True:
+        try:
+            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0)
+        except TimeoutException:
+            return
+        handler()
+        if handler.exception() is not None:
+            raise handler.exception()
 
 
 def main(args: list[str] | None = None) -> None:
