@@ -208,6 +208,35 @@ def test_robot_state_reader_refuses_bad_bytes():
         read_robot_state(b'\x00\x00\x00\x00' + blob[4:])
 
 
+@pytest.mark.parametrize('names, frame_id, rates', [
+    (('a',), '', False), (('ab', 'abc', 'abcd', 'abcde'), 'odd', True),
+    (tuple(f'joint_{i}' for i in range(30)), '', False), ((), 'w', True)])
+def test_joint_command_reader_matches_rclpy(names, frame_id, rates):
+    """Name lengths modulo 4, a frame id and velocities / efforts after the positions (not
+    read) shift the alignment; positions of another length than the names come as sent."""
+    from hrp2_description.wire import read_joint_command
+    rng = np.random.default_rng(len(names))
+    positions = rng.normal(size=len(names) + (1 if rates else 0)).tolist()
+    msg = JointState(name=list(names), position=positions,
+                     velocity=positions if rates else [], effort=positions[:1] if rates else [])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 7, 995_000_000
+    msg.header.frame_id = frame_id
+    sec, nanosec, got_names, got_positions = read_joint_command(serialize_message(msg))
+    assert (sec, nanosec, got_names) == (7, 995_000_000, names)
+    assert np.array_equal(got_positions, positions)
+
+
+def test_joint_command_reader_refuses_bad_bytes():
+    from hrp2_description.wire import read_joint_command
+    blob = serialize_message(JointState(name=['a', 'b'], position=[1.25, -6.75]))
+    last = blob.index(np.float64(-6.75).tobytes()) + 7    # into the last position's bytes
+    for cut in (10, len(blob) // 2, last):
+        with pytest.raises(ValueError, match='truncated'):
+            read_joint_command(blob[:cut])
+    with pytest.raises(ValueError, match='little-endian'):
+        read_joint_command(b'\x00\x00\x00\x00' + blob[4:])
+
+
 @pytest.mark.parametrize('n_polygon, tasks, hands, status', [
     (4, ('com', 'l_sole', 'r_sole', 'waist', 'posture'), 2, 'solved'),
     (8, ('com',), 0, 'solved inaccurate'),

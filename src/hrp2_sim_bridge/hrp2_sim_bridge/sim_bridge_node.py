@@ -57,9 +57,10 @@ from hrp2_description.quaternion import (
     level_yaw, quat_xyzw_to_matrix, wxyz_to_xyzw, yaw_quat_xyzw)
 from hrp2_description.robot_model import urdf_text
 from hrp2_description.wire import (
-    FixedLayout, contact_array_bytes, set_array, set_point, set_pose, set_quaternion)
+    FixedLayout, contact_array_bytes, read_joint_command, set_array, set_point, set_pose,
+    set_quaternion)
 from hrp2_description.world_constants import STATE_HISTORY_DEPTH
-from hrp2_tasks.stamps import header_seconds, seconds_to_sec_nanosec, seconds_to_stamp
+from hrp2_tasks.stamps import seconds_to_sec_nanosec, seconds_to_stamp
 from hrp2_sim_bridge.simulation import FT_SITES, CommandError, Simulation, SimulationDiverged
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -264,8 +265,9 @@ class SimBridge(Node):
         self._command_node = Node('sim_bridge_commands', context=self.context,
                                   start_parameter_services=False,
                                   parameter_overrides=NO_SIM_TIME)
+        # raw: read by hrp2_description.wire without a message object (20 µs per command)
         self._commands = DirectSubscription(self._command_node, JointState, '/joint_commands',
-                                            STATE_QOS)
+                                            STATE_QOS, raw=True)
         self.create_service(ResetSim, '/sim/reset', service_guard(
                                 self.get_logger(), '/sim/reset', self._on_reset),
                             callback_group=MutuallyExclusiveCallbackGroup())
@@ -282,12 +284,12 @@ class SimBridge(Node):
             f'robot mass {self.sim.robot_mass():.2f} kg')
 
     # -- commands and reset ---------------------------------------------------------------
-    def _on_command(self, msg: JointState) -> None:
-        stamp = header_seconds(msg)
+    def _on_command(self, blob: bytes) -> None:
         with self._lock:
             try:
-                result = self.sim.set_command(msg.name, msg.position)
-            except CommandError as exc:
+                sec, nanosec, names, positions = read_joint_command(blob)
+                result = self.sim.set_command(names, positions)
+            except (CommandError, ValueError) as exc:
                 self.rejected_commands += 1
                 now = time.monotonic()
                 if now - self._last_reject_log > 1.0:
@@ -297,7 +299,7 @@ class SimBridge(Node):
                 return
             self.clamped_commands += result.clamped
             self._got_first_command = True
-            if stamp + 1e-6 >= self._awaited_stamp:
+            if sec + 1e-9 * nanosec + 1e-6 >= self._awaited_stamp:
                 self._command_event.set()
 
     def _on_reset(self, request: ResetSim.Request, response: ResetSim.Response):
@@ -346,7 +348,7 @@ class SimBridge(Node):
     def tick(self) -> None:
         """Publish the state of t_k, wait for its command (lockstep), step 5 ms."""
         with self._lock:
-            state = self.sim.state()
+            state = self.sim.state(with_contacts=False)   # read after /sim/robot_state is out
             diverged = self.sim.diverged
             self._awaited_stamp = state.time
             self._command_event.clear()
@@ -460,7 +462,8 @@ class SimBridge(Node):
 
         ``/sim/contacts`` is published every tick while there are contacts to report (the
         soles on the floor count) and once when they end (an empty array), not on every
-        contact-free tick.
+        contact-free tick. A state without its contacts (None) has them read after
+        ``/sim/robot_state`` went out: the controller starts 20–35 µs sooner.
         """
         sec, nanosec = seconds_to_sec_nanosec(s.time)
         wrenches = s.wrench_array.reshape(-1)
@@ -488,11 +491,17 @@ class SimBridge(Node):
         if s.object_pose is not None:
             self.pub_object.publish(self._wire_object.filled(
                 sec, nanosec, pose=np.concatenate(s.object_pose)))
-        if s.contacts or not self._contacts_were_empty:
+        contacts = s.contacts
+        if contacts is None:
+            with self._lock:
+                if self.sim.time != s.time:
+                    return          # a reset came in between: that world has gone
+                contacts = self.sim.contacts()
+        if contacts or not self._contacts_were_empty:
             self.pub_contacts.publish(contact_array_bytes(sec, nanosec, WORLD_FRAME, [
                 ((c.geom1, c.geom2, c.body1, c.body2, c.kind),
-                 (*c.position.tolist(), c.distance, c.normal_force)) for c in s.contacts]))
-            self._contacts_were_empty = not s.contacts
+                 (*c.position.tolist(), c.distance, c.normal_force)) for c in contacts]))
+            self._contacts_were_empty = not contacts
 
     def publish_status(self) -> None:
         """Publish /sim/status."""

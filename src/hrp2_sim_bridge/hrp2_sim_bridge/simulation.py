@@ -73,7 +73,7 @@ class SimState:
     wrench_array: np.ndarray          # the same, (4, 6): force then torque per row
     imu_gyro: np.ndarray              # base frame [rad/s]
     imu_accel: np.ndarray             # base frame [m/s^2], includes gravity reaction
-    contacts: list[ContactInfo]
+    contacts: list[ContactInfo] | None   # None: not read (``state(with_contacts=False)``)
     object_pose: tuple[np.ndarray, np.ndarray] | None  # (position, quat xyzw) of box centre
 
 
@@ -272,8 +272,9 @@ class Simulation:
                                       kind, positions[i], distances[i], float(force[0])))
         return result
 
-    def state(self) -> SimState:
-        """A snapshot of the world (arrays are copies)."""
+    def state(self, with_contacts: bool = True) -> SimState:
+        """A snapshot of the world (arrays are copies); without its contacts (None) when
+        ``with_contacts`` is False (:meth:`contacts` reads them)."""
         d = self.data
         b = self._base_qpos
         wrench_array = self.wrench_array()
@@ -294,7 +295,7 @@ class Simulation:
             wrench_array=wrench_array,
             imu_gyro=d.sensordata[self._gyro:self._gyro + 3].copy(),
             imu_accel=d.sensordata[self._accel:self._accel + 3].copy(),
-            contacts=self.contacts(),
+            contacts=self.contacts() if with_contacts else None,
             object_pose=obj,
         )
 
