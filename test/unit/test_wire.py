@@ -197,6 +197,23 @@ def test_robot_state_reader_matches_rclpy(names):
     assert np.array_equal(view.wrenches, wrenches.reshape(-1, 6))
 
 
+def test_robot_state_reader_tells_apart_names_it_has_seen():
+    """Known name blocks are recognised by their bytes: name sets that share a prefix, a
+    length or all but one letter, more of them than the reader keeps, read in turn."""
+    from hrp2_description.wire import RECENT_STRING_BLOCKS, read_robot_state
+    sets = [('a', 'b'), ('a', 'b', 'c'), ('a', 'c'), ('ab',), ('a',), ()] + [
+        tuple(f'j{i}_{k}' for i in range(3)) for k in range(RECENT_STRING_BLOCKS + 2)]
+    blobs = [serialize_message(RobotState(
+        joint_names=list(names), joint_positions=[float(len(names))] * len(names),
+        joint_velocities=[0.0] * len(names), wrench_frames=list(names[:1])))
+        for names in sets]
+    for _ in range(3):
+        for names, blob in zip(sets, blobs):
+            view = read_robot_state(blob)
+            assert view.joint_names == names and view.wrench_frames == names[:1]
+            assert np.array_equal(view.joint_positions, [float(len(names))] * len(names))
+
+
 def test_robot_state_reader_refuses_bad_bytes():
     from hrp2_description.wire import read_robot_state
     blob = serialize_message(RobotState(joint_names=['a', 'b'], joint_positions=[1.0, 2.0],

@@ -234,6 +234,12 @@ class RobotStateView:
     wrenches: np.ndarray            # (m, 6) force x y z, torque x y z
 
 
+RECENT_STRING_BLOCKS = 8      # string[] blocks a reader recognises by their bytes
+# (block, decoded), newest first: a string[] is exactly the bytes of its block, so a blob
+# that holds a known block at a string[]'s offset holds those strings there
+_RECENT_STRING_BLOCKS: list[tuple[bytes, tuple[str, ...]]] = []
+
+
 class _Reader:
     """Little-endian CDR, alignment counted from the end of the encapsulation header."""
 
@@ -254,14 +260,26 @@ class _Reader:
         return struct.unpack_from('<I', self.blob, self._take(4, 4))[0]
 
     def strings(self) -> tuple[str, ...]:
-        """A string[]; decoded once per distinct byte block (the names rarely change)."""
+        """A string[]; decoded once per distinct byte block (the names rarely change), and
+        a block seen lately is recognised by comparing bytes, without walking its strings
+        one by one in Python (15 of the 20 µs of a robot state's 30 joint names)."""
         self.at += -(self.at - 4) % 4
-        start, n = self.at, self.uint32()
-        for _ in range(n):
+        start = self.at
+        for block, names in _RECENT_STRING_BLOCKS:
+            if self.blob.startswith(block, start):
+                self.at = start + len(block)
+                return names
+        for _ in range(self.uint32()):
             self._take(self.uint32(), 1)
-        return _decode_strings(self.blob[start:self.at])
+        block = self.blob[start:self.at]
+        names = _decode_strings(block)
+        _RECENT_STRING_BLOCKS.insert(0, (block, names))
+        del _RECENT_STRING_BLOCKS[RECENT_STRING_BLOCKS:]
+        return names
 
     def doubles(self, n: int) -> np.ndarray:
+        if not n:     # an empty float64[] is not aligned (nothing follows its count)
+            return np.zeros(0)
         return np.frombuffer(self.blob, dtype='<f8', count=n, offset=self._take(8 * n, 8))
 
 
