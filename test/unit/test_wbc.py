@@ -809,3 +809,15 @@ def test_in_a_step_with_the_hands_on_an_object_the_measured_com_error_feeds_back
             continue
         assert in_step == pytest.approx((0.0, -0.001875), abs=3e-4), in_step
         assert np.all(abs(core.com_feedback) < 0.2 * abs(in_step) + 1e-6), core.com_feedback
+
+
+def test_the_force_window_mean_is_numpy_s_mean_of_the_last_samples_to_the_bit():
+    """Filling, full and sliding: each mean is np.mean of the stacked last samples."""
+    import collections
+    from rmc_controller.impedance import ForceWindow
+    rng = np.random.default_rng(3)
+    window, kept = ForceWindow(20), collections.deque(maxlen=20)
+    for _ in range(45):
+        sample = rng.normal(scale=30.0, size=(2, 3))
+        kept.append(sample)
+        assert np.array_equal(window.mean_with(sample), np.mean(np.array(kept), axis=0))

@@ -11,7 +11,6 @@ the reference posture into position offsets τ/kp for the servos.
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import math
 
@@ -27,9 +26,13 @@ from hrp2_description.robot_model import configuration, half_sitting_joint_posit
 from hrp2_tasks.balance import (
     GRAVITY, com_for_balancing_point, convex_hull, polygon_centre, polygon_margin, sole_corners,
     static_balancing_point)
-from rmc_controller.impedance import PAPER_WINDOW, HandImpedance
+from rmc_controller.impedance import PAPER_WINDOW, ForceWindow, HandImpedance
 from hrp2_tasks.plan import SUPPORT_LEFT, SUPPORT_RIGHT, Plan, PlanError
 from rmc_controller.wbc import QpResult, Targets, WbcGains, WholeBodyController, vector_norm
+
+NO_FORCE = np.zeros(3)   # what a missing F/T sensor reads (read only)
+NO_FORCE.flags.writeable = False
+
 
 @dataclasses.dataclass(frozen=True)
 class ControllerConfig:
@@ -208,7 +211,7 @@ class ControllerCore:
         self._stepping_plan: tuple = (None, np.zeros(0, bool))   # plan, its step samples
         self._twists_plan: tuple = (None, {})     # plan, its limbs' twists (_sample_twists)
         self.gravity_offset = self._gravity_offsets(('l_sole', 'r_sole'))
-        self._force_history: collections.deque = collections.deque(maxlen=PAPER_WINDOW)
+        self._forces = ForceWindow(PAPER_WINDOW)
         pin.computeSubtreeMasses(self.model, self.data_meas)
         self._hand_frame_ids = {s: (self.model.getFrameId(f'{s}_hand_link'),
                                     self.model.getFrameId(f'{s}_gripper')) for s in 'lr'}
@@ -375,8 +378,9 @@ class ControllerCore:
     # -- references -----------------------------------------------------------------------
     def _support_polygon(self, support: int, frames: dict) -> np.ndarray:
         """Convex hull of the soles in contact (support code: 0 both, 1 left, 2 right)."""
-        key = (support, *(frames[n].translation.tobytes() + frames[n].rotation.tobytes()
-                          for n in ('l_sole', 'r_sole')))
+        # keyed by the soles in contact only: a swing foot's pose changes every tick
+        key = (support, *(frames[n].homogeneous.tobytes() for n, code in (
+            ('l_sole', SUPPORT_LEFT), ('r_sole', SUPPORT_RIGHT)) if support in (0, code)))
         if self._polygon_cache[0] == key:
             return self._polygon_cache[1]
         g = self.geometry
@@ -494,7 +498,7 @@ class ControllerCore:
         for side, sign in (('l', 1.0), ('r', -1.0)):
             hand_id, grip_id = self._hand_frame_ids[side]
             hand, grip = self.data_meas.oMf[hand_id], self.data_meas.oMf[grip_id]
-            sensor = np.asarray(wrenches.get(f'{side}_wrist', np.zeros(3)), float)
+            sensor = np.asarray(wrenches.get(f'{side}_wrist', NO_FORCE), float)
             # sensor: what the hand side exerts on the arm = object force + hand weight
             world = hand.rotation @ sensor + np.array([0.0, 0.0, self.hand_mass[side] * GRAVITY])
             forces.append(world)
@@ -508,7 +512,7 @@ class ControllerCore:
         model, data, q = self.model, self.wbc.data, self.wbc.q
         g = pin.computeGeneralizedGravity(model, data, q)
         feet = [n for n in constrained if n.endswith('sole')]
-        J = np.vstack([self.wbc.frame_jacobian(n) for n in feet])
+        J = np.concatenate([self.wbc.frame_jacobian(n) for n in feet])
         base = J[:, :6]
         # contact wrenches balancing gravity, shared between the feet by where the CoM is
         # (weighted least norm): a foot that has just landed carries nothing yet
@@ -567,14 +571,14 @@ class ControllerCore:
         dt = cfg.gains.dt
         d = self.foot_height_difference
         if ramp_now is not None and len(feet) == 2:
-            fz = {f: float(wrenches.get(f'{f[0]}_ankle', np.zeros(3))[2]) for f in feet}
+            fz = {f: float(wrenches.get(f'{f[0]}_ankle', NO_FORCE)[2]) for f in feet}
             share = dict(zip(feet, self._load_shares(feet, ramp_now)))
             error = (fz['l_sole'] - fz['r_sole']) - (share['l_sole'] - share['r_sole']) * (
                 fz['l_sole'] + fz['r_sole'])
             d += dt * cfg.foot_force_gain * error
         d -= dt * d / cfg.foot_force_leak_s
         limit = cfg.max_foot_height_difference_m
-        self.foot_height_difference = float(np.clip(d, -limit, limit))
+        self.foot_height_difference = float(min(max(d, -limit), limit))   # (np.clip's bits)
 
     def _grip_on(self, hands: dict) -> bool:
         """Whether this tick's plan sample holds both hands under impedance control."""
@@ -615,7 +619,7 @@ class ControllerCore:
         velocity = targets.frame_velocities.get(name)
         return bool(stepping and name in targets.tracked and velocity is not None
                     and velocity[2] < 0.0
-                    and float(wrenches.get(f'{name[0]}_ankle', np.zeros(3))[2])
+                    and float(wrenches.get(f'{name[0]}_ankle', NO_FORCE)[2])
                     > self.config.touchdown_force_n)
 
     def _balance_filter(self, support: int, stepping: bool, gap: np.ndarray) -> np.ndarray:
@@ -675,8 +679,7 @@ class ControllerCore:
         # the balancing point uses the averaged hand forces, like the impedance (paper: the
         # sensor is noisy, 20 samples at 5 ms are averaged)
         raw_forces = forces
-        self._force_history.append(forces)
-        forces = np.mean(np.array(self._force_history), axis=0)
+        forces = self._forces.mean_with(forces)
         # static balancing point: shift the CoM reference so that the balancing point sits
         # where the plan puts the CoM (the support centre, or where the plan leans)
         pin.centerOfMass(self.model, self.data_meas, pin.KinematicLevel.POSITION, False)
@@ -756,7 +759,7 @@ class ControllerCore:
                     limit = self.config.max_swing_correction_m
                     self.swing_correction[name] = np.clip(c, -limit, limit)
             elif self.plan is not None and not use_hands:
-                load = abs(float(wrenches.get(f'{name[0]}_ankle', np.zeros(3))[2])) / (
+                load = abs(float(wrenches.get(f'{name[0]}_ankle', NO_FORCE)[2])) / (
                     self.wbc.mass * GRAVITY)
                 keep = 1.0 - self.config.landed_correction_decay * min(1.0, load)
                 self.swing_correction[name] = self.swing_correction[name] * np.array(

@@ -12,12 +12,33 @@ from __future__ import annotations
 import collections
 import dataclasses
 
+import numpy as np
+
 from hrp2_description.world_constants import CONTROL_PERIOD_S
 
 PAPER_MASS = 10.0        # m [kg]
 PAPER_DAMPING = 300.0    # c [N*s/m]
 PAPER_FORCE = 25.0       # f_xd [N]
 PAPER_WINDOW = 20        # samples averaged
+
+
+class ForceWindow:
+    """The mean of the last ``window`` samples of an array (both hands' forces, 2 x 3),
+    the same bits as ``np.mean`` of the stacked samples (one sum over the window, oldest
+    first, then one division) without stacking them each tick.
+    """
+
+    def __init__(self, window: int = PAPER_WINDOW, shape: tuple[int, ...] = (2, 3)) -> None:
+        self._samples = np.zeros((window, *shape))
+        self._count = 0
+
+    def mean_with(self, sample: np.ndarray) -> np.ndarray:
+        """Add ``sample`` (dropping the oldest of a full window) and return the mean."""
+        samples = self._samples
+        samples[:-1] = samples[1:]
+        samples[-1] = sample
+        self._count = min(self._count + 1, len(samples))
+        return np.add.reduce(samples[-self._count:], axis=0) / self._count
 
 
 @dataclasses.dataclass
