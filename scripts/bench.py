@@ -20,9 +20,11 @@ Benchmarks:
   feasibility_db_build  one whole build of the feasibility database on 2 processes; also
                         feasibility_depth, the time per depth inside that build.
   feasibility_check_rtt /feasibility/check round trip, client and server in two processes.
-  controller_tick       one controller tick (state in, command out, no DDS) over a weight
-                        shift and foot lift on each side; baseline pink_diff_ik, timed in
-                        turn with it (blocks of 250 ticks).
+  controller_tick       the whole work of one controller tick (state in, command out, then
+                        the next QP's matrices, no DDS) over a weight shift and foot lift
+                        on each side; baseline pink_diff_ik, timed in turn with it (blocks
+                        of 250 ticks); also controller_latency, state in to command out of
+                        the same ticks.
   pink_diff_ik          a Pink differential-IK step (CoM, both feet, posture tasks) on the
                         same URDF and configuration, with the fastest of its QP backends
                         here (daqp, osqp, quadprog, proxqp: pink_diff_ik_<backend> each,
@@ -228,11 +230,14 @@ def bench_feasibility_rtt(results: list[dict]) -> None:
     results.append(_entry('feasibility_check_rtt', samples))
 
 
-def _controller_run(tick_hook: Callable | None = None) -> tuple[list[float], list]:
+def _controller_run(tick_hook: Callable | None = None,
+                    prepare: bool = True) -> tuple[list[float], list[float], list]:
     """Our controller over the benchmark's motion, simulated in MuJoCo in this process (the
     simulation is not timed): stand 0.5 s, then the weight shift and 5 cm foot lift plan on
-    the left foot and its mirror. Returns each tick's time and the reference configuration
-    after it; ``tick_hook(q, ours)`` runs beside each tick (see :func:`bench_controller`)."""
+    the left foot and its mirror. Returns each tick's whole work (the tick, then
+    ``prepare_next`` as the node calls it once the command is out), its latency (state in
+    to command out: the tick alone) and the reference configuration after it;
+    ``tick_hook(q, ours)`` runs beside each tick (see :func:`bench_controller`)."""
     import pinocchio as pin
     from hrp2_description.joint_names import JOINT_NAMES
     from hrp2_description.mujoco_scene import default_scene
@@ -241,7 +246,7 @@ def _controller_run(tick_hook: Callable | None = None) -> tuple[list[float], lis
     from hrp2_tasks.plan_builder import weight_shift_and_lift
     core = ControllerCore()
     sim = Simulation(default_scene('stand'))
-    samples, configurations = [], []
+    work, latency, configurations = [], [], []
 
     def tick():
         s = sim.state()
@@ -251,7 +256,11 @@ def _controller_run(tick_hook: Callable | None = None) -> tuple[list[float], lis
         def ours():
             t0 = time.perf_counter()
             out = core.tick(sim.time, q, wrenches)
-            samples.append(time.perf_counter() - t0)
+            t1 = time.perf_counter()
+            if prepare:
+                core.prepare_next()
+            work.append(time.perf_counter() - t0)
+            latency.append(t1 - t0)
             return out
         out = tick_hook(core.wbc.q.copy(), ours) if tick_hook else ours()
         configurations.append(core.wbc.q.copy())
@@ -268,7 +277,7 @@ def _controller_run(tick_hook: Callable | None = None) -> tuple[list[float], lis
         core.start_plan(plan, sim.time)
         for _ in range(plan.n + 20):
             out = tick()
-    return samples, configurations
+    return work, latency, configurations
 
 
 def _pink_solver(model, q0, solver: str) -> Callable:
@@ -305,7 +314,7 @@ def bench_controller(results: list[dict]) -> None:
     """
     from pink.exceptions import NoSolutionFound
     from hrp2_description.robot_model import load_pinocchio_model
-    _, configurations = _controller_run()
+    _, _, configurations = _controller_run()
     model = load_pinocchio_model()
     best = None
     for solver in ('daqp', 'osqp', 'quadprog', 'proxqp'):
@@ -328,7 +337,7 @@ def bench_controller(results: list[dict]) -> None:
         if not failures and (best is None or entry['median_s'] < best['median_s']):
             best = entry
     if best is None:   # no backend solved every configuration: no baseline
-        samples, _ = _controller_run()
+        samples, _, _ = _controller_run()
         results.append(_entry('controller_tick', samples, note='no Pink baseline'))
         return
     step = _pink_solver(model, configurations[0], best['solver'])
@@ -343,11 +352,16 @@ def bench_controller(results: list[dict]) -> None:
                 pink_samples.append(time.perf_counter() - t0)
             pending.clear()
         return ours()
-    samples, _ = _controller_run(in_turn)
+    samples, latency, _ = _controller_run(in_turn)
     results.append(_entry('controller_tick', samples, baseline='pink_diff_ik',
-                          note='state in -> command out, RMC QP (OSQP) + feed-forwards, '
-                               'no DDS; weight shift + foot lift, both sides; timed in '
-                               f'turn with pink_diff_ik, blocks of {BLOCK} ticks'))
+                          note='the whole work of a tick: state in -> command out, RMC QP '
+                               '(OSQP) + feed-forwards, then prepare_next (the next QP\'s '
+                               'matrices); no DDS; weight shift + foot lift, both sides; '
+                               f'timed in turn with pink_diff_ik, blocks of {BLOCK} ticks'))
+    results.append(_entry('controller_latency', latency, baseline='pink_diff_ik',
+                          note='state in -> command out of the same ticks (prepare_next, '
+                               'after the command, not counted): the controller\'s part of '
+                               'the lockstep tick'))
     results.append(_entry('pink_diff_ik', pink_samples, solver=best['solver'],
                           note='the fastest backend, on the configurations of each block of '
                                'controller_tick just after it'))

@@ -821,3 +821,32 @@ def test_the_force_window_mean_is_numpy_s_mean_of_the_last_samples_to_the_bit():
         sample = rng.normal(scale=30.0, size=(2, 3))
         kept.append(sample)
         assert np.array_equal(window.mean_with(sample), np.mean(np.array(kept), axis=0))
+
+
+def test_a_prepared_tick_commands_the_same_to_the_bit():
+    """prepare_next (the next QP's matrices and kinematics, computed once a tick's command is
+    out) changes no command: the held box with a step (the task set changes at lift-off
+    and landing, the ankles read lopsided loads from the landing on, the palms squeeze),
+    ticked with and without it; with it, every tick but those where the task set changed
+    used the prepared matrices."""
+    from hrp2_tasks.balance import GRAVITY
+    from rmc_controller.controller import ControllerCore
+    commands, cores = [], []
+    for prepare in (True, False):
+        core = ControllerCore()
+        core.wbc.update_kinematics()
+        plan = _holding_plan_with_a_step(core, lift=True)
+        squeeze = {'l_wrist': np.array([0.0, 24.0, 0.0]), 'r_wrist': np.array([0.0, -26.0, 0.0])}
+        sent = []
+        for k in range(1200):
+            loaded = core.wbc.mass * GRAVITY if k >= 600 else 0.0
+            sensors = {'l_ankle': np.array([0.0, 0.0, loaded]), 'r_ankle': np.zeros(3),
+                       **squeeze}
+            sent.append(core.tick(k * plan.dt, core.wbc.q.copy(), sensors).command)
+            if prepare:
+                core.prepare_next()
+        commands.append(np.array(sent))
+        cores.append(core)
+    assert np.array_equal(commands[0], commands[1])
+    assert cores[1].wbc.prepared_steps == 0
+    assert 1190 <= cores[0].wbc.prepared_steps < 1200   # the misses: lift-off, landing

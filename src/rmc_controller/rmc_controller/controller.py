@@ -650,8 +650,14 @@ class ControllerCore:
         if self.config.sideways_compliance:
             self.sideways.limit_to(0.5 * (achieved[0] - achieved[1]))
 
+    def prepare_next(self) -> None:
+        """What the next tick can compute before its state arrives (the whole-body QP's
+        matrices, :meth:`WholeBodyController.prepare`): call it once the command is out."""
+        self.wbc.prepare()
+
     def tick(self, now: float, q_meas: np.ndarray, wrenches: dict) -> TickOutput:
-        """One control period: returns the joint commands (JOINT_NAMES order)."""
+        """One control period: returns the joint commands (JOINT_NAMES order). The same
+        commands to the bit whether or not :meth:`prepare_next` ran after the last tick."""
         event = ''
         if self.scheduled is not None and now >= self.scheduled[1] - 1e-9:
             plan, at = self.scheduled

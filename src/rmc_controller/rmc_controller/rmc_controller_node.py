@@ -225,6 +225,7 @@ class RmcControllerNode(Node):
             int(out.qp.iterations), out.qp.status, list(out.task_errors),
             list(out.task_errors.values()), out.hand_forces, out.phase,
             self.core.plan.task_id if self.core.plan else '', float(out.progress)))
+        self.core.prepare_next()    # off the path from the next state to its command
 
     async def _on_execute(self, request: ExecutePlan.Request,
                           response: ExecutePlan.Response) -> ExecutePlan.Response:

@@ -68,8 +68,18 @@ class PersistentQp:
     def update(self, Px: np.ndarray, q: np.ndarray, Ax: np.ndarray, l: np.ndarray,
                u: np.ndarray) -> None:
         """New values of P's and A's entries (pattern order), q and the bounds."""
+        self.update_vectors(q, l, u)
+        self.update_matrices(Px, Ax)
+
+    def update_vectors(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
+        """New q and bounds."""
         self._solver.update_data_vec(q=q, l=np.maximum(l, -self._infinity),
                                      u=np.minimum(u, self._infinity))
+
+    def update_matrices(self, Px: np.ndarray, Ax: np.ndarray) -> None:
+        """New values of P's and A's entries (pattern order). Before or after the vectors
+        of the same solve, the same factorisation results: OSQP refactors the KKT matrix
+        of the latest P, A and constraint types at each of the two updates."""
         self._solver.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
 
     def solve(self) -> tuple[str, int, np.ndarray]:
@@ -112,6 +122,18 @@ class QpResult:
     iterations: int
     solve_time_s: float
     ok: bool
+
+
+@dataclasses.dataclass(frozen=True)
+class QpMatrices:
+    """What one step's QP has that no target moves (:meth:`WholeBodyController.prepare`)."""
+
+    key: tuple                 # the task set (WholeBodyController._task_key)
+    q: np.ndarray              # the configuration they are for (that very array)
+    data: pin.Data             # its kinematics
+    weighted: np.ndarray       # the stacked task rows times their weights
+    Px: np.ndarray             # P's and A's entries in pattern order
+    Ax: np.ndarray
 
 
 @dataclasses.dataclass
@@ -190,6 +212,10 @@ class WholeBodyController:
         self._A = np.zeros((n_rows, nv))
         self._A[self.n_constraint_rows + np.arange(30), self.v_index] = 1.0
         self._lo, self._hi = np.full(n_rows, -np.inf), np.full(n_rows, np.inf)
+        self._spare_data = self.model.createData()   # where prepare() puts the kinematics
+        self._prepared: QpMatrices | None = None
+        self._last_key: tuple | None = None          # the last step's task set
+        self.prepared_steps = 0                      # steps that used prepare()'s matrices
 
     # -- kinematics helpers --------------------------------------------------------------
     def update_kinematics(self) -> None:
@@ -199,15 +225,17 @@ class WholeBodyController:
         pin.computeCentroidalMap(self.model, self.data, self.q)
         pin.centerOfMass(self.model, self.data, self.q, False)
 
+    def _frame_id(self, name: str) -> int:
+        return self.frame_ids[name] if name in self.frame_ids else frame_id(self.model, name)
+
     def frame_pose(self, name: str) -> pin.SE3:
         """World pose of a frame at the current reference configuration."""
-        return self.data.oMf[self.frame_ids[name] if name in self.frame_ids
-                             else frame_id(self.model, name)].copy()
+        return self.data.oMf[self._frame_id(name)].copy()
 
     def frame_jacobian(self, name: str) -> np.ndarray:
         """6 x nv Jacobian (LOCAL_WORLD_ALIGNED: world-aligned linear, angular) of a frame."""
-        fid = self.frame_ids[name] if name in self.frame_ids else frame_id(self.model, name)
-        return pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+        return pin.getFrameJacobian(self.model, self.data, self._frame_id(name),
+                                    pin.LOCAL_WORLD_ALIGNED)
 
     @property
     def com(self) -> np.ndarray:
@@ -254,87 +282,138 @@ class WholeBodyController:
         return self._selections[key]
 
     # -- one tick ------------------------------------------------------------------------
+    def _task_key(self, t: Targets) -> tuple:
+        """What the QP's matrices depend on besides ``q``: the tracked frames, the momentum
+        selection and the posture task's weights (None without a posture task)."""
+        busy = None
+        if t.posture is not None:
+            busy = frozenset(n[0] for n in (*t.tracked, *t.constrained) if 'gripper' in n)
+        return tuple(t.tracked), tuple(t.momentum_selection), busy
+
+    def _matrices(self, key: tuple, data: pin.Data) -> QpMatrices:
+        """Kinematics at ``self.q`` (into ``data``) and everything of the QP that no target
+        moves: the tasks' weighted rows, the Hessian with the posture task, the limb rows
+        of A and the joints' bounds (into ``self._A``, ``self._lo``, ``self._hi``)."""
+        g = self.gains
+        model, q = self.model, self.q
+        pin.computeJointJacobians(model, data, q)    # update_kinematics, into ``data``
+        pin.updateFramePlacements(model, data)
+        pin.computeCentroidalMap(model, data, q)
+        pin.centerOfMass(model, data, q, False)
+        tracked, selection, busy = key
+        rows: list[np.ndarray] = []              # the tasks' rows J, in step()'s order
+        weights: list[float] = []
+        counts: list[int] = []
+
+        def add(J: np.ndarray, weight: float) -> None:
+            rows.append(J)
+            weights.append(weight)
+            counts.append(len(J))
+
+        sel, linear, angular = self._selection(selection)
+        if linear:
+            add(data.Ag[:3][sel[:3]], g.w_linear_momentum)
+        if angular:
+            add(data.Ag[3:][sel[3:]], g.w_angular_momentum)
+        for name in tracked:
+            J = pin.getFrameJacobian(model, data, self._frame_id(name), pin.LOCAL_WORLD_ALIGNED)
+            if 'gripper' in name:
+                add(self._hand_row_scale[:, None] * J, g.w_hand)
+            else:
+                add(J, g.w_frame)
+        add(pin.getFrameJacobian(model, data, self.base_frame, pin.LOCAL_WORLD_ALIGNED)[3:],
+            g.w_waist)
+        # Σ_k w_k J_kᵀJ_k as one product of the stacked rows (−Σ_k w_k J_kᵀ v_k* in step())
+        J_all, w_all = np.concatenate(rows), np.repeat(weights, counts)
+        weighted = w_all[:, None] * J_all
+        H = self._H0 + J_all.T @ weighted
+        if busy is not None:
+            # an arm whose hand has a task is (almost) free of the posture pull, the chest
+            # too: the hand task decides; a diagonal task, added to H directly
+            H[self.posture_v, self.posture_v] += g.w_posture * self._posture_weights(busy)
+        A, lo, hi = self._A, self._lo, self._hi
+        for i, name in enumerate(CONSTRAINED_FRAMES):
+            A[6 * i:6 * i + 6] = pin.getFrameJacobian(model, data, self.frame_ids[name],
+                                                      pin.LOCAL_WORLD_ALIGNED)
+        joints = slice(self.n_constraint_rows, self.n_constraint_rows + 30)
+        q_now = q[self.q_index]
+        lo[joints] = np.maximum((self.q_lower - q_now) / g.dt, -g.joint_velocity_limit)
+        hi[joints] = np.minimum((self.q_upper - q_now) / g.dt, g.joint_velocity_limit)
+        lo[joints] = np.minimum(lo[joints], 0.0)  # outside the margin: may move back only
+        hi[joints] = np.maximum(hi[joints], 0.0)
+        return QpMatrices(key=key, q=q, data=data, weighted=weighted,
+                          Px=H.take(self._triu), Ax=A.take(self._A_entries))
+
+    def prepare(self) -> None:
+        """Compute the next :meth:`step`'s matrices now (at ``self.q``, for the task set of
+        the last step) and hand them to OSQP: called after a tick's command is out, this
+        takes them off the path from the next state to its command. The next step uses them
+        when its task set and ``q`` are still theirs, else computes its own; either way
+        the solution is the same to the bit (the kinematics go to a spare ``pin.Data``,
+        swapped in by that step, so that ``self.data`` stays as it was until then)."""
+        if self._last_key is None:
+            return
+        self._prepared = self._matrices(self._last_key, self._spare_data)
+        self._qp.update_matrices(self._prepared.Px, self._prepared.Ax)
+
     def step(self, t: Targets) -> QpResult:
         """Solve one tick and integrate ``self.q``; on QP failure ``q`` is unchanged."""
         g = self.gains
-        self.update_kinematics()
+        key = self._task_key(t)
+        m, self._prepared, self._last_key = self._prepared, None, key
+        prepared = m is not None and m.key == key and m.q is self.q
+        if prepared:
+            self.data, self._spare_data = m.data, self.data
+            self.prepared_steps += 1
+        else:
+            m = self._matrices(key, self.data)
         errors: dict[str, float] = {}
-        task_rows: list[np.ndarray] = []       # the tasks' rows J, targets v*, weights w
-        task_targets: list[np.ndarray] = []
-        task_weights: list[np.ndarray] = []
-
-        def add(J: np.ndarray, target: np.ndarray, weight: float, name: str,
-                error: float) -> None:
-            task_rows.append(J)
-            task_targets.append(target)
-            task_weights.append(np.full(len(target), weight))
-            errors[name] = error
+        targets: list[np.ndarray] = []     # the tasks' targets v*, in _matrices' row order
 
         # momentum (RMC): rows of the centroidal map, selected by S
-        A_g = self.data.Ag
         com_err = t.com - self.com
         p_target = self.mass * (g.com_gain * com_err + t.com_velocity)
         sel, linear, angular = self._selection(t.momentum_selection)
         if linear:
-            add(A_g[:3][sel[:3]], p_target[sel[:3]], g.w_linear_momentum, 'com',
-                vector_norm(com_err))
+            targets.append(p_target[sel[:3]])
+            errors['com'] = vector_norm(com_err)
         if angular:
-            add(A_g[3:][sel[3:]], t.angular_momentum[sel[3:]], g.w_angular_momentum,
-                'angular_momentum', 0.0)
+            targets.append(t.angular_momentum[sel[3:]])
+            errors['angular_momentum'] = 0.0
         # tracked frames
         for name in t.tracked:
-            twist, error = self._frame_twist(name, t)
-            J = self.frame_jacobian(name)
-            if 'gripper' in name:
-                scale = self._hand_row_scale
-                add(scale[:, None] * J, scale * twist, g.w_hand, name, error)
-            else:
-                add(J, twist, g.w_frame, name, error)
+            twist, errors[name] = self._frame_twist(name, t)
+            targets.append(self._hand_row_scale * twist if 'gripper' in name else twist)
         # waist orientation
-        J_base = pin.getFrameJacobian(self.model, self.data, self.base_frame,
-                                      pin.LOCAL_WORLD_ALIGNED)[3:]
         R = self.data.oMf[self.base_frame].rotation
         rot_err = R @ pin.log3(R.T @ t.waist_rotation)
-        add(J_base, g.frame_gain * rot_err, g.w_waist, 'waist', vector_norm(rot_err))
-        # Σ_k w_k J_kᵀJ_k and −Σ_k w_k J_kᵀ v_k* as one product of the stacked rows
-        J_all, w_all = np.concatenate(task_rows), np.concatenate(task_weights)
-        weighted = w_all[:, None] * J_all
-        H = self._H0 + J_all.T @ weighted
-        grad = -(weighted.T @ np.concatenate(task_targets))
-        # posture of chest, head and arms
+        targets.append(g.frame_gain * rot_err)
+        errors['waist'] = vector_norm(rot_err)
+        grad = -(m.weighted.T @ np.concatenate(targets))
+        # posture of chest, head and arms (its weights are in the Hessian already)
         if t.posture is not None:
-            # an arm whose hand has a task is (almost) free of the posture pull, the chest
-            # too: the hand task decides; a diagonal task, added to H directly
-            busy = frozenset(n[0] for n in (*t.tracked, *t.constrained) if 'gripper' in n)
-            weights = self._posture_weights(busy)
+            weights = self._posture_weights(key[2])
             error = t.posture[self._posture_joint_index] - self.q[self.posture_q]
             wanted = g.posture_gain * error
             if t.posture_velocity is not None:
                 wanted = wanted + t.posture_velocity[self._posture_joint_index]
-            H[self.posture_v, self.posture_v] += g.w_posture * weights
             grad[self.posture_v] -= g.w_posture * weights * wanted
             errors['posture'] = vector_norm(weights * error)
 
         # constraints: constrained frames (rows of unused frames are left free)
-        A, lo, hi = self._A, self._lo, self._hi
+        lo, hi = self._lo, self._hi
         lo[:self.n_constraint_rows], hi[:self.n_constraint_rows] = -np.inf, np.inf
         for i, name in enumerate(CONSTRAINED_FRAMES):
             rows = slice(6 * i, 6 * i + 6)
-            A[rows] = self.frame_jacobian(name)
             if name in t.constrained:
                 # the frame moves exactly as planned (zero for a support foot), with a
                 # correction of the drift from its planned pose
                 lo[rows], errors[name] = self._frame_twist(name, t, g.max_correction_speed)
                 hi[rows] = lo[rows]
-        joints = slice(self.n_constraint_rows, self.n_constraint_rows + 30)
-        q_now = self.q[self.q_index]
-        lo[joints] = np.maximum((self.q_lower - q_now) / g.dt, -g.joint_velocity_limit)
-        hi[joints] = np.minimum((self.q_upper - q_now) / g.dt, g.joint_velocity_limit)
-        lo[joints] = np.minimum(lo[joints], 0.0)  # outside the margin: may move back only
-        hi[joints] = np.maximum(hi[joints], 0.0)
-
-        self._qp.update(Px=H.take(self._triu), q=grad, Ax=A.take(self._A_entries), l=lo,
-                        u=hi)
+        if prepared:
+            self._qp.update_vectors(q=grad, l=lo, u=hi)
+        else:
+            self._qp.update(Px=m.Px, q=grad, Ax=m.Ax, l=lo, u=hi)
         t0 = time.perf_counter()
         status, iterations, x = self._qp.solve()   # failures are data (QpResult)
         solve_time = time.perf_counter() - t0
