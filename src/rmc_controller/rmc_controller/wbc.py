@@ -218,12 +218,14 @@ class WholeBodyController:
         self.prepared_steps = 0                      # steps that used prepare()'s matrices
 
     # -- kinematics helpers --------------------------------------------------------------
-    def update_kinematics(self) -> None:
-        """Forward kinematics, Jacobians, centroidal map and CoM at ``self.q``."""
-        pin.computeJointJacobians(self.model, self.data, self.q)
-        pin.updateFramePlacements(self.model, self.data)
-        pin.computeCentroidalMap(self.model, self.data, self.q)
-        pin.centerOfMass(self.model, self.data, self.q, False)
+    def update_kinematics(self, data: pin.Data | None = None) -> None:
+        """Forward kinematics, Jacobians, centroidal map and CoM at ``self.q`` (into
+        ``data``, by default ``self.data``)."""
+        data = self.data if data is None else data
+        pin.computeJointJacobians(self.model, data, self.q)
+        pin.updateFramePlacements(self.model, data)
+        pin.computeCentroidalMap(self.model, data, self.q)
+        pin.centerOfMass(self.model, data, self.q, False)
 
     def _frame_id(self, name: str) -> int:
         return self.frame_ids[name] if name in self.frame_ids else frame_id(self.model, name)
@@ -296,10 +298,7 @@ class WholeBodyController:
         of A and the joints' bounds (into ``self._A``, ``self._lo``, ``self._hi``)."""
         g = self.gains
         model, q = self.model, self.q
-        pin.computeJointJacobians(model, data, q)    # update_kinematics, into ``data``
-        pin.updateFramePlacements(model, data)
-        pin.computeCentroidalMap(model, data, q)
-        pin.centerOfMass(model, data, q, False)
+        self.update_kinematics(data)
         tracked, selection, busy = key
         rows: list[np.ndarray] = []              # the tasks' rows J, in step()'s order
         weights: list[float] = []
