@@ -628,13 +628,14 @@ class ControllerCore:
         outside a step, a gap beyond ``balance_catch_up_m`` raises them towards the fast
         factors, fully at twice that gap (small gaps keep the slow, stable ones)."""
         cfg = self.config
-        a = np.array([cfg.balance_filter_stepping if stepping else cfg.balance_filter,
-                      cfg.balance_filter_lateral if support == 0 else cfg.balance_filter])
+        a = (cfg.balance_filter_stepping if stepping else cfg.balance_filter,
+             cfg.balance_filter_lateral if support == 0 else cfg.balance_filter)
         if support != 0 or stepping:
-            return a
-        catch_up = np.clip(np.abs(gap) / cfg.balance_catch_up_m - 1.0, 0.0, 1.0)
-        fast = np.array([cfg.balance_filter_fast, cfg.balance_filter_lateral_fast])
-        return a + catch_up * (fast - a)
+            return np.array(a)
+        # in floats (numpy's per-call overhead on 2-vectors, 5 us a tick), the same bits
+        return np.array([slow + min(max(abs(g) / cfg.balance_catch_up_m - 1.0, 0.0), 1.0) * (
+            fast - slow) for slow, fast, g in zip(a, (
+                cfg.balance_filter_fast, cfg.balance_filter_lateral_fast), gap.tolist())])
 
     def _limit_impedance(self, hands: dict) -> None:
         """Keep x_H within reach of where the reference hands really got (anti-windup)."""
@@ -759,7 +760,7 @@ class ControllerCore:
             landed_early = self._landed_early(name, targets, stepping, wrenches)
             if name in targets.tracked:
                 if not landed_early:                  # else kept as at the touch-down
-                    measured = self.data_meas.oMf[self.model.getFrameId(name)].translation
+                    measured = self.data_meas.oMf[self.wbc.frame_ids[name]].translation
                     error = targets.frames[name].translation - measured
                     c = self.swing_correction[name] + self.config.swing_feedback * error
                     limit = self.config.max_swing_correction_m
