@@ -526,7 +526,10 @@ def bench_replay(results: list[dict]) -> None:
                               baseline='replay_bag_read_s',
                               note='--check: every number re-derived, paper step-over bag'))
         info = bag_info(mcap)
-        start, window = info.start_ns + 10 * 10**9, 4.0
+        # 4 s from 10 s into the bag, earlier when the bag is shorter (a faster graph's)
+        window = 4.0
+        offset_s = max(0.0, min(10.0, (info.end_ns - info.start_ns) * 1e-9 - window - 1.0))
+        start = info.start_ns + int(offset_s * 1e9)
         expected = sum(1 for _ in raw_messages(mcap, ['/joint_states'], start,
                                                start + int(window * 1e9)))
         rates = {}
@@ -537,8 +540,9 @@ def bench_replay(results: list[dict]) -> None:
             for rate in (1.0, 2.0, 4.0, 8.0, 16.0, 32.0):
                 got.clear()
                 replay = subprocess.Popen(
-                    [sys.executable, str(scripts / 'replay.py'), str(run), '--start', '10',
-                     '--end', str(10 + window), '--rate', str(rate), '--delay', '2'],
+                    [sys.executable, str(scripts / 'replay.py'), str(run), '--start',
+                     str(offset_s), '--end', str(offset_s + window), '--rate', str(rate),
+                     '--delay', '2'],
                     env=graph.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
                 while replay.poll() is None:
                     graph.spin_until(lambda: False, timeout_s=0.1)

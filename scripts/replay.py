@@ -245,6 +245,10 @@ def run_republish(files, info, args) -> int:
     topics = [t for t in info.topics if (not wanted or t.name in wanted) and t.count]
     start_ns = info.start_ns + int(args.start * 1e9)
     end_ns = info.start_ns + int(args.end * 1e9) if args.end is not None else None
+    if start_ns > info.end_ns:
+        print(f'replay: --start {args.start:g} s is past the end of the bag '
+              f'({(info.end_ns - info.start_ns) * 1e-9:.1f} s long)', file=sys.stderr)
+        return 2
     rclpy.init()
     node = rclpy.create_node('bag_replay')
     pubs = {}
@@ -261,7 +265,9 @@ def run_republish(files, info, args) -> int:
             pubs[t.name] = node.create_publisher(message_class(t.type_name), t.name, qos)
         except (ImportError, AttributeError, ValueError) as exc:
             print(f'replay: skipping {t.name} [{t.type_name}]: {exc}', file=sys.stderr)
-    span = ((end_ns or info.end_ns) - start_ns) * 1e-9
+    # what is replayed: a window that runs past the bag's end stops at its last message
+    span = (min(end_ns, info.end_ns) if end_ns is not None else info.end_ns) - start_ns
+    span *= 1e-9
     print(f'replay: {len(pubs)} topics, {span:.1f} s of bag at x{args.rate:g} on '
           f'ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID", "0")} (Ctrl-C stops)', flush=True)
     # latched topics recorded before --start (the robot description, the scene) are put up

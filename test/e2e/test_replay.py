@@ -92,6 +92,15 @@ def test_a_bag_cut_short_is_reported_plainly(paper_stepover_run, tmp_path):
     assert 'incomplete' in proc.stderr and 'need the whole run' in proc.stderr
 
 
+def test_a_start_past_the_end_of_the_bag_is_refused(paper_stepover_run):
+    """Nothing to republish: said with the bag's length, exit 2, before any publisher."""
+    _, _, run = paper_stepover_run
+    proc = _replay(run, '--start', '100000')
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert 'past the end of the bag' in proc.stderr and 's long)' in proc.stderr
+    assert 'topics' not in proc.stdout      # no "replay: N topics, ..." line: nothing set up
+
+
 def test_a_cut_anywhere_is_read_as_far_as_it_goes(paper_stepover_run, tmp_path):
     """Wherever the cut falls (a chunk, a message index, a record header: each makes the
     mcap reader raise something else; CI once cut into an index), the info and the raw
