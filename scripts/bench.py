@@ -430,7 +430,7 @@ def _task_e2e_wall_per_sim(results: list[dict], name: str, script: str,
     results.append(_entry(name, ratios, baseline=None,
                           unit='wall seconds per simulated second during execution',
                           whole_run_wall_s=walls,
-                          note='target <= 1 (at least as fast as real time)'))
+                          note='target <= 0.5 (twice real time), stretch 0.33'))
 
 
 def _tick_profile(results: list[dict], prefix: str, mcap: Path) -> None:

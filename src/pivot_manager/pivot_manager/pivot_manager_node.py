@@ -58,9 +58,13 @@ from hrp2_tasks.task_tracker import FAILED, TaskTracker
 from pivot_manager.pivot_geometry import Box, displacement
 from pivot_manager.pivot_plan import PivotError, PivotParameters, PivotPlanner, hold_start
 
-HOLD_MARGIN_S = 0.2     # the next piece is planned from this long into the running piece's
-                        # hold on [s] (the controller's state sampled at 20 Hz of wall time)
-BOX_AT_S = 0.5          # ... on the box pose stamped this long into the hold [s]
+NEXT_PIECE_LEAD_S = 0.3  # the next piece's box is awaited from this long before the running
+                         # piece's final hold on [s]: the box stamped BOX_AT_S into it must
+                         # not have gone out before the subscription matched, and the
+                         # controller's state is sampled at 20 Hz of wall time (from 0.2 s
+                         # into the hold, 0.1-0.23 s of simulated time were left at 0.3 wall
+                         # s per simulated s, and a loaded clean clone came 0.23 s late)
+BOX_AT_S = 0.5          # ... planned on the box pose stamped this long into the hold [s]
 TAKEOVER_S = 2.0        # ... and takes over this long into the hold [s] (the hold lasts 3 s)
 START_LEAD_S = 3.0      # a task's start state and box: stamped this long before its start [s]
 MAX_START_AHEAD_S = 60.0   # a request's start_time at most this far ahead of the sim [s]
@@ -169,9 +173,10 @@ class PivotManagerNode(Node):
 
     def _on_wbc(self, msg: WbcState) -> None:
         task = self._task
-        if task is not None and msg.task_id == task['plan'].task_id and msg.phase == 'hold':
+        if task is not None and msg.task_id == task['plan'].task_id \
+                and task['sequences_left'] >= 0:     # (none after the release)
             piece_time = msg.plan_progress * task['plan'].duration
-            if piece_time >= hold_start(task['plan']) + HOLD_MARGIN_S:
+            if piece_time >= hold_start(task['plan']) - NEXT_PIECE_LEAD_S:
                 self._next_piece()
         if task is not None:
             done = task['done_s'] + msg.plan_progress * task['plan'].duration
