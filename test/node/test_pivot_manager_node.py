@@ -17,6 +17,7 @@ from sim_time import spin_sim_seconds
 from std_srvs.srv import Trigger
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+FEEDBACK_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)  # all kept
 DEG = math.pi / 180.0
 BUSY_EXAMPLES = 40      # random requests while a pivot runs
 
@@ -96,7 +97,9 @@ def test_cancel_mid_sequence_puts_the_box_down_and_ends_balanced(pivot_graph):
     graph.collect(PoseStamped, '/scene/object', seen['box'])
     graph.collect(WbcState, '/wbc/state', seen['wbc'])
     _call(graph, dry_run=True)                       # the manager has its first state
-    client = ActionClient(graph.node, Pivot, '/pivot')
+    # every feedback kept until taken: a stall of this process longer than 10 feedbacks
+    # (about a second of wall time) lost the whole 'reach' phase once in a loaded suite
+    client = ActionClient(graph.node, Pivot, '/pivot', feedback_sub_qos_profile=FEEDBACK_QOS)
     assert client.wait_for_server(timeout_sec=30)
     sent = client.send_goal_async(Pivot.Goal(sequences=2), feedback_callback=lambda f:
                                   seen['feedback'].append(f.feedback))

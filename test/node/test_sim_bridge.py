@@ -23,7 +23,10 @@ def bridge(scenario='stand', **params):
 
 
 def test_stands_ten_seconds_in_lockstep(graph):
-    graph.start(bridge())
+    # the command source is this process, which also takes every state topic message by
+    # message: on a loaded clean clone it once answered a tick 0.5 s late (one miss); a
+    # sim that does not wait, or waits for the wrong stamp, still misses every tick
+    graph.start(bridge(lockstep_timeout_s=2.0))
     forces = {}
     for name in ('l_ankle', 'r_ankle'):
         graph.node.create_subscription(WrenchStamped, f'/ft/{name}',

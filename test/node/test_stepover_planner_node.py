@@ -20,6 +20,7 @@ from sim_time import spin_sim_seconds
 from std_srvs.srv import Trigger
 
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+FEEDBACK_QOS = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)  # all kept
 BUSY_EXAMPLES = 40      # random requests while a step-over runs
 
 
@@ -340,7 +341,8 @@ def test_the_stepover_action_gives_feedback_and_cancels_through_the_protocol(sta
     from rclpy.action import ActionClient
     graph, request, seen = stack
     request(Obstacle(), dry_run=True)                # the planner has its first state
-    client = ActionClient(graph.node, StepOver, '/stepover')
+    client = ActionClient(graph.node, StepOver, '/stepover',
+                          feedback_sub_qos_profile=FEEDBACK_QOS)   # every feedback kept
     assert client.wait_for_server(timeout_sec=30)
 
     def wait(future, timeout_s=120):
