@@ -124,7 +124,10 @@ def test_weight_shift_and_foot_lift_both_sides(graph):
         start = _plan_start(graph, rec, plan)
         _wait(graph, rec, start + plan.duration + 0.5)
         states = [s for s in rec.wbc[n_before:] if s.task_id == stance]
-        assert len(states) > 0.9 * plan.n
+        # the plan ran from its start to its end; this process may lose some of the states
+        # it collects when it lags (a loaded clean clone kept 1295 of 1601)
+        assert len(states) > 0.5 * plan.n, len(states)
+        assert states[0].plan_progress < 0.05 and states[-1].plan_progress > 0.95
         margin = min(s.com_margin for s in states)
         # sole tracking: ground truth (joint states + odom) vs the plan, swing foot
         swing = 'r_sole' if stance == 'left' else 'l_sole'
