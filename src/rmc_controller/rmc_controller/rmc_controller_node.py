@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import threading
 import time
 
@@ -48,6 +49,8 @@ PUBLISHER_QOS = QoSProfile(depth=STATE_HISTORY_DEPTH, reliability=ReliabilityPol
 FT_FRAMES = ('l_ankle', 'r_ankle', 'l_wrist', 'r_wrist')
 SERVICE_PERIOD_S = 0.01   # wall time between executor passes while the ticks run: the
                           # longest a service request or the watchdog waits for its turn
+IDLE_AFTER_S = 0.5        # wall time without a state after which serve() leaves the waiting
+                          # to the executor
 
 
 PARAMETERS = (
@@ -102,6 +105,7 @@ class RmcControllerNode(Node):
         self._restart()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_state_wall = self._wall.now()
+        self._state_came_at = -math.inf     # time.monotonic() of the last state (serve)
         self.pub_command = self.create_publisher(JointState, '/joint_commands', PUBLISHER_QOS)
         self.pub_state = self.create_publisher(WbcState, '/wbc/state', PUBLISHER_QOS)
         # raw: read by hrp2_description.wire without message objects (45 µs per message);
@@ -148,6 +152,7 @@ class RmcControllerNode(Node):
                 + (f'; plan {running!r} dropped' if running else ''))
             self._restart()
         self._last_state_wall = self._wall.now()
+        self._state_came_at = time.monotonic()
         if not self._commanded and not self._command_subscribers_matched():
             return      # the sim repeats t = 0 until it has a command: nothing is lost
         if stamp <= self._last_tick and self._commanded:
@@ -273,7 +278,8 @@ class RmcControllerNode(Node):
         """Run the node until its context shuts down: every ``/sim/robot_state`` straight
         from its subscription (:meth:`_on_state`), the executor's other callbacks (services,
         the watchdog, the parameter services) in a pass every ``SERVICE_PERIOD_S`` and
-        whenever something wakes the loop (a plan check that ended).
+        whenever something wakes the loop (a plan check that ended). With no state for
+        ``IDLE_AFTER_S`` the executor alone waits (and ticks on the next state).
 
         An executor pass per state message (rclpy rebuilds its wait set from every entity
         of the node each pass, in Python) cost ~0.3 ms of CPU a tick, a quarter of the
@@ -281,6 +287,11 @@ class RmcControllerNode(Node):
         """
         next_pass = 0.0
         while self.context.ok():
+            if time.monotonic() - self._state_came_at > IDLE_AFTER_S:
+                # no sim ticking: the executor waits on everything, the state subscription
+                # too (its callback ticks); a pass every 10 ms took 7 % of a core idle
+                executor.spin_once(timeout_sec=0.1)
+                continue
             got_state = self._states.wait(SERVICE_PERIOD_S)
             if got_state:
                 for blob in self._states.take_all():
