@@ -4,7 +4,8 @@ For every ``/sim/robot_state`` stamped t_k (joints, base pose and the four F/T w
 one message, which sim_bridge publishes first each tick) it runs one tick of
 :class:`ControllerCore` and publishes ``/joint_commands`` stamped t_k and ``/wbc/state``.
 The node waits on that subscription itself and gives its executor (services, watchdog,
-parameter services) a pass every 10 ms of wall time (:meth:`RmcControllerNode.serve`).
+parameter services) a pass every 10 ms of wall time; with no state for 0.5 s the executor
+alone waits (:meth:`RmcControllerNode.serve`).
 Idle, it holds a balanced half-sitting stance. ``/wbc/execute`` validates a WholeBodyPlan
 (lengths, NaN, jumps, start close to the current state, feet and hands within reach; on a
 thread of its own, the ticks go on meanwhile) and executes it, or refuses it with a message
