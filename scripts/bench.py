@@ -542,7 +542,9 @@ def bench_replay(results: list[dict]) -> None:
                 replay = subprocess.Popen(
                     [sys.executable, str(scripts / 'replay.py'), str(run), '--start',
                      str(offset_s), '--end', str(offset_s + window), '--rate', str(rate),
-                     '--delay', '2'],
+                     # 4 s to discover this process: with 2, a whole rate's window was lost
+                     # now and then (0 of 1541, 0 of 2624 received; never two in a row)
+                     '--delay', '4'],
                     env=graph.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
                 while replay.poll() is None:
                     graph.spin_until(lambda: False, timeout_s=0.1)
