@@ -256,6 +256,12 @@ class _Reader:
             raise ValueError(f'truncated message: {len(self.blob)} bytes, needs {self.at}')
         return start
 
+    def header(self) -> tuple[int, int]:
+        """A std_msgs/Header: its stamp (sec, nanosec); the frame id is skipped."""
+        sec, nanosec = struct.unpack_from('<iI', self.blob, self._take(8, 4))
+        self._take(self.uint32(), 1)
+        return sec, nanosec
+
     def uint32(self) -> int:
         return struct.unpack_from('<I', self.blob, self._take(4, 4))[0]
 
@@ -304,8 +310,7 @@ def read_robot_state(blob: bytes) -> RobotStateView:
         ValueError: truncated or not little-endian CDR.
     """
     r = _Reader(blob)
-    sec, nanosec = struct.unpack_from('<iI', blob, r._take(8, 4))
-    r._take(r.uint32(), 1)                       # header.frame_id
+    sec, nanosec = r.header()
     names = r.strings()
     positions = r.doubles(r.uint32())
     velocities = r.doubles(r.uint32())
@@ -323,8 +328,7 @@ def read_joint_command(blob: bytes) -> tuple[int, int, tuple[str, ...], np.ndarr
         ValueError: truncated or not little-endian CDR.
     """
     r = _Reader(blob)
-    sec, nanosec = struct.unpack_from('<iI', blob, r._take(8, 4))
-    r._take(r.uint32(), 1)                       # header.frame_id
+    sec, nanosec = r.header()
     names = r.strings()
     return sec, nanosec, names, r.doubles(r.uint32())
 
